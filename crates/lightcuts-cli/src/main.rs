@@ -1,0 +1,2 @@
+//! The `lightcuts` command-line renderer (placeholder: being written).
+fn main() {}

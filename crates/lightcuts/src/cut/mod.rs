@@ -1,0 +1,1 @@
+//! Cuts (placeholder: being written).

@@ -1,0 +1,1 @@
+//! Gather points (placeholder: being written).

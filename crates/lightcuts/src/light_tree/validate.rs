@@ -1,0 +1,1 @@
+//! Light tree validation (placeholder).

@@ -1,0 +1,318 @@
+//! Small geometric building blocks shared by every stage: axis-aligned boxes,
+//! direction cones, orthonormal frames, the seeded random number generator and
+//! the sampling warps.
+//!
+//! Boxes and cones are the cluster bounds of the light tree (algorithms.md §2)
+//! and of the gather tree (§4); the frames are what the cosine bounds of §3 are
+//! computed in.
+
+pub use glam::{Vec2, Vec3};
+use rand_core::{RngCore, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+/// An axis-aligned box. The empty box has `min = +inf`, `max = -inf`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Aabb {
+    /// Smallest corner.
+    pub min: Vec3,
+    /// Largest corner.
+    pub max: Vec3,
+}
+
+impl Default for Aabb {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+impl Aabb {
+    /// The empty box (union identity).
+    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+
+    /// The box holding one point.
+    pub fn point(p: Vec3) -> Self {
+        Aabb { min: p, max: p }
+    }
+    /// The smallest box holding `self` and `p`.
+    pub fn grow(self, p: Vec3) -> Self {
+        Aabb { min: self.min.min(p), max: self.max.max(p) }
+    }
+    /// The smallest box holding both boxes.
+    pub fn union(self, o: Aabb) -> Self {
+        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+    }
+    /// True for the empty box.
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x
+    }
+    /// Edge lengths (zero for the empty box).
+    pub fn extent(&self) -> Vec3 {
+        if self.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.max - self.min
+        }
+    }
+    /// Length of the diagonal.
+    pub fn diagonal(&self) -> f32 {
+        self.extent().length()
+    }
+    /// Centre point.
+    pub fn center(&self) -> Vec3 {
+        0.5 * (self.min + self.max)
+    }
+    /// True if `p` is inside or on the boundary, with a relative tolerance.
+    pub fn contains_point(&self, p: Vec3, tol: f32) -> bool {
+        let t = Vec3::splat(tol) * (1.0 + self.min.abs().max(self.max.abs()));
+        p.cmpge(self.min - t).all() && p.cmple(self.max + t).all()
+    }
+    /// True if `o` lies inside `self` (with a relative tolerance).
+    pub fn contains_box(&self, o: &Aabb, tol: f32) -> bool {
+        o.is_empty() || (self.contains_point(o.min, tol) && self.contains_point(o.max, tol))
+    }
+    /// Squared distance from `p` to the nearest point of the box (0 inside).
+    pub fn distance_squared(&self, p: Vec3) -> f32 {
+        let d = (self.min - p).max(p - self.max).max(Vec3::ZERO);
+        d.length_squared()
+    }
+    /// Squared distance between the nearest points of two boxes (0 if they overlap).
+    pub fn distance_squared_box(&self, o: &Aabb) -> f32 {
+        let d = (self.min - o.max).max(o.min - self.max).max(Vec3::ZERO);
+        d.length_squared()
+    }
+    /// The box of all differences `a - b` with `a` in `self`, `b` in `o`
+    /// (the Minkowski difference): every direction from a point of `o` to a
+    /// point of `self` lies in it.
+    pub fn minus(&self, o: &Aabb) -> Aabb {
+        Aabb { min: self.min - o.max, max: self.max - o.min }
+    }
+    /// The eight corners.
+    pub fn corners(&self) -> [Vec3; 8] {
+        let (a, b) = (self.min, self.max);
+        [
+            Vec3::new(a.x, a.y, a.z),
+            Vec3::new(b.x, a.y, a.z),
+            Vec3::new(a.x, b.y, a.z),
+            Vec3::new(b.x, b.y, a.z),
+            Vec3::new(a.x, a.y, b.z),
+            Vec3::new(b.x, a.y, b.z),
+            Vec3::new(a.x, b.y, b.z),
+            Vec3::new(b.x, b.y, b.z),
+        ]
+    }
+}
+
+/// A cone of directions: every direction `d` in it has `dot(d, axis) >= cos_half`.
+/// `cos_half = -1` is the whole sphere.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cone {
+    /// Unit axis.
+    pub axis: Vec3,
+    /// Cosine of the half-angle, in [-1, 1].
+    pub cos_half: f32,
+}
+
+impl Cone {
+    /// The cone holding exactly one direction.
+    pub fn direction(d: Vec3) -> Self {
+        Cone { axis: d.normalize_or_zero(), cos_half: 1.0 }
+    }
+    /// The cone holding every direction.
+    pub const SPHERE: Cone = Cone { axis: Vec3::Z, cos_half: -1.0 };
+
+    /// Half-angle in radians.
+    pub fn half_angle(&self) -> f32 {
+        self.cos_half.clamp(-1.0, 1.0).acos()
+    }
+
+    /// The smallest cone (about a bisecting axis) holding both cones
+    /// (pbrt-v4's `Union(DirectionCone, DirectionCone)`).
+    pub fn union(self, o: Cone) -> Cone {
+        if self.cos_half <= -1.0 || o.cos_half <= -1.0 {
+            return Cone::SPHERE;
+        }
+        let (ta, tb) = (self.half_angle(), o.half_angle());
+        let td = self.axis.dot(o.axis).clamp(-1.0, 1.0).acos();
+        // One cone inside the other.
+        if (td + tb).min(std::f32::consts::PI) <= ta {
+            return self;
+        }
+        if (td + ta).min(std::f32::consts::PI) <= tb {
+            return o;
+        }
+        let t = (ta + td + tb) / 2.0;
+        if t >= std::f32::consts::PI {
+            return Cone::SPHERE;
+        }
+        // Rotate self.axis towards o.axis by (t - ta).
+        let rot = t - ta;
+        let w = o.axis - self.axis * self.axis.dot(o.axis);
+        if w.length_squared() < 1e-12 {
+            return Cone::SPHERE;
+        }
+        let w = w.normalize();
+        let axis = (self.axis * rot.cos() + w * rot.sin()).normalize();
+        // Pad slightly so float error never leaves a member outside.
+        let cos_half = (t + 1e-5).cos();
+        Cone { axis, cos_half }
+    }
+    /// True if `d` (unit) lies in the cone, with a small angular tolerance.
+    pub fn contains(&self, d: Vec3) -> bool {
+        self.cos_half <= -1.0 || d.dot(self.axis) >= self.cos_half - 1e-4
+    }
+}
+
+/// A right-handed orthonormal frame whose `z` is a given unit vector.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    /// First tangent.
+    pub x: Vec3,
+    /// Second tangent.
+    pub y: Vec3,
+    /// The given axis.
+    pub z: Vec3,
+}
+
+impl Frame {
+    /// Frame around unit `n` (Duff et al. 2017, branchless ONB).
+    pub fn from_z(n: Vec3) -> Self {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        let x = Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
+        let y = Vec3::new(b, sign + n.y * n.y * a, -n.y);
+        Frame { x, y, z: n }
+    }
+    /// World vector → local coordinates.
+    pub fn to_local(&self, v: Vec3) -> Vec3 {
+        Vec3::new(v.dot(self.x), v.dot(self.y), v.dot(self.z))
+    }
+    /// Local coordinates → world vector.
+    pub fn to_world(&self, v: Vec3) -> Vec3 {
+        self.x * v.x + self.y * v.y + self.z * v.z
+    }
+}
+
+/// Rec. 709 luminance of linear RGB.
+#[inline]
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// The renderer's random number generator: PCG32, seeded per pixel / per path
+/// from `(seed, stream, index)` so results never depend on thread scheduling.
+#[derive(Clone, Debug)]
+pub struct Rng(rand_pcg::Pcg32);
+
+impl Rng {
+    /// A generator for item `index` of stream `stream` under the global `seed`.
+    pub fn new(seed: u64, stream: u64, index: u64) -> Self {
+        let mut s = [0u8; 16];
+        let a = splitmix(seed ^ splitmix(stream.wrapping_add(0x9E37_79B9)));
+        let b = splitmix(a ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        s[..8].copy_from_slice(&a.to_le_bytes());
+        s[8..].copy_from_slice(&b.to_le_bytes());
+        Rng(rand_pcg::Pcg32::from_seed(s))
+    }
+    /// Uniform in [0, 1).
+    #[inline]
+    pub fn next_f32(&mut self) -> f32 {
+        (self.0.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+    }
+    /// Uniform 32-bit integer.
+    #[inline]
+    pub fn next_u32(&mut self) -> u32 {
+        self.0.next_u32()
+    }
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Cosine-weighted direction in the local frame (z up); pdf = cos θ / π.
+pub fn sample_cosine_hemisphere(u: Vec2) -> Vec3 {
+    let r = u.x.sqrt();
+    let phi = 2.0 * std::f32::consts::PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), (1.0 - u.x).max(0.0).sqrt())
+}
+
+/// Uniform direction on the unit sphere; pdf = 1 / 4π.
+pub fn sample_uniform_sphere(u: Vec2) -> Vec3 {
+    let z = 1.0 - 2.0 * u.x;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * std::f32::consts::PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+/// Uniform direction in the cone about +z with cosine `cos_max`; pdf = 1 / (2π(1 - cos_max)).
+pub fn sample_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
+    let z = 1.0 - u.x * (1.0 - cos_max);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * std::f32::consts::PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+/// Uniform point on the unit disk (concentric mapping).
+pub fn sample_uniform_disk(u: Vec2) -> Vec2 {
+    let o = 2.0 * u - Vec2::ONE;
+    if o == Vec2::ZERO {
+        return Vec2::ZERO;
+    }
+    let (r, theta) = if o.x.abs() > o.y.abs() {
+        (o.x, std::f32::consts::FRAC_PI_4 * (o.y / o.x))
+    } else {
+        (o.y, std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (o.x / o.y))
+    };
+    Vec2::new(r * theta.cos(), r * theta.sin())
+}
+
+/// Uniform barycentrics (b1, b2) on a triangle from a unit-square sample.
+pub fn sample_uniform_triangle(u: Vec2) -> (f32, f32) {
+    let su = u.x.sqrt();
+    (1.0 - su, u.y * su)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cone_union_contains_both() {
+        let mut rng = Rng::new(1, 2, 3);
+        for _ in 0..10_000 {
+            let a = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let b = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let ca = Cone { axis: a, cos_half: rng.next_f32() * 2.0 - 1.0 };
+            let cb = Cone { axis: b, cos_half: rng.next_f32() * 2.0 - 1.0 };
+            let u = ca.union(cb);
+            // Boundary directions of both cones must be inside the union.
+            for c in [ca, cb] {
+                let f = Frame::from_z(c.axis);
+                let s = c.cos_half.clamp(-1.0, 1.0);
+                let r = (1.0 - s * s).sqrt();
+                for k in 0..8 {
+                    let phi = k as f32 * 0.785;
+                    let d = f.to_world(Vec3::new(r * phi.cos(), r * phi.sin(), s));
+                    assert!(u.contains(d), "{ca:?} {cb:?} -> {u:?} misses {d:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frame_is_orthonormal() {
+        let mut rng = Rng::new(7, 0, 0);
+        for _ in 0..1000 {
+            let n = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let f = Frame::from_z(n);
+            assert!(f.x.dot(f.y).abs() < 1e-5 && f.x.dot(f.z).abs() < 1e-5);
+            assert!((f.x.cross(f.y) - f.z).length() < 1e-4);
+        }
+    }
+}

@@ -1,0 +1,167 @@
+//! The scene: plain data that every later stage reads. Triangles are held in
+//! one world-space mesh (so a ray hit's primitive index names a triangle),
+//! materials and textures are referred to by index, and the explicit lights of
+//! the scene file (point, spot, directional) are kept as given; emissive
+//! triangles are found from their materials' emission.
+//!
+//! Loading lives in [`load`]: the TOML scene format (documented there), OBJ+MTL
+//! and PLY meshes, and the built-in Cornell box ([`cornell`]).
+
+pub mod camera;
+pub mod cornell;
+pub mod load;
+pub mod material;
+
+pub use camera::Camera;
+pub use material::{Material, MaterialId, Texture, TextureId};
+
+use crate::math::{Aabb, Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+/// Image size in pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Film {
+    /// Width in pixels (> 0).
+    pub width: u32,
+    /// Height in pixels (> 0).
+    pub height: u32,
+}
+
+/// All triangles of the scene, in world space.
+///
+/// Invariants: `normals` and `uvs` have one entry per position; a zero normal
+/// means "none, use the geometric normal"; `indices` and `material` have one
+/// entry per triangle.
+#[derive(Clone, Debug, Default)]
+pub struct TriangleMesh {
+    /// Vertex positions (world space).
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals (zero where the file gave none).
+    pub normals: Vec<Vec3>,
+    /// Per-vertex texture coordinates (zero where the file gave none).
+    pub uvs: Vec<Vec2>,
+    /// Vertex indices of each triangle, counter-clockwise seen from the front.
+    pub indices: Vec<[u32; 3]>,
+    /// Material of each triangle.
+    pub material: Vec<MaterialId>,
+}
+
+impl TriangleMesh {
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        self.indices.len()
+    }
+    /// True when there are no triangles.
+    pub fn is_empty(&self) -> bool {
+        self.indices.is_empty()
+    }
+    /// The three corners of triangle `t`.
+    pub fn corners(&self, t: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[t];
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+    }
+    /// Unnormalised geometric normal (length = twice the area), CCW front.
+    pub fn cross(&self, t: usize) -> Vec3 {
+        let [a, b, c] = self.corners(t);
+        (b - a).cross(c - a)
+    }
+    /// Area of triangle `t`.
+    pub fn area(&self, t: usize) -> f32 {
+        0.5 * self.cross(t).length()
+    }
+    /// Bounding box of all vertices.
+    pub fn bounds(&self) -> Aabb {
+        self.positions.iter().fold(Aabb::EMPTY, |b, &p| b.grow(p))
+    }
+}
+
+/// A light given explicitly in the scene file (area lights come from emissive materials).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum SceneLight {
+    /// Isotropic point light of radiant intensity `intensity` (W/sr per channel).
+    Point {
+        /// Position.
+        position: Vec3,
+        /// Radiant intensity, W/sr per linear RGB channel.
+        intensity: Vec3,
+    },
+    /// Spot light: a point light limited to a cone about `direction`, with a
+    /// smooth fall-off between the inner and outer cone angles.
+    Spot {
+        /// Position.
+        position: Vec3,
+        /// Unit axis of the cone (the way the light shines).
+        direction: Vec3,
+        /// Radiant intensity on the axis, W/sr per channel.
+        intensity: Vec3,
+        /// Cosine of the angle where the fall-off starts.
+        cos_inner: f32,
+        /// Cosine of the angle beyond which there is no light.
+        cos_outer: f32,
+    },
+    /// Distant light (the sun): parallel light travelling along `direction`.
+    Directional {
+        /// Unit direction the light travels in (from the light into the scene).
+        direction: Vec3,
+        /// Irradiance on a surface facing the light, W/m² per channel.
+        irradiance: Vec3,
+    },
+}
+
+/// Render settings a scene file may give (`[render]`); command-line flags override them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RenderDefaults {
+    /// Method name (`brute`, `lightcuts`, `mdlc`).
+    pub method: Option<String>,
+    /// Gather points per pixel.
+    pub spp: Option<u32>,
+    /// Number of indirect VPLs.
+    pub indirect: Option<u32>,
+    /// Relative error threshold ε.
+    pub error: Option<f32>,
+    /// Maximum cut size.
+    pub max_cut: Option<u32>,
+    /// Random seed.
+    pub seed: Option<u64>,
+}
+
+/// A loaded scene: plain data, index handles.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Where it came from (a file path or `<built-in cornell box>`), used in messages.
+    pub name: String,
+    /// The camera.
+    pub camera: Camera,
+    /// Image size given by the scene (command line may override).
+    pub film: Film,
+    /// All triangles.
+    pub mesh: TriangleMesh,
+    /// Materials, indexed by [`MaterialId`].
+    pub materials: Vec<Material>,
+    /// Textures, indexed by [`TextureId`].
+    pub textures: Vec<Texture>,
+    /// Explicit lights.
+    pub lights: Vec<SceneLight>,
+    /// Render defaults from the file.
+    pub render: RenderDefaults,
+    /// Degenerate (zero-area) triangles that loading skipped.
+    pub skipped_degenerate: usize,
+}
+
+impl Scene {
+    /// Bounding box of the geometry (and of point/spot light positions).
+    pub fn bounds(&self) -> Aabb {
+        let mut b = self.mesh.bounds();
+        for l in &self.lights {
+            match *l {
+                SceneLight::Point { position, .. } | SceneLight::Spot { position, .. } => b = b.grow(position),
+                SceneLight::Directional { .. } => {}
+            }
+        }
+        b
+    }
+    /// True if the scene has any light: an explicit one or an emissive triangle.
+    pub fn has_light(&self) -> bool {
+        !self.lights.is_empty() || self.mesh.material.iter().any(|m| self.materials[m.0 as usize].is_emissive())
+    }
+}
