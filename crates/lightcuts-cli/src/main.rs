@@ -1,2 +1,264 @@
-//! The `lightcuts` command-line renderer (placeholder: being written).
-fn main() {}
+//! The `lightcuts` command-line renderer: a thin front end over the library
+//! that reads like the pipeline (scene → accel → lights → light trees →
+//! render → image) and holds no algorithm code.
+//!
+//! ```text
+//! lightcuts render [SCENE] [--method brute|lightcuts|mdlc] [-o out.exr] [--stats stats.json] ...
+//! ```
+//!
+//! Exit status: 0 on success; 2 for any error, whether a bad flag (clap's
+//! usage errors), a bad scene file or an unwritable output (one line
+//! `lightcuts: error: <message chain>` on stderr); 101 for an internal error
+//! (a bug: a panic is reported on one line too). Flags and output paths are
+//! checked before any work, image and statistics files are written atomically,
+//! and a failed run leaves none of its output files behind.
+
+mod args;
+mod stats;
+
+use anyhow::{bail, Context, Result};
+use args::{Cli, Command, Config, RenderArgs};
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use lightcuts::accel::Accel;
+use lightcuts::image::{check_writable, false_colour, write_file_atomic, write_image, ImageFormat};
+use lightcuts::light_tree::LightTrees;
+use lightcuts::lights::LightSet;
+use lightcuts::scene::Film;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Exit status of every reported error.
+const EXIT_ERROR: u8 = 2;
+/// Exit status of an internal error (a panic).
+const EXIT_BUG: u8 = 101;
+
+fn main() -> ExitCode {
+    let start = Instant::now();
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!("lightcuts: error: internal error: {}{at}", one_line(&msg));
+    }));
+
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return clap_error(e),
+    };
+    match std::panic::catch_unwind(|| run(cli, start)) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            eprintln!("lightcuts: error: {}", one_line(&format!("{e:#}")));
+            ExitCode::from(EXIT_ERROR)
+        }
+        // The hook has printed the message.
+        Err(_) => ExitCode::from(EXIT_BUG),
+    }
+}
+
+/// Report a clap error: help and version go to stdout as usual; usage errors
+/// become one line on stderr and exit status 2.
+fn clap_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand | ErrorKind::MissingSubcommand => {
+            eprintln!("lightcuts: error: a subcommand is required (try `lightcuts render --help`)");
+            ExitCode::from(EXIT_ERROR)
+        }
+        _ => {
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .map(str::trim)
+                .find(|l| !l.is_empty())
+                .unwrap_or("invalid arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("lightcuts: error: {first} (see `lightcuts render --help`)");
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
+
+/// A message on one line: line breaks (some parsers' messages have them) become spaces.
+fn one_line(s: &str) -> String {
+    s.split('\n')
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn run(cli: Cli, start: Instant) -> Result<()> {
+    let Command::Render(args) = cli.command;
+    check_outputs(&args)?;
+    let pool = lightcuts::accel::thread_pool(args.threads).context("cannot start the worker threads")?;
+    let threads = pool.current_num_threads();
+    pool.install(|| render(&args, threads, start))
+}
+
+/// Every file this run will write, checked before any work: a supported image
+/// extension, distinct names, and a directory that accepts a new file.
+fn check_outputs(args: &RenderArgs) -> Result<()> {
+    ImageFormat::from_path(&args.output).context("output image")?;
+    if let Some(cut) = &args.cut_image {
+        ImageFormat::from_path(cut).context("--cut-image")?;
+    }
+    let mut all: Vec<(&str, &Path)> = vec![("output image", &args.output)];
+    all.extend(args.cut_image.as_deref().map(|p| ("--cut-image", p)));
+    all.extend(args.stats.as_deref().map(|p| ("--stats", p)));
+    for (i, (what, path)) in all.iter().enumerate() {
+        if let Some((other, _)) = all[..i].iter().find(|(_, p)| p == path) {
+            bail!("{}: given both as {other} and as {what}", path.display());
+        }
+        if path.is_dir() {
+            bail!("{what}: {} is a directory", path.display());
+        }
+        check_writable(path).with_context(|| format!("{what}: cannot create a file there"))?;
+    }
+    Ok(())
+}
+
+/// Files written so far by this run; removed again unless the run succeeds.
+struct Written(Vec<PathBuf>);
+
+impl Written {
+    fn keep(mut self) {
+        self.0.clear();
+    }
+}
+
+impl Drop for Written {
+    fn drop(&mut self) {
+        for p in &self.0 {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+fn seconds(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}
+
+/// The pipeline, inside the worker pool.
+fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
+    let mut times = stats::Times::default();
+
+    // Load the scene, then settle the settings (the scene's [render] table is a default).
+    let t = Instant::now();
+    let mut scene = match &args.scene {
+        Some(path) => lightcuts::scene::load::load(path).context("cannot load the scene")?,
+        None => lightcuts::scene::cornell::cornell_box(),
+    };
+    times.load = seconds(t);
+    let config = Config::resolve(args, &scene)?;
+    scene.film = Film {
+        width: config.width,
+        height: config.height,
+    };
+
+    // Rays, lights, trees.
+    let t = Instant::now();
+    let accel = Accel::build(&scene).context("cannot build the ray-tracing structure")?;
+    times.bvh = seconds(t);
+    let t = Instant::now();
+    let lights = LightSet::generate(&scene, &accel, &config.light_params()).context("cannot make the lights")?;
+    times.lights = seconds(t);
+    let t = Instant::now();
+    let trees = LightTrees::build(&lights, &config.tree_params());
+    times.tree = seconds(t);
+
+    // Render, with a progress bar in rows.
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let style = ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
+        ProgressBar::with_draw_target(Some(config.height as u64), ProgressDrawTarget::stderr()).with_style(style)
+    };
+    let t = Instant::now();
+    let progress = |rows: u64| bar.inc(rows);
+    let out = lightcuts::render::render(&scene, &accel, &lights, &trees, &config.render_params(), &progress)
+        .context("rendering failed")?;
+    times.render = seconds(t);
+    bar.finish_and_clear();
+
+    // Write the outputs; a later failure removes the earlier ones.
+    let t = Instant::now();
+    let mut written = Written(Vec::new());
+    let aovs: [(&str, &[f32]); 1] = [("cut_size", &out.cut_size)];
+    write_image(&args.output, &out.image, args.exposure, &aovs).context("cannot write the image")?;
+    written.0.push(args.output.clone());
+    if let Some(path) = &args.cut_image {
+        let heat = false_colour(&out.cut_size, out.image.width, out.image.height);
+        write_image(path, &heat, 0.0, &aovs).context("cannot write the cut-size image")?;
+        written.0.push(path.clone());
+    }
+    times.write = seconds(t);
+
+    let rs = &out.stats;
+    times.total = seconds(start);
+    if let Some(path) = &args.stats {
+        let report = stats::Stats {
+            scene: scene.name.clone(),
+            method: config.method.name(),
+            width: config.width,
+            height: config.height,
+            spp: config.spp,
+            error: config.error,
+            max_cut: config.max_cut,
+            seed: config.seed,
+            indirect: config.indirect,
+            area_samples: config.area_samples,
+            clamp: config.clamp,
+            threads,
+            lights: stats::LightCounts::of(&lights),
+            time_s: times.clone(),
+            cut_size: stats::CutSize {
+                mean: rs.cut_mean,
+                max: rs.cut_max,
+            },
+            shadow_rays: rs.shadow_rays,
+            peak_rss_bytes: stats::peak_rss_bytes(),
+            skipped_degenerate_triangles: scene.skipped_degenerate,
+            render_stats: rs.clone(),
+        };
+        let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;
+        json.push('\n');
+        write_file_atomic(path, json.as_bytes()).context("cannot write the statistics")?;
+    }
+    written.keep();
+
+    if !args.quiet {
+        eprintln!(
+            "lightcuts: {}x{} {}, {} spp: {} lights ({} VPLs), mean cut {:.1} (max {}), {:.3e} shadow rays; \
+             render {:.2} s, total {:.2} s -> {}",
+            config.width,
+            config.height,
+            config.method.name(),
+            config.spp,
+            lights.len(),
+            lights.vpl_count,
+            rs.cut_mean,
+            rs.cut_max,
+            rs.shadow_rays as f64,
+            times.render,
+            times.total,
+            args.output.display()
+        );
+    }
+    Ok(())
+}

@@ -1,11 +1,415 @@
-//! Rays (placeholder: being written).
-use crate::error::Result;
+//! Rays: every ray query of the renderer goes through [`Accel`], a thin owner
+//! of an Intel Embree 3 scene (through the `embree` crate's raw bindings).
+//!
+//! Three queries: [`Accel::intersect`] (closest hit), [`Accel::occluded`]
+//! (a bounded shadow segment) and [`Accel::occluded_batch`] (many segments at
+//! once through Embree's ray-stream API, `rtcOccluded1M`, which the hybrid
+//! variant feeds with coherent batches).
+//!
+//! Robustness: segment end points are moved off their surfaces with
+//! [`offset_ray_origin`] (Wächter & Binder, "A Fast and Robust Method for
+//! Avoiding Self-Intersection", Ray Tracing Gems ch. 6): an offset of a few
+//! hundred ULPs along the geometric normal, towards the side the ray leaves
+//! by. It scales with the coordinates' magnitude, so it neither lets a surface
+//! shadow itself (acne) nor moves a point through a nearby wall (leaks at corners).
+//!
+//! Embree wants flush-to-zero and denormals-are-zero on every tracing thread:
+//! [`thread_pool`] makes rayon pools whose threads set both, and
+//! [`set_flush_denormals`] sets them on the calling thread.
+
+use crate::error::{Error, Result};
+use crate::math::{Aabb, Vec3};
 use crate::scene::Scene;
-/// The ray tracer.
-pub struct Accel {}
+use embree::sys;
+use std::ptr;
+
+/// A closest-hit result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the ray (in units of the direction's length).
+    pub t: f32,
+    /// Triangle index into `Scene::mesh`.
+    pub prim: u32,
+    /// Barycentric coordinate of vertex 1.
+    pub u: f32,
+    /// Barycentric coordinate of vertex 2.
+    pub v: f32,
+}
+
+/// A shadow segment for [`Accel::occluded_batch`]: from `origin` to `origin + dir·tfar`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    /// Start point (already offset from its surface).
+    pub origin: Vec3,
+    /// Direction (need not be unit length).
+    pub dir: Vec3,
+    /// End parameter along `dir`.
+    pub tfar: f32,
+}
+
+impl Segment {
+    /// The segment between two points, shortened by a relative epsilon at the far end.
+    #[inline]
+    pub fn between(from: Vec3, to: Vec3) -> Segment {
+        Segment { origin: from, dir: to - from, tfar: 1.0 - 1e-4 }
+    }
+}
+
+#[repr(C, align(16))]
+#[derive(Clone, Copy)]
+struct AlignedRay(sys::RTCRay);
+
+#[repr(C, align(16))]
+struct AlignedRayHit(sys::RTCRayHit);
+
+#[inline]
+fn make_ray(origin: Vec3, dir: Vec3, tnear: f32, tfar: f32) -> sys::RTCRay {
+    sys::RTCRay {
+        org_x: origin.x,
+        org_y: origin.y,
+        org_z: origin.z,
+        tnear,
+        dir_x: dir.x,
+        dir_y: dir.y,
+        dir_z: dir.z,
+        time: 0.0,
+        tfar,
+        mask: u32::MAX,
+        id: 0,
+        flags: 0,
+    }
+}
+
+#[inline]
+fn context(coherent: bool) -> sys::RTCIntersectContext {
+    sys::RTCIntersectContext {
+        flags: if coherent {
+            sys::RTCIntersectContextFlags::COHERENT
+        } else {
+            sys::RTCIntersectContextFlags::INCOHERENT
+        },
+        filter: None,
+        instID: [u32::MAX; 1],
+    }
+}
+
+/// Build quality of the Embree BVH.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BuildQuality {
+    /// Fast build.
+    Medium,
+    /// Best tracing speed (SAH with spatial splits). The default.
+    #[default]
+    High,
+}
+
+/// An Embree device and committed scene over all triangles of a [`Scene`].
+pub struct Accel {
+    device: sys::RTCDevice,
+    scene: sys::RTCScene,
+    bounds: Aabb,
+}
+
+// SAFETY: a committed Embree scene may be queried from any number of threads
+// at once; it is never modified after `build`.
+unsafe impl Send for Accel {}
+unsafe impl Sync for Accel {}
+
+impl Drop for Accel {
+    fn drop(&mut self) {
+        // SAFETY: both handles were created by `build` and are released once.
+        unsafe {
+            sys::rtcReleaseScene(self.scene);
+            sys::rtcReleaseDevice(self.device);
+        }
+    }
+}
+
 impl Accel {
-    /// Build.
-    pub fn build(_scene: &Scene) -> Result<Accel> {
-        todo!()
+    /// Build the BVH over `scene.mesh` with the default (high) quality.
+    pub fn build(scene: &Scene) -> Result<Accel> {
+        Self::build_with(scene, BuildQuality::default())
+    }
+
+    /// Build the BVH with a chosen quality.
+    pub fn build_with(scene: &Scene, quality: BuildQuality) -> Result<Accel> {
+        set_flush_denormals();
+        let mesh = &scene.mesh;
+        // SAFETY: plain FFI calls; buffers are written within the sizes Embree allocated.
+        unsafe {
+            let device = sys::rtcNewDevice(ptr::null());
+            if device.is_null() {
+                return Err(Error::Accel("could not create an Embree device".into()));
+            }
+            let escene = sys::rtcNewScene(device);
+            let accel = Accel { device, scene: escene, bounds: mesh.bounds() };
+            let q = match quality {
+                BuildQuality::Medium => sys::RTCBuildQuality::MEDIUM,
+                BuildQuality::High => sys::RTCBuildQuality::HIGH,
+            };
+            sys::rtcSetSceneBuildQuality(escene, q);
+            if !mesh.is_empty() {
+                let geom = sys::rtcNewGeometry(device, sys::RTCGeometryType::TRIANGLE);
+                sys::rtcSetGeometryBuildQuality(geom, q);
+                let vb = sys::rtcSetNewGeometryBuffer(
+                    geom,
+                    sys::RTCBufferType::VERTEX,
+                    0,
+                    sys::RTCFormat::FLOAT3,
+                    12,
+                    mesh.positions.len(),
+                ) as *mut f32;
+                let ib = sys::rtcSetNewGeometryBuffer(
+                    geom,
+                    sys::RTCBufferType::INDEX,
+                    0,
+                    sys::RTCFormat::UINT3,
+                    12,
+                    mesh.indices.len(),
+                ) as *mut u32;
+                if vb.is_null() || ib.is_null() {
+                    sys::rtcReleaseGeometry(geom);
+                    return Err(accel.device_error("could not allocate geometry buffers"));
+                }
+                let verts = std::slice::from_raw_parts_mut(vb, mesh.positions.len() * 3);
+                for (dst, p) in verts.chunks_exact_mut(3).zip(&mesh.positions) {
+                    dst.copy_from_slice(&p.to_array());
+                }
+                let idx = std::slice::from_raw_parts_mut(ib, mesh.indices.len() * 3);
+                for (dst, t) in idx.chunks_exact_mut(3).zip(&mesh.indices) {
+                    dst.copy_from_slice(t);
+                }
+                sys::rtcCommitGeometry(geom);
+                sys::rtcAttachGeometry(escene, geom);
+                sys::rtcReleaseGeometry(geom);
+            }
+            sys::rtcCommitScene(escene);
+            if sys::rtcGetDeviceError(device) != sys::RTCError::NONE {
+                return Err(accel.device_error("building the BVH failed"));
+            }
+            Ok(accel)
+        }
+    }
+
+    fn device_error(&self, what: &str) -> Error {
+        // SAFETY: valid device handle.
+        let code = unsafe { sys::rtcGetDeviceError(self.device) };
+        Error::Accel(format!("{what} ({code:?})"))
+    }
+
+    /// Bounding box of the geometry.
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Closest hit along `origin + t·dir` for `t` in `(tnear, tfar)`.
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, tnear: f32, tfar: f32) -> Option<Hit> {
+        let mut rh = AlignedRayHit(sys::RTCRayHit {
+            ray: make_ray(origin, dir, tnear, tfar),
+            hit: sys::RTCHit {
+                Ng_x: 0.0,
+                Ng_y: 0.0,
+                Ng_z: 0.0,
+                u: 0.0,
+                v: 0.0,
+                primID: u32::MAX,
+                geomID: u32::MAX,
+                instID: [u32::MAX; 1],
+            },
+        });
+        let mut ctx = context(false);
+        // SAFETY: the ray-hit is 16-byte aligned and lives for the call.
+        unsafe { sys::rtcIntersect1(self.scene, &mut ctx, &mut rh.0) };
+        let h = &rh.0.hit;
+        (h.geomID != u32::MAX).then_some(Hit { t: rh.0.ray.tfar, prim: h.primID, u: h.u, v: h.v })
+    }
+
+    /// True if anything blocks the segment `origin + t·dir`, `t` in `(0, tfar)`.
+    #[inline]
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
+        let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
+        let mut ctx = context(false);
+        // SAFETY: the ray is 16-byte aligned and lives for the call.
+        unsafe { sys::rtcOccluded1(self.scene, &mut ctx, &mut r.0) };
+        r.0.tfar < 0.0
+    }
+
+    /// True if anything blocks `seg`.
+    #[inline]
+    pub fn occluded_segment(&self, seg: &Segment) -> bool {
+        self.occluded(seg.origin, seg.dir, seg.tfar)
+    }
+
+    /// Occlusion of many segments at once through Embree's stream API
+    /// (`rtcOccluded1M`); `coherent` tells Embree the rays are ordered for
+    /// coherence. `out[i]` is true when `segments[i]` is blocked.
+    pub fn occluded_batch(&self, segments: &[Segment], coherent: bool, out: &mut Vec<bool>) {
+        out.clear();
+        if segments.is_empty() {
+            return;
+        }
+        let mut rays: Vec<AlignedRay> =
+            segments.iter().map(|s| AlignedRay(make_ray(s.origin, s.dir, 0.0, s.tfar))).collect();
+        let mut ctx = context(coherent);
+        for chunk in rays.chunks_mut(u32::MAX as usize) {
+            // SAFETY: the rays are contiguous, 16-byte aligned, with a stride of
+            // size_of::<AlignedRay>() (48 bytes) and live for the call.
+            unsafe {
+                sys::rtcOccluded1M(
+                    self.scene,
+                    &mut ctx,
+                    chunk.as_mut_ptr() as *mut sys::RTCRay,
+                    chunk.len() as u32,
+                    std::mem::size_of::<AlignedRay>(),
+                )
+            };
+        }
+        out.extend(rays.iter().map(|r| r.0.tfar < 0.0));
+    }
+}
+
+/// Move `p` off its surface along the geometric normal `n` (unit, pointing to
+/// the side the ray leaves by): Wächter & Binder's integer-ULP offset.
+#[inline]
+pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let off = |p: f32, n: f32| -> f32 {
+        if p.abs() < ORIGIN {
+            return p + FLOAT_SCALE * n;
+        }
+        let of_i = (INT_SCALE * n) as i32;
+        let bits = p.to_bits() as i32;
+        f32::from_bits((if p < 0.0 { bits - of_i } else { bits + of_i }) as u32)
+    };
+    Vec3::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+}
+
+/// Set flush-to-zero and denormals-are-zero on the calling thread (Embree's
+/// performance recommendation; the `embree` crate does not do it).
+pub fn set_flush_denormals() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: reads and writes this thread's MXCSR register only.
+    unsafe {
+        let mut csr: u32 = 0;
+        std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
+        csr |= 0x8040; // FTZ (bit 15) | DAZ (bit 6)
+        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack));
+    }
+}
+
+/// True if flush-to-zero and denormals-are-zero are both set on this thread.
+pub fn flush_denormals_set() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut csr: u32 = 0;
+        // SAFETY: reads this thread's MXCSR register only.
+        unsafe { std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack)) };
+        csr & 0x8040 == 0x8040
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    true
+}
+
+/// A rayon pool of `threads` threads (0 = one per core) whose threads set
+/// flush-to-zero / denormals-are-zero before tracing.
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .start_handler(|_| set_flush_denormals())
+        .build()
+        .map_err(|e| Error::InvalidParam(format!("could not start {threads} threads: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Camera, Film, Material, MaterialId, RenderDefaults, SceneLight, TriangleMesh};
+    use crate::math::Vec2;
+
+    /// A unit square in the plane z = 0 facing +z, and one at z = 1 facing -z.
+    fn two_planes() -> Scene {
+        let mut mesh = TriangleMesh::default();
+        for (z, flip) in [(0.0f32, false), (1.0, true)] {
+            let b = mesh.positions.len() as u32;
+            for (x, y) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
+                mesh.positions.push(Vec3::new(x, y, z));
+                mesh.normals.push(Vec3::ZERO);
+                mesh.uvs.push(Vec2::ZERO);
+            }
+            let (t1, t2) = if flip { ([b, b + 2, b + 1], [b, b + 3, b + 2]) } else { ([b, b + 1, b + 2], [b, b + 2, b + 3]) };
+            mesh.indices.extend([t1, t2]);
+            mesh.material.extend([MaterialId(0), MaterialId(0)]);
+        }
+        Scene {
+            name: "test".into(),
+            camera: Camera { position: Vec3::ZERO, look_at: Vec3::Z, up: Vec3::Y, fov_y_deg: 45.0, aperture_radius: 0.0, focus_distance: None },
+            film: Film { width: 4, height: 4 },
+            mesh,
+            materials: vec![Material::default()],
+            textures: vec![],
+            lights: vec![SceneLight::Point { position: Vec3::splat(0.5), intensity: Vec3::ONE }],
+            render: RenderDefaults::default(),
+            skipped_degenerate: 0,
+            warnings: vec![],
+        }
+    }
+
+    #[test]
+    fn closest_hit_and_occlusion() {
+        let s = two_planes();
+        let a = Accel::build(&s).unwrap();
+        let h = a.intersect(Vec3::new(0.3, 0.4, 0.5), Vec3::Z, 0.0, f32::INFINITY).unwrap();
+        assert!((h.t - 0.5).abs() < 1e-5);
+        assert!(h.prim >= 2);
+        assert!(a.intersect(Vec3::new(2.0, 0.4, 0.5), Vec3::Z, 0.0, f32::INFINITY).is_none());
+        assert!(a.occluded(Vec3::new(0.5, 0.5, -1.0), Vec3::Z, 1.5));
+        assert!(!a.occluded(Vec3::new(0.5, 0.5, -1.0), Vec3::Z, 0.9));
+    }
+
+    #[test]
+    fn offset_points_do_not_self_shadow() {
+        let s = two_planes();
+        let a = Accel::build(&s).unwrap();
+        let mut rng = crate::math::Rng::new(3, 0, 0);
+        for _ in 0..10_000 {
+            let p = Vec3::new(rng.next_f32(), rng.next_f32(), 0.0);
+            let q = Vec3::new(rng.next_f32(), rng.next_f32(), 1.0);
+            let po = offset_ray_origin(p, Vec3::Z);
+            let qo = offset_ray_origin(q, -Vec3::Z);
+            assert!(!a.occluded_segment(&Segment::between(po, qo)), "{p} -> {q}");
+        }
+    }
+
+    #[test]
+    fn batch_matches_single_rays() {
+        let s = two_planes();
+        let a = Accel::build(&s).unwrap();
+        let mut rng = crate::math::Rng::new(5, 0, 0);
+        let segs: Vec<Segment> = (0..1000)
+            .map(|_| {
+                let o = Vec3::new(rng.next_f32() * 2.0 - 0.5, rng.next_f32() * 2.0 - 0.5, -0.5);
+                Segment { origin: o, dir: Vec3::new(0.1, 0.0, 1.0), tfar: rng.next_f32() * 2.0 }
+            })
+            .collect();
+        let mut out = Vec::new();
+        for coherent in [false, true] {
+            a.occluded_batch(&segs, coherent, &mut out);
+            for (s, &o) in segs.iter().zip(&out) {
+                assert_eq!(o, a.occluded_segment(s));
+            }
+        }
+    }
+
+    #[test]
+    fn pool_threads_flush_denormals() {
+        let pool = thread_pool(2).unwrap();
+        let all = pool.install(|| {
+            use rayon::prelude::*;
+            (0..64).into_par_iter().all(|_| flush_denormals_set())
+        });
+        assert!(all);
     }
 }

@@ -31,5 +31,6 @@ pub mod lights;
 pub mod math;
 pub mod render;
 pub mod scene;
+pub mod shade;
 
 pub use error::{Error, Result};

@@ -134,7 +134,8 @@ impl Cone {
             return Cone::SPHERE;
         }
         let (ta, tb) = (self.half_angle(), o.half_angle());
-        let td = self.axis.dot(o.axis).clamp(-1.0, 1.0).acos();
+        // atan2 keeps small angles precise (acos of a dot product does not).
+        let td = self.axis.cross(o.axis).length().atan2(self.axis.dot(o.axis));
         // One cone inside the other.
         if (td + tb).min(std::f32::consts::PI) <= ta {
             return self;
@@ -154,8 +155,9 @@ impl Cone {
         }
         let w = w.normalize();
         let axis = (self.axis * rot.cos() + w * rot.sin()).normalize();
-        // Pad slightly so float error never leaves a member outside.
-        let cos_half = (t + 1e-5).cos();
+        // Pad by a milliradian: acos near 0 is imprecise (~3e-4 rad in f32), and
+        // the padding keeps every member inside (cos_half < 1 strictly).
+        let cos_half = (t + 1e-3).cos();
         Cone { axis, cos_half }
     }
     /// True if `d` (unit) lies in the cone, with a small angular tolerance.

@@ -1,8 +1,193 @@
-//! Particle trace (placeholder: being written).
+//! The particle trace of instant radiosity (Keller 1997; algorithms.md §1):
+//! particles leave the lights, and at each hit on a surface with diffuse
+//! reflectance an oriented VPL is stored; paths continue by Russian roulette.
+//!
+//! * A particle leaving source `s` (chosen with probability `p_s` ∝ luminance
+//!   of its power) carries `Φ = Φ_s / p_s`; after all paths are traced every
+//!   VPL is divided by the number of paths `N`, so the VPLs' total is an
+//!   unbiased estimate of the indirect light.
+//! * At a hit with diffuse reflectance `kd`, the VPL's intensity is `Φ·kd/π`
+//!   on the surface normal, facing the side the particle came from.
+//! * The path continues with probability `q = min(1, max(kd))`, its power
+//!   multiplied by `kd/q`, in a cosine-distributed direction. Only the diffuse
+//!   term scatters particles; glossy lobes still receive light from every VPL
+//!   (the energy they would reflect onward is not traced).
+//! * Paths are traced in batches, in parallel, each from its own RNG seeded by
+//!   its index, and taken in index order until `indirect` VPLs exist: the VPL
+//!   set does not depend on the number of threads.
+
+use super::direct::emitter_faces;
 use super::{Light, LightParams};
-use crate::accel::Accel;
-use crate::scene::Scene;
-/// VPLs and the number of paths.
-pub fn trace(_scene: &Scene, _accel: &Accel, _params: &LightParams) -> (Vec<Light>, u64) {
-    todo!()
+use crate::accel::{offset_ray_origin, Accel};
+use crate::math::{
+    luminance, sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_sphere, sample_uniform_triangle, Frame,
+    Rng, Vec2, Vec3,
+};
+use crate::scene::surface::SurfacePoint;
+use crate::scene::{Scene, SceneLight};
+use rayon::prelude::*;
+use std::f32::consts::PI;
+
+/// Random-number stream of particle paths.
+const STREAM_PARTICLE: u64 = 2;
+
+/// A place particles start from.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    Face { corners: [Vec3; 3], normal: Vec3, power: Vec3 },
+    Point { position: Vec3, intensity: Vec3 },
+    Spot { light: Light },
+    Directional { towards: Vec3, irradiance: Vec3, center: Vec3, radius: f32 },
+}
+
+impl Source {
+    fn power(&self) -> Vec3 {
+        match *self {
+            Source::Face { power, .. } => power,
+            Source::Point { intensity, .. } => intensity * (4.0 * PI),
+            Source::Spot { light } => light.intensity * (2.0 * PI * (1.0 - light.cos_outer)),
+            Source::Directional { irradiance, radius, .. } => irradiance * (PI * radius * radius),
+        }
+    }
+
+    /// Origin, direction and power (before dividing by the selection probability).
+    fn emit(&self, rng: &mut Rng) -> (Vec3, Vec3, Vec3) {
+        let u1 = Vec2::new(rng.next_f32(), rng.next_f32());
+        let u2 = Vec2::new(rng.next_f32(), rng.next_f32());
+        match *self {
+            Source::Face { corners: [a, b, c], normal, power } => {
+                let (b1, b2) = sample_uniform_triangle(u1);
+                let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
+                let d = Frame::from_z(normal).to_world(sample_cosine_hemisphere(u2));
+                (offset_ray_origin(p, normal), d, power)
+            }
+            Source::Point { position, intensity } => (position, sample_uniform_sphere(u1), intensity * (4.0 * PI)),
+            Source::Spot { light } => {
+                let d = Frame::from_z(light.normal).to_world(sample_uniform_cone(u1, light.cos_outer));
+                let w = light.spot_factor(d) * 2.0 * PI * (1.0 - light.cos_outer);
+                (light.position, d, light.intensity * w)
+            }
+            Source::Directional { towards, irradiance, center, radius } => {
+                let f = Frame::from_z(towards);
+                let disk = crate::math::sample_uniform_disk(u1) * radius;
+                let o = center + towards * (2.0 * radius) + f.x * disk.x + f.y * disk.y;
+                (o, -towards, irradiance * (PI * radius * radius))
+            }
+        }
+    }
+}
+
+fn sources(scene: &Scene) -> Vec<Source> {
+    let mut out: Vec<Source> = emitter_faces(scene)
+        .iter()
+        .map(|f| Source::Face {
+            corners: scene.mesh.corners(f.triangle as usize),
+            normal: f.normal,
+            power: f.power(),
+        })
+        .collect();
+    let bounds = scene.mesh.bounds();
+    let (center, radius) = (bounds.center(), 0.5 * bounds.diagonal().max(1e-6));
+    for l in &scene.lights {
+        out.push(match *l {
+            SceneLight::Point { position, intensity } => Source::Point { position, intensity },
+            SceneLight::Spot { position, direction, intensity, cos_inner, cos_outer } => {
+                let mut light = Light::omni(position, intensity);
+                light.normal = direction.normalize();
+                light.cos_outer = cos_outer;
+                light.cos_inner = cos_inner.max(cos_outer);
+                Source::Spot { light }
+            }
+            SceneLight::Directional { direction, irradiance } => {
+                Source::Directional { towards: -direction.normalize(), irradiance, center, radius }
+            }
+        });
+    }
+    out
+}
+
+/// Trace one particle path; VPL intensities are not yet divided by the path count.
+fn trace_path(
+    scene: &Scene,
+    accel: &Accel,
+    srcs: &[Source],
+    cdf: &[f32],
+    params: &LightParams,
+    index: u64,
+) -> Vec<Light> {
+    let mut rng = Rng::new(params.seed, STREAM_PARTICLE, index);
+    let mut vpls = Vec::new();
+    // Choose a source.
+    let u = rng.next_f32() * cdf[cdf.len() - 1];
+    let s = cdf.partition_point(|&c| c <= u).min(srcs.len() - 1);
+    let p_s = (cdf[s] - if s == 0 { 0.0 } else { cdf[s - 1] }) / cdf[cdf.len() - 1];
+    if p_s <= 0.0 {
+        return vpls;
+    }
+    let (mut origin, mut dir, power) = srcs[s].emit(&mut rng);
+    let mut power = power / p_s;
+    for _depth in 0..params.max_depth {
+        let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else { break };
+        let sp = SurfacePoint::from_hit(scene, origin, dir, &hit);
+        // Face the side the particle arrived from.
+        let flip = sp.ng.dot(dir) > 0.0;
+        let (ng, ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+        let kd = sp.bsdf(scene).kd;
+        if kd.max_element() <= 0.0 || !power.is_finite() {
+            break;
+        }
+        vpls.push(Light::oriented(sp.position, ns, power * kd * (1.0 / PI), true));
+        let q = kd.max_element().min(1.0);
+        if rng.next_f32() >= q {
+            break;
+        }
+        power *= kd / q;
+        let local = sample_cosine_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+        dir = Frame::from_z(ns).to_world(local);
+        if dir.dot(ng) <= 0.0 {
+            break;
+        }
+        origin = offset_ray_origin(sp.position, ng);
+    }
+    vpls
+}
+
+/// Trace particle paths until at least `params.indirect` VPLs exist. Returns
+/// the VPLs (intensities already divided by the number of paths) and that number.
+pub fn trace(scene: &Scene, accel: &Accel, params: &LightParams) -> (Vec<Light>, u64) {
+    let srcs = sources(scene);
+    let mut cdf = Vec::with_capacity(srcs.len());
+    let mut acc = 0.0f32;
+    for s in &srcs {
+        acc += luminance(s.power()).max(0.0);
+        cdf.push(acc);
+    }
+    let wanted = params.indirect as usize;
+    if srcs.is_empty() || acc <= 0.0 || wanted == 0 {
+        return (Vec::new(), 0);
+    }
+    let batch = (wanted / 4).clamp(256, 65_536) as u64;
+    // A scene that makes no VPLs (everything black) must still end.
+    let max_paths = 64 * wanted as u64 + 1024;
+    let mut vpls: Vec<Light> = Vec::with_capacity(wanted + 64);
+    let mut paths = 0u64;
+    'outer: while paths < max_paths {
+        let start = paths;
+        let results: Vec<Vec<Light>> = (start..start + batch)
+            .into_par_iter()
+            .map(|i| trace_path(scene, accel, &srcs, &cdf, params, i))
+            .collect();
+        for r in results {
+            paths += 1;
+            vpls.extend(r);
+            if vpls.len() >= wanted {
+                break 'outer;
+            }
+        }
+    }
+    let inv = 1.0 / paths.max(1) as f32;
+    for v in &mut vpls {
+        v.intensity *= inv;
+    }
+    (vpls, paths)
 }

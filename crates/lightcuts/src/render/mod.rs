@@ -1,12 +1,37 @@
-//! Render drivers (placeholder: being written).
+//! Render drivers: one per [`Method`], each reading like its algorithm box.
+//!
+//! ```text
+//! for each pixel (rows in parallel, RNG seeded by (seed, pixel)):
+//!     gather points  = gather::point::points_for_pixel(...)        // K camera samples
+//!     brute:     Σ_gather Σ_lights S·I·M·G·V                        // the reference
+//!     lightcuts: Σ_gather cut::refine(single-point gather tree)     // one cut per gather point
+//!     mdlc:      cut::refine(GatherTree::build(gather points))      // one product cut per pixel
+//!     pixel      = that + Σ_gather S·Le (emitters seen directly)
+//! ```
+//!
+//! The image depends only on the inputs and the seed, never on the number of
+//! threads: every pixel's random numbers come from its own generator.
+
+pub mod brute;
 
 use crate::accel::Accel;
-use crate::error::Result;
+use crate::cut::refine::{refine, CutContext, CutScratch};
+use crate::cut::CutParams;
+use crate::error::{Error, Result};
+use crate::gather::point::points_for_pixel;
+use crate::gather::{GatherPoint, GatherTree};
 use crate::image::Image;
 use crate::light_tree::LightTrees;
 use crate::lights::LightSet;
+use crate::math::{luminance, Rng, Vec3};
 use crate::scene::Scene;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Random-number stream of gather-tree representatives.
+const STREAM_GATHER_TREE: u64 = 4;
 
 /// How pixels are shaded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -17,6 +42,30 @@ pub enum Method {
     Lightcuts,
     /// Multidimensional lightcuts: one cut of (gather node, light node) pairs per pixel.
     Mdlc,
+}
+
+impl Method {
+    /// Every method with its name.
+    pub const ALL: [(Method, &'static str); 3] =
+        [(Method::Brute, "brute"), (Method::Lightcuts, "lightcuts"), (Method::Mdlc, "mdlc")];
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = Method::ALL.iter().find(|(m, _)| m == self).map(|(_, n)| *n).unwrap_or("?");
+        f.write_str(name)
+    }
+}
+
+impl FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Method::ALL
+            .iter()
+            .find(|(_, n)| n.eq_ignore_ascii_case(s))
+            .map(|(m, _)| *m)
+            .ok_or_else(|| Error::InvalidParam(format!("unknown method `{s}` (expected brute, lightcuts or mdlc)")))
+    }
 }
 
 /// Render settings.
@@ -44,15 +93,46 @@ impl Default for RenderParams {
     }
 }
 
+impl RenderParams {
+    /// Check ranges: positive sizes and spp, ε in (0, 1), max_cut ≥ 1.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::InvalidParam(format!(
+                "image size must be positive (got {}x{})",
+                self.width, self.height
+            )));
+        }
+        if self.spp == 0 {
+            return Err(Error::InvalidParam("spp must be positive".into()));
+        }
+        if !(self.error > 0.0 && self.error < 1.0) {
+            return Err(Error::InvalidParam(format!("error must be in (0, 1) (got {})", self.error)));
+        }
+        if self.max_cut == 0 {
+            return Err(Error::InvalidParam("max-cut must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
 /// Counters of one render.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RenderStats {
     /// Shadow rays traced.
     pub shadow_rays: u64,
-    /// Mean cut size per pixel (pairs for MDLC, summed over gather points for lightcuts).
+    /// Camera rays traced.
+    pub camera_rays: u64,
+    /// Gather points that hit a reflecting surface.
+    pub gather_points: u64,
+    /// Mean cut size per pixel (pairs for MDLC; summed over a pixel's gather
+    /// points for lightcuts; lights × gather points for brute force).
     pub cut_mean: f64,
     /// Largest cut size of any pixel.
     pub cut_max: u64,
+    /// Pixels whose cut stopped at `max_cut` pairs (lightcuts: gather points).
+    pub cut_capped: u64,
+    /// Share of the VPLs' contribution (luminance, whole image) that the clamp removed.
+    pub clamp_removed_fraction: f64,
 }
 
 /// What a render returns.
@@ -66,14 +146,104 @@ pub struct RenderOutput {
     pub stats: RenderStats,
 }
 
+/// Result of shading one pixel.
+#[derive(Clone, Copy, Default)]
+struct PixelResult {
+    radiance: Vec3,
+    unclamped: Vec3,
+    cut: u32,
+    rays: u32,
+    gather: u32,
+    capped: u32,
+}
+
+#[derive(Default)]
+struct Scratch {
+    points: Vec<GatherPoint>,
+    tree: GatherTree,
+    cut: CutScratch,
+}
+
 /// Render an image. `progress` is called with the number of rows just finished.
 pub fn render(
-    _scene: &Scene,
-    _accel: &Accel,
-    _lights: &LightSet,
-    _trees: &LightTrees,
-    _params: &RenderParams,
-    _progress: &(dyn Fn(u64) + Sync),
+    scene: &Scene,
+    accel: &Accel,
+    lights: &LightSet,
+    trees: &LightTrees,
+    params: &RenderParams,
+    progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderOutput> {
-    todo!()
+    params.validate()?;
+    let (w, h) = (params.width, params.height);
+    let ctx = CutContext::new(accel, lights, trees);
+    let cut_params = CutParams { error: params.error, max_cut: params.max_cut };
+
+    let rows: Vec<Vec<PixelResult>> = (0..h)
+        .into_par_iter()
+        .map_init(Scratch::default, |s, y| {
+            let row = (0..w)
+                .map(|x| {
+                    points_for_pixel(scene, accel, x, y, w, h, params.spp, params.seed, &mut s.points);
+                    let emitted: Vec3 = s.points.iter().map(|p| p.emitted * p.strength).sum();
+                    let mut r = match params.method {
+                        Method::Brute => brute::shade_pixel(&ctx, &s.points),
+                        Method::Lightcuts => {
+                            let mut acc = PixelResult::default();
+                            for p in &s.points {
+                                s.tree.single(p);
+                                let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut);
+                                acc.radiance += c.radiance;
+                                acc.unclamped += c.radiance_unclamped;
+                                acc.cut += c.cut_size;
+                                acc.rays += c.shadow_rays;
+                                acc.capped += (c.cut_size >= cut_params.max_cut) as u32;
+                            }
+                            acc
+                        }
+                        Method::Mdlc => {
+                            let pixel = y as u64 * w as u64 + x as u64;
+                            let mut rng = Rng::new(params.seed, STREAM_GATHER_TREE, pixel);
+                            s.tree.build(&s.points, &mut rng);
+                            let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut);
+                            PixelResult {
+                                radiance: c.radiance,
+                                unclamped: c.radiance_unclamped,
+                                cut: c.cut_size,
+                                rays: c.shadow_rays,
+                                gather: 0,
+                                capped: (c.cut_size >= cut_params.max_cut) as u32,
+                            }
+                        }
+                    };
+                    r.radiance += emitted;
+                    r.unclamped += emitted;
+                    r.gather = s.points.iter().filter(|p| p.reflects()).count() as u32;
+                    r
+                })
+                .collect();
+            progress(1);
+            row
+        })
+        .collect();
+
+    // Assemble the image and the counters (in pixel order: deterministic sums).
+    let mut pixels = Vec::with_capacity((w * h) as usize);
+    let mut cut_size = Vec::with_capacity((w * h) as usize);
+    let mut stats = RenderStats { camera_rays: w as u64 * h as u64 * params.spp as u64, ..Default::default() };
+    let (mut clamped, mut unclamped) = (0.0f64, 0.0f64);
+    let mut cut_sum = 0u64;
+    for r in rows.iter().flatten() {
+        pixels.push(r.radiance);
+        cut_size.push(r.cut as f32);
+        cut_sum += r.cut as u64;
+        stats.cut_max = stats.cut_max.max(r.cut as u64);
+        stats.shadow_rays += r.rays as u64;
+        stats.gather_points += r.gather as u64;
+        stats.cut_capped += r.capped as u64;
+        clamped += luminance(r.radiance) as f64;
+        unclamped += luminance(r.unclamped) as f64;
+    }
+    stats.cut_mean = cut_sum as f64 / (w as f64 * h as f64);
+    stats.clamp_removed_fraction = if unclamped > 0.0 { ((unclamped - clamped) / unclamped).max(0.0) } else { 0.0 };
+    Ok(RenderOutput { image: Image { width: w, height: h, pixels }, cut_size, stats })
 }

@@ -11,6 +11,7 @@ pub mod camera;
 pub mod cornell;
 pub mod load;
 pub mod material;
+pub mod surface;
 
 pub use camera::Camera;
 pub use material::{Material, MaterialId, Texture, TextureId};
@@ -146,6 +147,8 @@ pub struct Scene {
     pub render: RenderDefaults,
     /// Degenerate (zero-area) triangles that loading skipped.
     pub skipped_degenerate: usize,
+    /// Problems loading recovered from (e.g. a missing texture), for the front end to print.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {

@@ -1,0 +1,406 @@
+//! Command-line flags (clap derive) and their resolution into a validated
+//! render configuration.
+//!
+//! Precedence, lowest first: the built-in defaults, the scene file's `[render]`
+//! table, the flags. Every range is checked before any work is done: the flags
+//! by clap's value parsers (a usage error), the scene file's values by
+//! [`Config::resolve`] right after loading.
+
+use anyhow::{bail, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use lightcuts::render::Method;
+use lightcuts::scene::Scene;
+use std::path::PathBuf;
+
+/// Largest accepted image side, in pixels (keeps memory use bounded).
+pub const MAX_SIDE: u32 = 16_384;
+
+/// `lightcuts`: a many-lights renderer (Lightcuts and Multidimensional Lightcuts on Embree).
+#[derive(Debug, Parser)]
+#[command(name = "lightcuts", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render a scene file (or the built-in Cornell box) to an image.
+    #[command(after_help = RENDER_AFTER_HELP)]
+    Render(RenderArgs),
+}
+
+const RENDER_AFTER_HELP: &str = "\
+Defaults marked \"scene\" come from the scene file: its [film] gives the image size and its \
+[render] table (method, spp, indirect, error, max_cut, seed) overrides the built-in defaults; \
+flags override both.
+
+Errors print one line `lightcuts: error: ...` and exit with status 2; no output file is left \
+behind by a failed run.";
+
+/// The shading methods, as named on the command line and in scene files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// Every light at every gather point, one shadow ray each (the reference).
+    Brute,
+    /// Lightcuts: one cut of the light tree per gather point.
+    Lightcuts,
+    /// Multidimensional lightcuts: one cut of (gather node, light node) pairs per pixel.
+    Mdlc,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Method {
+        match m {
+            MethodArg::Brute => Method::Brute,
+            MethodArg::Lightcuts => Method::Lightcuts,
+            MethodArg::Mdlc => Method::Mdlc,
+        }
+    }
+}
+
+impl MethodArg {
+    /// The name used on the command line, in scene files and in statistics.
+    pub fn name(self) -> &'static str {
+        match self {
+            MethodArg::Brute => "brute",
+            MethodArg::Lightcuts => "lightcuts",
+            MethodArg::Mdlc => "mdlc",
+        }
+    }
+}
+
+/// Flags of `lightcuts render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Scene file (TOML). Without it the built-in Cornell box (512x512) is rendered.
+    #[arg(value_name = "SCENE")]
+    pub scene: Option<PathBuf>,
+
+    /// Shading method [default: scene's [render] method, else mdlc].
+    #[arg(short, long, value_enum, value_name = "METHOD")]
+    pub method: Option<MethodArg>,
+
+    /// Image width in pixels, 1 to 16384 [default: the scene's [film] width; built-in box 512].
+    #[arg(long, value_name = "PIXELS", value_parser = parse_side)]
+    pub width: Option<u32>,
+
+    /// Image height in pixels, 1 to 16384 [default: the scene's [film] height; built-in box 512].
+    #[arg(long, value_name = "PIXELS", value_parser = parse_side)]
+    pub height: Option<u32>,
+
+    /// Gather points (samples) per pixel, >= 1 [default: scene, else 8 for mdlc and brute, 1 for lightcuts].
+    #[arg(long, value_name = "N", value_parser = parse_positive)]
+    pub spp: Option<u32>,
+
+    /// Number of indirect virtual point lights (VPLs) from the particle trace; 0 = direct light only
+    /// [default: scene, else 20000].
+    #[arg(long, value_name = "N")]
+    pub indirect: Option<u32>,
+
+    /// Relative error threshold of a cut, a fraction strictly between 0 and 1 (0.02 = 2%)
+    /// [default: scene, else 0.02].
+    #[arg(long, value_name = "FRACTION", value_parser = parse_error_ratio)]
+    pub error: Option<f32>,
+
+    /// Largest cut size (cut nodes per gather point, or node pairs per pixel for mdlc), >= 1
+    /// [default: scene, else 1000].
+    #[arg(long = "max-cut", value_name = "N", value_parser = parse_positive)]
+    pub max_cut: Option<u32>,
+
+    /// Random seed (lights, tree and pixel samples); the image depends only on it, not on --threads
+    /// [default: scene, else 1].
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+
+    /// Worker threads; 0 = one per core.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
+
+    /// Output image; the format follows the extension: .exr (linear 32-bit float RGB plus a
+    /// `cut_size` channel) or .png (8-bit sRGB).
+    #[arg(short, long = "output", value_name = "FILE", default_value = "out.png")]
+    pub output: PathBuf,
+
+    /// Write run statistics (settings, light counts, stage times in seconds, cut sizes, shadow
+    /// rays, peak memory in bytes) as JSON to FILE [default: none].
+    #[arg(long, value_name = "FILE")]
+    pub stats: Option<PathBuf>,
+
+    /// Exposure for PNG output, in stops: pixel values are multiplied by 2^EXPOSURE before sRGB
+    /// encoding; EXR output is never scaled.
+    #[arg(long, value_name = "STOPS", default_value_t = 0.0, value_parser = parse_finite, allow_negative_numbers = true)]
+    pub exposure: f32,
+
+    /// Also write the cut size of each pixel as a false-colour image (viridis, 0 to the image's
+    /// largest cut) to FILE, .png or .exr (EXR adds the raw `cut_size` channel) [default: none].
+    #[arg(long = "cut-image", value_name = "FILE")]
+    pub cut_image: Option<PathBuf>,
+
+    /// Oriented point lights that all area lights together are sampled into, >= 1
+    /// [default: 1024].
+    #[arg(long = "area-samples", value_name = "N", value_parser = parse_positive)]
+    pub area_samples: Option<u32>,
+
+    /// VPL clamping distance as a fraction of the scene's bounding-box diagonal: indirect
+    /// geometric terms use max(d, F * diagonal); 0 turns clamping off [default: 0.01].
+    #[arg(long, value_name = "F", value_parser = parse_non_negative)]
+    pub clamp: Option<f32>,
+
+    /// No progress bar and no summary on stderr (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn parse_u32(s: &str) -> Result<u32, String> {
+    s.trim()
+        .parse::<u32>()
+        .map_err(|_| format!("`{s}` is not a whole number"))
+}
+
+fn parse_positive(s: &str) -> Result<u32, String> {
+    match parse_u32(s)? {
+        0 => Err("must be at least 1".into()),
+        v => Ok(v),
+    }
+}
+
+fn parse_side(s: &str) -> Result<u32, String> {
+    match parse_positive(s)? {
+        v if v > MAX_SIDE => Err(format!("must be at most {MAX_SIDE}")),
+        v => Ok(v),
+    }
+}
+
+fn parse_f32(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number")),
+    }
+}
+
+fn parse_finite(s: &str) -> Result<f32, String> {
+    parse_f32(s)
+}
+
+fn parse_non_negative(s: &str) -> Result<f32, String> {
+    match parse_f32(s)? {
+        v if v < 0.0 => Err("must not be negative".into()),
+        v => Ok(v),
+    }
+}
+
+fn parse_error_ratio(s: &str) -> Result<f32, String> {
+    match parse_f32(s)? {
+        v if v > 0.0 && v < 1.0 => Ok(v),
+        _ => Err("must be strictly between 0 and 1 (e.g. 0.02 for 2%)".into()),
+    }
+}
+
+/// The settings of one render, after applying defaults and the scene's `[render]` table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Shading method.
+    pub method: MethodArg,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Gather points per pixel.
+    pub spp: u32,
+    /// Indirect VPLs.
+    pub indirect: u32,
+    /// Relative error threshold.
+    pub error: f32,
+    /// Maximum cut size.
+    pub max_cut: u32,
+    /// Random seed.
+    pub seed: u64,
+    /// Oriented lights for area lights.
+    pub area_samples: u32,
+    /// VPL clamp, fraction of the scene diagonal.
+    pub clamp: f32,
+}
+
+impl Config {
+    /// Combine built-in defaults, `scene.render` and the flags; check the scene's values.
+    pub fn resolve(args: &RenderArgs, scene: &Scene) -> Result<Config> {
+        let file = &scene.name;
+        let r = &scene.render;
+        let light_defaults = lightcuts::lights::LightParams::default();
+
+        // Method first: the default spp depends on it.
+        let scene_method = match r.method.as_deref() {
+            None => None,
+            Some(name) => match MethodArg::from_str(name.trim(), true) {
+                Ok(m) => Some(m),
+                Err(_) => bail!("{file}: [render] method `{name}` is not one of brute, lightcuts, mdlc"),
+            },
+        };
+        let method = args.method.or(scene_method).unwrap_or(MethodArg::Mdlc);
+        let default_spp = if method == MethodArg::Lightcuts { 1 } else { 8 };
+
+        let config = Config {
+            method,
+            width: args.width.unwrap_or(scene.film.width),
+            height: args.height.unwrap_or(scene.film.height),
+            spp: args.spp.or(r.spp).unwrap_or(default_spp),
+            indirect: args.indirect.or(r.indirect).unwrap_or(20_000),
+            error: args.error.or(r.error).unwrap_or(0.02),
+            max_cut: args.max_cut.or(r.max_cut).unwrap_or(1000),
+            seed: args.seed.or(r.seed).unwrap_or(1),
+            area_samples: args.area_samples.unwrap_or(light_defaults.area_samples),
+            clamp: args.clamp.unwrap_or(light_defaults.clamp_distance),
+        };
+
+        // The flags were checked by clap; what is still out of range came from the scene file.
+        if !(1..=MAX_SIDE).contains(&config.width) || !(1..=MAX_SIDE).contains(&config.height) {
+            bail!(
+                "{file}: image size {}x{} must be between 1 and {MAX_SIDE} pixels a side",
+                config.width,
+                config.height
+            );
+        }
+        if config.spp == 0 {
+            bail!("{file}: [render] spp must be at least 1");
+        }
+        if !(config.error > 0.0 && config.error < 1.0) {
+            bail!(
+                "{file}: [render] error {} must be strictly between 0 and 1",
+                config.error
+            );
+        }
+        if config.max_cut == 0 {
+            bail!("{file}: [render] max_cut must be at least 1");
+        }
+        Ok(config)
+    }
+
+    /// The renderer's parameters.
+    pub fn render_params(&self) -> lightcuts::render::RenderParams {
+        // Every field is set; the update keeps this compiling if fields are added.
+        #[allow(clippy::needless_update)]
+        lightcuts::render::RenderParams {
+            method: self.method.into(),
+            width: self.width,
+            height: self.height,
+            spp: self.spp,
+            error: self.error,
+            max_cut: self.max_cut,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+
+    /// The light generator's parameters.
+    pub fn light_params(&self) -> lightcuts::lights::LightParams {
+        lightcuts::lights::LightParams {
+            indirect: self.indirect,
+            area_samples: self.area_samples,
+            clamp_distance: self.clamp,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+
+    /// The light tree builder's parameters.
+    pub fn tree_params(&self) -> lightcuts::light_tree::TreeParams {
+        #[allow(clippy::needless_update)]
+        lightcuts::light_tree::TreeParams {
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(args: &[&str]) -> Result<RenderArgs, clap::Error> {
+        let mut v = vec!["lightcuts", "render"];
+        v.extend_from_slice(args);
+        Cli::try_parse_from(v).map(|c| match c.command {
+            Command::Render(r) => r,
+        })
+    }
+
+    #[test]
+    fn defaults_then_scene_then_flags() {
+        let mut scene = lightcuts::scene::cornell::cornell_box();
+        let c = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap();
+        assert_eq!((c.method, c.width, c.height, c.spp), (MethodArg::Mdlc, 512, 512, 8));
+        assert_eq!((c.indirect, c.error, c.max_cut, c.seed), (20_000, 0.02, 1000, 1));
+        assert_eq!((c.area_samples, c.clamp), (1024, 0.01));
+
+        scene.render.method = Some("Lightcuts".into());
+        scene.render.seed = Some(4);
+        scene.render.indirect = Some(10);
+        let c = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap();
+        assert_eq!((c.method, c.spp, c.seed, c.indirect), (MethodArg::Lightcuts, 1, 4, 10));
+
+        let args = parse(&["--method", "brute", "--seed", "3", "--width", "10", "--clamp", "0"]).unwrap();
+        let c = Config::resolve(&args, &scene).unwrap();
+        assert_eq!(
+            (c.method, c.spp, c.seed, c.width, c.height, c.clamp),
+            (MethodArg::Brute, 8, 3, 10, 512, 0.0)
+        );
+        assert_eq!(c.render_params().method, Method::Brute);
+        assert_eq!((c.light_params().seed, c.light_params().indirect), (3, 10));
+    }
+
+    #[test]
+    fn bad_scene_render_values_name_the_scene() {
+        let base = lightcuts::scene::cornell::cornell_box();
+        let cases: [fn(&mut Scene); 4] = [
+            |s| s.render.method = Some("path".into()),
+            |s| s.render.spp = Some(0),
+            |s| s.render.error = Some(1.5),
+            |s| s.render.max_cut = Some(0),
+        ];
+        for (i, edit) in cases.iter().enumerate() {
+            let mut scene = base.clone();
+            edit(&mut scene);
+            let err = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap_err().to_string();
+            assert!(err.contains(&scene.name), "case {i}: {err}");
+        }
+        // A flag replaces a bad scene value.
+        let mut scene = base.clone();
+        scene.render.spp = Some(0);
+        assert_eq!(
+            Config::resolve(&parse(&["--spp", "2"]).unwrap(), &scene).unwrap().spp,
+            2
+        );
+    }
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn flags_are_range_checked() {
+        for bad in [
+            &["--width", "0"][..],
+            &["--height", "-3"],
+            &["--width", "20000"],
+            &["--spp", "0"],
+            &["--error", "0"],
+            &["--error", "1"],
+            &["--error", "nan"],
+            &["--max-cut", "0"],
+            &["--clamp", "-1"],
+            &["--exposure", "inf"],
+            &["--method", "path"],
+            &["--area-samples", "0"],
+        ] {
+            let err = parse(bad).expect_err(&format!("{bad:?} accepted"));
+            assert_eq!(err.exit_code(), 2, "{bad:?}");
+        }
+        let ok = parse(&["--width", "16", "--error", "0.5", "--exposure", "-2", "-o", "x.exr"]).unwrap();
+        assert_eq!((ok.width, ok.error, ok.exposure), (Some(16), Some(0.5), -2.0));
+    }
+}

@@ -1,0 +1,335 @@
+//! Conservative bounds of a cluster's contribution (algorithms.md §3, §4):
+//! for every member pair (gather point x, light y) of a (gather cluster,
+//! light cluster) pair, `M(x, y)·G(x, y) ≤ bound`, visibility bounded by 1.
+//!
+//! * Directions from gather points to lights lie in the Minkowski difference
+//!   `D = B_light − B_gather` of the two boxes (for directional lights: in the
+//!   box of directions). The largest cosine between an axis `a` and any vector
+//!   of a box is bounded in a frame whose z is `a`: with the box's local extent
+//!   (exact by interval arithmetic), `cos ≤ z_max / sqrt(r²_min + z_max²)`.
+//! * A cone of axes (normals, mirror directions, light normals) of half-angle β
+//!   widens that angle by β: `cos ≤ cos(max(0, θ_min − β))`.
+//! * Diffuse: `M ≤ kd_max/π · cos_ub(n)`. Glossy lobe (normalised Phong):
+//!   `M ≤ ks_max·(n_max+2)/(2π) · cos_ub(r)^{n_min} · cos_ub(n)`.
+//! * `G`: `1/d²_min` (omni; a spot factor is at most 1), `cos_ub(φ)/d²_min`
+//!   (oriented, φ at the light against the light-normal cone; for a cluster of
+//!   VPLs only, `d²_min` is raised to the clamp distance²), `1` (directional).
+//!
+//! Every bound is checked against the exact `M·G` of random members in this
+//! module's tests (≥ 100,000 cases per light kind and material).
+
+use crate::lights::LightKind;
+use crate::math::{Aabb, Cone, Frame, Vec3};
+use crate::scene::material::SurfaceBsdf;
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_2};
+
+/// What a bound needs to know of a gather point or a cluster of them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GatherBound {
+    /// Box of the positions.
+    pub bounds: Aabb,
+    /// Cone of the shading normals.
+    pub normal_cone: Cone,
+    /// Cone of the mirror directions (glossy lobe axes).
+    pub refl_cone: Cone,
+    /// Per-channel largest diffuse reflectance.
+    pub kd_max: Vec3,
+    /// Per-channel largest glossy reflectance.
+    pub ks_max: Vec3,
+    /// Smallest Phong exponent among members with a glossy lobe.
+    pub n_min: f32,
+    /// Largest Phong exponent.
+    pub n_max: f32,
+}
+
+impl GatherBound {
+    /// The bound data of one gather point.
+    pub fn point(position: Vec3, ns: Vec3, refl: Vec3, bsdf: &SurfaceBsdf) -> Self {
+        GatherBound {
+            bounds: Aabb::point(position),
+            normal_cone: Cone::direction(ns),
+            refl_cone: Cone::direction(refl),
+            kd_max: bsdf.kd,
+            ks_max: bsdf.ks,
+            n_min: bsdf.exponent,
+            n_max: bsdf.exponent,
+        }
+    }
+    /// The bound data of the union of two clusters.
+    pub fn union(&self, o: &GatherBound) -> Self {
+        let (n_min, n_max) = match (self.ks_max.max_element() > 0.0, o.ks_max.max_element() > 0.0) {
+            (true, true) => (self.n_min.min(o.n_min), self.n_max.max(o.n_max)),
+            (true, false) => (self.n_min, self.n_max),
+            (false, true) => (o.n_min, o.n_max),
+            (false, false) => (0.0, 0.0),
+        };
+        GatherBound {
+            bounds: self.bounds.union(o.bounds),
+            normal_cone: self.normal_cone.union(o.normal_cone),
+            refl_cone: self.refl_cone.union(o.refl_cone),
+            kd_max: self.kd_max.max(o.kd_max),
+            ks_max: self.ks_max.max(o.ks_max),
+            n_min,
+            n_max,
+        }
+    }
+}
+
+/// Largest `dot(axis, v/|v|)` over the vectors `v` of box `b`, clamped to [0, 1]
+/// (0 when no vector of the box makes an angle under 90° with the axis).
+#[inline]
+pub fn max_cos_in_box(axis: Vec3, b: &Aabb) -> f32 {
+    // Interval of a linear function over the box: exact extent in the frame.
+    #[inline]
+    fn range(a: Vec3, b: &Aabb) -> (f32, f32) {
+        let lo = a * b.min;
+        let hi = a * b.max;
+        let mn = lo.min(hi);
+        let mx = lo.max(hi);
+        (mn.x + mn.y + mn.z, mx.x + mx.y + mx.z)
+    }
+    let f = Frame::from_z(axis);
+    let (_, zmax) = range(f.z, b);
+    if zmax <= 0.0 {
+        return 0.0;
+    }
+    let (x0, x1) = range(f.x, b);
+    let (y0, y1) = range(f.y, b);
+    let dx = if x0 > 0.0 { x0 } else if x1 < 0.0 { -x1 } else { 0.0 };
+    let dy = if y0 > 0.0 { y0 } else if y1 < 0.0 { -y1 } else { 0.0 };
+    let r2 = dx * dx + dy * dy;
+    if r2 <= 0.0 {
+        return 1.0;
+    }
+    // Round up by a hair so float error never makes the bound too small.
+    (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
+}
+
+/// Widen a cosine bound by a cone of axes: `cos(max(0, acos(c) − β))`, clamped at 0 past 90°.
+#[inline]
+pub fn widen_by_cone(c: f32, cone: &Cone) -> f32 {
+    if cone.cos_half >= 1.0 || c >= 1.0 {
+        return c;
+    }
+    if cone.cos_half <= -1.0 {
+        return 1.0;
+    }
+    // acos loses precision near 0 (an error of ~sqrt(2·ulp) radians): keep a margin.
+    let theta = c.acos() - cone.half_angle() - 2e-3;
+    if theta <= 0.0 {
+        1.0
+    } else if theta >= FRAC_PI_2 {
+        0.0
+    } else {
+        (theta.cos() * (1.0 + 1e-5)).min(1.0)
+    }
+}
+
+/// Upper bound of `M` for lights in direction box `dirs` (vectors from gather points to lights).
+#[inline]
+pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
+    let cos_n = widen_by_cone(max_cos_in_box(g.normal_cone.axis, dirs), &g.normal_cone);
+    if cos_n <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let mut m = g.kd_max * (FRAC_1_PI * cos_n);
+    if g.ks_max.max_element() > 0.0 {
+        let cos_r = widen_by_cone(max_cos_in_box(g.refl_cone.axis, dirs), &g.refl_cone);
+        if cos_r > 0.0 {
+            let lobe = (g.n_max + 2.0) * (0.5 * FRAC_1_PI) * cos_r.powf(g.n_min);
+            m += g.ks_max * (lobe * cos_n);
+        }
+    }
+    m
+}
+
+/// Upper bound of `M·G` (RGB, per unit light intensity) over all member pairs
+/// of gather cluster `g` and a light cluster of `kind` with box `lb` and normal
+/// cone `lcone`. `clamp2` is the squared VPL clamp distance when every light of
+/// the cluster is a VPL, else 0.
+#[inline]
+pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, clamp2: f32) -> Vec3 {
+    match kind {
+        LightKind::Directional => bound_material(g, lb),
+        LightKind::Omni | LightKind::Oriented => {
+            let dirs = lb.minus(&g.bounds);
+            let m = bound_material(g, &dirs);
+            if m == Vec3::ZERO {
+                return Vec3::ZERO;
+            }
+            let mut geo = 1.0;
+            if kind == LightKind::Oriented {
+                // Directions from the lights to the gather points: −D.
+                let back = g.bounds.minus(lb);
+                geo = widen_by_cone(max_cos_in_box(lcone.axis, &back), lcone);
+                if geo <= 0.0 {
+                    return Vec3::ZERO;
+                }
+            }
+            let d2 = lb.distance_squared_box(&g.bounds).max(clamp2);
+            if d2 <= 0.0 {
+                return Vec3::INFINITY;
+            }
+            m * (geo / d2)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lights::Light;
+    use crate::math::{sample_uniform_sphere, Rng, Vec2};
+    use crate::shade::eval_mg;
+
+    fn rand_dir(rng: &mut Rng) -> Vec3 {
+        sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()))
+    }
+    fn rand_in(rng: &mut Rng, c: Vec3, r: f32) -> Vec3 {
+        c + Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5) * (2.0 * r)
+    }
+
+    #[derive(Clone, Copy, Debug)]
+    enum Mat {
+        Diffuse,
+        Glossy,
+        Both,
+    }
+
+    fn rand_bsdf(rng: &mut Rng, m: Mat) -> SurfaceBsdf {
+        let kd = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let ks = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let n = [1.0, 5.0, 20.0, 100.0, 1000.0][(rng.next_u32() % 5) as usize] * (0.5 + rng.next_f32());
+        match m {
+            Mat::Diffuse => SurfaceBsdf { kd, ks: Vec3::ZERO, exponent: 0.0 },
+            Mat::Glossy => SurfaceBsdf { kd: Vec3::ZERO, ks, exponent: n },
+            Mat::Both => SurfaceBsdf { kd: kd * 0.5, ks: ks * 0.5, exponent: n },
+        }
+    }
+
+    /// Random gather cluster (1–4 points near a centre) and random light
+    /// cluster (1–6 lights); the bound must cover every member pair.
+    fn check(kind: LightKind, mat: Mat, cases: usize, seed: u64, max_gather: u32) {
+        let mut rng = Rng::new(seed, kind as u64, mat as u64);
+        let mut worst = 0.0f32;
+        for case in 0..cases {
+            // Only clusters of VPLs (oriented) are clamped.
+            let clamp2 = if kind == LightKind::Oriented && rng.next_f32() < 0.3 { rng.next_f32() * 0.05 } else { 0.0 };
+            // Gather points.
+            let gc = rand_in(&mut rng, Vec3::ZERO, 1.0);
+            let gr = if max_gather == 1 || rng.next_f32() < 0.3 { 0.0 } else { rng.next_f32() * 0.3 };
+            let ng = 1 + rng.next_u32() % max_gather;
+            let base_n = rand_dir(&mut rng);
+            let mut gps = Vec::new();
+            let mut gb: Option<GatherBound> = None;
+            for _ in 0..ng {
+                let p = rand_in(&mut rng, gc, gr);
+                let n = (base_n + rand_dir(&mut rng) * (rng.next_f32() * 0.5)).normalize();
+                let mut wo = rand_dir(&mut rng);
+                if wo.dot(n) < 0.0 {
+                    wo = -wo;
+                }
+                let refl = (2.0 * n.dot(wo) * n - wo).normalize();
+                let b = rand_bsdf(&mut rng, mat);
+                let one = GatherBound::point(p, n, refl, &b);
+                gb = Some(match gb {
+                    None => one,
+                    Some(g) => g.union(&one),
+                });
+                gps.push((p, n, wo, b));
+            }
+            let gb = gb.unwrap();
+            // Lights.
+            let lc = rand_in(&mut rng, Vec3::ZERO, 2.0);
+            let lr = rng.next_f32() * [0.0, 0.1, 0.5, 2.0][(rng.next_u32() % 4) as usize];
+            let nl = 1 + rng.next_u32() % 6;
+            let base_ln = rand_dir(&mut rng);
+            let spread = rng.next_f32();
+            let mut lb = Aabb::EMPTY;
+            let mut cone: Option<Cone> = None;
+            let mut lights = Vec::new();
+            for _ in 0..nl {
+                let l = match kind {
+                    LightKind::Omni => Light::omni(rand_in(&mut rng, lc, lr), Vec3::ONE),
+                    LightKind::Oriented => {
+                        let n = (base_ln + rand_dir(&mut rng) * spread).normalize();
+                        Light::oriented(rand_in(&mut rng, lc, lr), n, Vec3::ONE, clamp2 > 0.0)
+                    }
+                    LightKind::Directional => {
+                        let d = (base_ln + rand_dir(&mut rng) * spread * 0.5).normalize();
+                        Light::directional(d, Vec3::ONE)
+                    }
+                };
+                lb = lb.grow(l.position);
+                let c = if kind == LightKind::Oriented { Cone::direction(l.normal) } else { Cone::SPHERE };
+                cone = Some(match cone {
+                    None => c,
+                    Some(k) => k.union(c),
+                });
+                lights.push(l);
+            }
+            let bound = bound_pair(&gb, kind, &lb, &cone.unwrap(), clamp2);
+            for &(p, n, wo, b) in &gps {
+                for l in &lights {
+                    let exact = eval_mg(p, n, wo, &b, l, kind, clamp2).0;
+                    let ok = exact.cmple(bound * (1.0 + 1e-4) + Vec3::splat(1e-7)).all();
+                    if !ok {
+                        let dirs = lb.minus(&gb.bounds);
+                        let back = gb.bounds.minus(&lb);
+                        let c = cone.unwrap();
+                        let wi = (l.position - p).normalize();
+                        eprintln!("cos_n exact {} bound {} | cos_phi exact {} bound {} (maxcos {}, cone {:?} contains {}) | d2 exact {} bound {}",
+                            n.dot(wi), widen_by_cone(max_cos_in_box(gb.normal_cone.axis, &dirs), &gb.normal_cone),
+                            -l.normal.dot(wi), widen_by_cone(max_cos_in_box(c.axis, &back), &c), max_cos_in_box(c.axis, &back), c, c.contains(l.normal),
+                            (l.position - p).length_squared(), lb.distance_squared_box(&gb.bounds));
+                    }
+                    assert!(
+                        ok,
+                        "case {case} {kind:?} {mat:?}: exact {exact} > bound {bound}\n gather {p} n {n} wo {wo} {b:?}\n light {l:?}\n gb {gb:?} lb {lb:?}"
+                    );
+                    if bound.max_element() > 0.0 && bound.is_finite() {
+                        worst = worst.max(exact.max_element() / bound.max_element());
+                    }
+                }
+            }
+        }
+        // The bound must also be reasonably tight somewhere (the test can fail both ways).
+        assert!(worst > 0.5, "{kind:?} {mat:?}: bound never within 2x of exact (worst ratio {worst})");
+    }
+
+    #[test]
+    fn bound_is_conservative_for_random_lightcuts_points() {
+        for kind in LightKind::ALL {
+            for mat in [Mat::Diffuse, Mat::Glossy, Mat::Both] {
+                check(kind, mat, 100_000, 11, 1);
+            }
+        }
+    }
+
+    #[test]
+    fn bound_is_conservative_for_random_gather_clusters() {
+        for kind in LightKind::ALL {
+            for mat in [Mat::Diffuse, Mat::Glossy, Mat::Both] {
+                check(kind, mat, 100_000, 12, 4);
+            }
+        }
+    }
+
+    #[test]
+    fn max_cos_matches_brute_force_on_boxes() {
+        let mut rng = Rng::new(99, 0, 0);
+        for _ in 0..20_000 {
+            let a = rand_dir(&mut rng);
+            let c = rand_in(&mut rng, Vec3::ZERO, 2.0);
+            let r = rng.next_f32();
+            let b = Aabb::point(rand_in(&mut rng, c, r)).grow(rand_in(&mut rng, c, r));
+            let bound = max_cos_in_box(a, &b);
+            for _ in 0..8 {
+                let t = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                let p = b.min + (b.max - b.min) * t;
+                let cos = a.dot(p.normalize()).max(0.0);
+                assert!(cos <= bound + 1e-5, "{cos} > {bound}");
+            }
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! Cut refinement (algorithms.md §3–4). A cut is a set of (gather node, light
+//! node) pairs covering every (gather point, light) pair exactly once; it
+//! starts from (gather root, each light tree's root). Repeatedly the pair of
+//! largest error bound is taken off a max-heap and one of its nodes is
+//! replaced by its two children — the gather node when it is the larger box
+//! (and not a leaf), else the light node — until every bound is at most
+//! `ε ×` the current total estimate or the cut holds `max_cut` pairs.
+//!
+//! A pair's estimate is `S_G · I_L ⊙ (M·G·V)(g_rep, l_rep)`; one child keeps
+//! its parent's representatives, so a refinement step costs one new shadow
+//! ray. Pairs of two leaves are exact and never refined. With a gather tree of
+//! a single point this is exactly Lightcuts (Walter et al. 2005).
+//!
+//! | parameter | meaning | default |
+//! |---|---|---|
+//! | `error` | relative threshold ε (Weber's law) | 0.02 |
+//! | `max_cut` | largest cut, in pairs | 1000 |
+
+use super::bound::bound_pair;
+use crate::accel::Accel;
+use crate::gather::tree::GatherTree;
+use crate::light_tree::{LightTree, LightTrees, NodeId};
+use crate::lights::{LightKind, LightSet};
+use crate::math::{luminance, Vec3};
+use crate::shade::{eval_mg, shadow_segment};
+use serde::{Deserialize, Serialize};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Cut settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CutParams {
+    /// Relative error threshold ε. Default 0.02.
+    pub error: f32,
+    /// Maximum cut size in pairs. Default 1000.
+    pub max_cut: u32,
+}
+
+impl Default for CutParams {
+    fn default() -> Self {
+        CutParams { error: 0.02, max_cut: 1000 }
+    }
+}
+
+/// The lights and trees a cut is refined over, with per-node clamp data.
+pub struct CutContext<'a> {
+    /// Ray queries.
+    pub accel: &'a Accel,
+    /// The lights.
+    pub lights: &'a LightSet,
+    /// Their trees.
+    pub trees: &'a LightTrees,
+    /// Squared VPL clamp distance.
+    pub clamp2: f32,
+    /// Per node of the oriented tree: `clamp2` if every light below is a VPL, else 0.
+    pub oriented_clamp2: Vec<f32>,
+}
+
+impl<'a> CutContext<'a> {
+    /// Set up refinement over `trees` (computes the per-node clamp data).
+    pub fn new(accel: &'a Accel, lights: &'a LightSet, trees: &'a LightTrees) -> Self {
+        let clamp2 = lights.clamp_distance * lights.clamp_distance;
+        let nodes = &trees.oriented.nodes;
+        let mut all_vpl = vec![false; nodes.len()];
+        for i in (0..nodes.len()).rev() {
+            let n = &nodes[i];
+            all_vpl[i] = if n.is_leaf() {
+                lights.oriented[n.representative.0 as usize].is_vpl
+            } else {
+                all_vpl[i + 1] && all_vpl[n.right as usize]
+            };
+        }
+        let oriented_clamp2 = all_vpl.iter().map(|&v| if v { clamp2 } else { 0.0 }).collect();
+        CutContext { accel, lights, trees, clamp2, oriented_clamp2 }
+    }
+
+    #[inline]
+    fn tree(&self, kind: LightKind) -> &LightTree {
+        self.trees.get(kind)
+    }
+}
+
+/// The outcome of refining one cut.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CutResult {
+    /// Estimated reflected radiance (the sum of the cut's estimates).
+    pub radiance: Vec3,
+    /// The same without the VPL clamp (for reporting the energy the clamp removes).
+    pub radiance_unclamped: Vec3,
+    /// Pairs in the final cut.
+    pub cut_size: u32,
+    /// Shadow rays traced.
+    pub shadow_rays: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    kind: LightKind,
+    light: u32,
+    gather: u32,
+    /// `M·G·V` of the representatives, per unit intensity and strength.
+    mgv: Vec3,
+    mgv_u: Vec3,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Key(f32, u32);
+impl Eq for Key {}
+impl PartialOrd for Key {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Key {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.0.total_cmp(&o.0).then(o.1.cmp(&self.1))
+    }
+}
+
+/// Reusable buffers of [`refine`] (one per thread).
+#[derive(Default)]
+pub struct CutScratch {
+    entries: Vec<Entry>,
+    heap: BinaryHeap<Key>,
+}
+
+/// Refine a cut of `(gather tree, light trees)` pairs; see the module doc.
+pub fn refine(ctx: &CutContext, gt: &GatherTree, params: &CutParams, scratch: &mut CutScratch) -> CutResult {
+    let mut res = CutResult::default();
+    if gt.nodes.is_empty() {
+        return res;
+    }
+    let CutScratch { entries, heap } = scratch;
+    entries.clear();
+    heap.clear();
+    let mut live = 0u32;
+
+    let eval = |kind: LightKind, g: u32, l: u32, rays: &mut u32| -> (Vec3, Vec3) {
+        let gp = &gt.points[g as usize];
+        let light = &ctx.lights.of(kind)[l as usize];
+        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
+        if mg == Vec3::ZERO {
+            return (Vec3::ZERO, Vec3::ZERO);
+        }
+        *rays += 1;
+        if ctx.accel.occluded_segment(&shadow_segment(gp.position, gp.ng, light, kind)) {
+            (Vec3::ZERO, Vec3::ZERO)
+        } else {
+            (mg, mgu)
+        }
+    };
+
+    // Add a pair to the cut: its estimate joins the total, its bound the heap.
+    let push = |e: Entry, res: &mut CutResult, entries: &mut Vec<Entry>, heap: &mut BinaryHeap<Key>| {
+        let gn = &gt.nodes[e.gather as usize];
+        let tree = ctx.tree(e.kind);
+        let ln = tree.node(NodeId(e.light));
+        let scale = ln.intensity * gn.strength;
+        res.radiance += e.mgv * scale;
+        res.radiance_unclamped += e.mgv_u * scale;
+        if !(gn.is_leaf() && ln.is_leaf()) {
+            let clamp2 = if e.kind == LightKind::Oriented { ctx.oriented_clamp2[e.light as usize] } else { 0.0 };
+            let b = luminance(bound_pair(&gn.bound, e.kind, &ln.bounds, &ln.cone, clamp2) * scale);
+            if b > 0.0 {
+                heap.push(Key(b, entries.len() as u32));
+            }
+        }
+        entries.push(e);
+    };
+
+    // Start from (gather root, each light root).
+    let g_rep = gt.nodes[0].rep;
+    for kind in LightKind::ALL {
+        let tree = ctx.tree(kind);
+        if let Some(root) = tree.root() {
+            let l_rep = tree.node(root).representative.0;
+            let (mgv, mgv_u) = eval(kind, g_rep, l_rep, &mut res.shadow_rays);
+            push(Entry { kind, light: root.0, gather: 0, mgv, mgv_u }, &mut res, entries, heap);
+            live += 1;
+        }
+    }
+
+    while let Some(Key(b, idx)) = heap.pop() {
+        if b <= params.error * luminance(res.radiance) || live >= params.max_cut {
+            break;
+        }
+        let e = entries[idx as usize];
+        let tree = ctx.tree(e.kind);
+        let ln = *tree.node(NodeId(e.light));
+        let gn = gt.nodes[e.gather as usize];
+        // Refine the gather node when it is the larger box (the paper's rule);
+        // directional light clusters are boxes of directions, so refine those first.
+        let refine_gather = !gn.is_leaf()
+            && (ln.is_leaf()
+                || (e.kind != LightKind::Directional && gn.bound.bounds.diagonal() > ln.bounds.diagonal()));
+        // Take the parent's estimate out of the total.
+        let scale = ln.intensity * gn.strength;
+        res.radiance -= e.mgv * scale;
+        res.radiance_unclamped -= e.mgv_u * scale;
+        if refine_gather {
+            for child in [e.gather + 1, gn.right] {
+                let rep = gt.nodes[child as usize].rep;
+                let (mgv, mgv_u) =
+                    if rep == gn.rep { (e.mgv, e.mgv_u) } else { eval(e.kind, rep, ln.representative.0, &mut res.shadow_rays) };
+                push(Entry { gather: child, mgv, mgv_u, ..e }, &mut res, entries, heap);
+            }
+        } else {
+            let (l, r) = tree.children(NodeId(e.light));
+            for child in [l, r] {
+                let rep = tree.node(child).representative;
+                let (mgv, mgv_u) = if rep == ln.representative {
+                    (e.mgv, e.mgv_u)
+                } else {
+                    eval(e.kind, gn.rep, rep.0, &mut res.shadow_rays)
+                };
+                push(Entry { light: child.0, mgv, mgv_u, ..e }, &mut res, entries, heap);
+            }
+        }
+        live += 1;
+    }
+    // Float error of the running sums must not leave a negative channel.
+    res.radiance = res.radiance.max(Vec3::ZERO);
+    res.radiance_unclamped = res.radiance_unclamped.max(Vec3::ZERO);
+    res.cut_size = live;
+    res
+}
