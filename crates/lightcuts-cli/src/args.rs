@@ -14,6 +14,8 @@ use std::path::PathBuf;
 
 /// Largest accepted image side, in pixels (keeps memory use bounded).
 pub const MAX_SIDE: u32 = 16_384;
+/// Largest accepted `--threads`.
+pub const MAX_THREADS: usize = 1024;
 
 /// `lightcuts`: a many-lights renderer (Lightcuts and Multidimensional Lightcuts on Embree).
 #[derive(Debug, Parser)]
@@ -115,8 +117,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
 
-    /// Worker threads; 0 = one per core.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Worker threads, 0 to 1024; 0 = one per core.
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
 
     /// Output image; the format follows the extension: .exr (linear 32-bit float RGB plus a
@@ -171,6 +173,13 @@ fn parse_side(s: &str) -> Result<u32, String> {
     match parse_positive(s)? {
         v if v > MAX_SIDE => Err(format!("must be at most {MAX_SIDE}")),
         v => Ok(v),
+    }
+}
+
+fn parse_threads(s: &str) -> Result<usize, String> {
+    match parse_u32(s)? {
+        v if v > MAX_THREADS as u32 => Err(format!("must be at most {MAX_THREADS}")),
+        v => Ok(v as usize),
     }
 }
 
@@ -396,6 +405,7 @@ mod tests {
             &["--exposure", "inf"],
             &["--method", "path"],
             &["--area-samples", "0"],
+            &["--threads", "100000"],
         ] {
             let err = parse(bad).expect_err(&format!("{bad:?} accepted"));
             assert_eq!(err.exit_code(), 2, "{bad:?}");

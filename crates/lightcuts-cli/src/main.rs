@@ -57,7 +57,7 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(|| run(cli, start)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
-            eprintln!("lightcuts: error: {}", one_line(&format!("{e:#}")));
+            eprintln!("lightcuts: error: {}", message_chain(&e));
             ExitCode::from(EXIT_ERROR)
         }
         // The hook has printed the message.
@@ -90,6 +90,24 @@ fn clap_error(e: clap::Error) -> ExitCode {
             ExitCode::from(EXIT_ERROR)
         }
     }
+}
+
+/// The error and its causes, `outer: inner: ...`, on one line. A cause whose
+/// text its parent already shows (library errors print their I/O source
+/// themselves) is not repeated.
+fn message_chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = one_line(&cause.to_string());
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
 
 /// A message on one line: line breaks (some parsers' messages have them) become spaces.
@@ -163,6 +181,11 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         None => lightcuts::scene::cornell::cornell_box(),
     };
     times.load = seconds(t);
+    if !args.quiet {
+        for w in &scene.warnings {
+            eprintln!("lightcuts: warning: {}", one_line(w));
+        }
+    }
     let config = Config::resolve(args, &scene)?;
     scene.film = Film {
         width: config.width,
@@ -234,6 +257,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             shadow_rays: rs.shadow_rays,
             peak_rss_bytes: stats::peak_rss_bytes(),
             skipped_degenerate_triangles: scene.skipped_degenerate,
+            warnings: scene.warnings.clone(),
             render_stats: rs.clone(),
         };
         let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;

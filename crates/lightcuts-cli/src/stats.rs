@@ -11,6 +11,7 @@
 //! | `shadow_rays` | shadow rays traced by the render |
 //! | `peak_rss_bytes` | peak resident memory (VmHWM of /proc/self/status), `null` where unknown |
 //! | `skipped_degenerate_triangles` | zero-area triangles the loader dropped |
+//! | `warnings` | problems the loader recovered from (missing textures or MTL files) |
 //! | `render_stats` | the renderer's whole `RenderStats` |
 
 use lightcuts::lights::LightSet;
@@ -115,6 +116,8 @@ pub struct Stats {
     pub peak_rss_bytes: Option<u64>,
     /// Zero-area triangles skipped when loading.
     pub skipped_degenerate_triangles: usize,
+    /// Problems the loader recovered from (missing textures or MTL files).
+    pub warnings: Vec<String>,
     /// The renderer's own counters.
     pub render_stats: RenderStats,
 }

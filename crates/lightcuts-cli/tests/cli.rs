@@ -412,6 +412,20 @@ fn thread_count_does_not_change_the_image() {
 }
 
 #[test]
+fn thread_count_does_not_change_the_builtin_box() {
+    let d = Dir::new();
+    for method in ["mdlc", "lightcuts"] {
+        let (a, b) = (format!("{method}1.exr"), format!("{method}2.exr"));
+        d.render_ok(&["--method", method, "--threads", "1", "-o", &a]);
+        d.render_ok(&["--method", method, "--threads", "2", "-o", &b]);
+        let (ia, ca) = check_exr(&d.path(&a), 16, 16);
+        let (ib, cb) = check_exr(&d.path(&b), 16, 16);
+        assert_eq!(bits(&ia), bits(&ib), "{method}: pixels differ between 1 and 2 threads");
+        assert_eq!(ca, cb, "{method}: cut sizes differ");
+    }
+}
+
+#[test]
 fn summary_is_printed_unless_quiet() {
     let d = Dir::new();
     d.lit_room();
@@ -496,8 +510,9 @@ fn malformed_toml_names_the_line() {
     let d = Dir::new();
     d.write("room.obj", OBJ_ROOM);
     // Line 3 is broken.
-    let toml = scene_toml("room.obj", POINT_LIGHT).replacen("look_at = [0.0, 0.5, 0.0]", "look_at = [0.0, 0.5,", 1);
-    assert_eq!(toml.lines().nth(2), Some("look_at = [0.0, 0.5,"));
+    let toml =
+        scene_toml("room.obj", POINT_LIGHT).replacen("look_at = [0.0, 0.5, 0.0]", "look_at = [0.0, 0.5, 0.0] 7", 1);
+    assert_eq!(toml.lines().nth(2), Some("look_at = [0.0, 0.5, 0.0] 7"));
     d.write("scene.toml", &toml);
     let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["scene.toml"]);
     assert!(
@@ -555,6 +570,26 @@ fn ply_with_nan_vertex() {
     d.write("nan.ply", ply);
     d.write("scene.toml", &scene_toml("nan.ply", POINT_LIGHT));
     assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["nan.ply"]);
+}
+
+#[test]
+fn binary_ply_with_nan_vertex() {
+    // ASCII PLY readers may reject the word `nan` outright; a binary file carries a real NaN.
+    let d = Dir::new();
+    let mut ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                    property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        .to_vec();
+    for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, f32::NAN, 1.0]] {
+        v.iter().for_each(|c| ply.extend_from_slice(&c.to_le_bytes()));
+    }
+    ply.push(3);
+    [0i32, 1, 2]
+        .iter()
+        .for_each(|i| ply.extend_from_slice(&i.to_le_bytes()));
+    std::fs::write(d.path("nanbin.ply"), ply).unwrap();
+    d.write("scene.toml", &scene_toml("nanbin.ply", POINT_LIGHT));
+    let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["nanbin.ply"]);
+    assert!(msg.contains("vertex"), "{msg}");
 }
 
 #[test]

@@ -26,9 +26,7 @@ fn random_lights(n: usize, kind: LightKind, seed: u64) -> Vec<Light> {
             };
             let intensity = Vec3::new(u(), u(), u());
             match kind {
-                LightKind::Oriented => {
-                    Light::oriented(p, sample_uniform_sphere(Vec2::new(u(), u())), intensity, true)
-                }
+                LightKind::Oriented => Light::oriented(p, sample_uniform_sphere(Vec2::new(u(), u())), intensity, true),
                 _ => Light::omni(p, intensity),
             }
         })
@@ -36,7 +34,10 @@ fn random_lights(n: usize, kind: LightKind, seed: u64) -> Vec<Light> {
 }
 
 fn bench(c: &mut Criterion) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(THREADS).build().expect("thread pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(THREADS)
+        .build()
+        .expect("thread pool");
     let params = TreeParams::default();
     let mut group = c.benchmark_group("light_tree_build");
     group.sample_size(10).measurement_time(Duration::from_secs(10));

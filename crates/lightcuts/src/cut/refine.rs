@@ -11,6 +11,16 @@
 //! ray. Pairs of two leaves are exact and never refined. With a gather tree of
 //! a single point this is exactly Lightcuts (Walter et al. 2005).
 //!
+//! Gather representatives belong to the *pair*, not to the gather node: a new
+//! pair draws its gather point from its gather node in proportion to strength
+//! (the child that holds the parent's point keeps it). With one representative
+//! per gather node, every light cluster of a pixel would be judged from the
+//! same gather point, so their errors — mostly visibility, which no bound sees
+//! — would all have the same sign: a pixel straddling a shadow edge came out
+//! as its representative's side of the edge (up to 2× off at 2 samples per
+//! pixel). Drawing per pair keeps each estimate unbiased and lets the errors
+//! of a cut's pairs cancel, as they do in lightcuts.
+//!
 //! | parameter | meaning | default |
 //! |---|---|---|
 //! | `error` | relative threshold ε (Weber's law) | 0.02 |
@@ -21,7 +31,7 @@ use crate::accel::Accel;
 use crate::gather::tree::GatherTree;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Vec3};
+use crate::math::{luminance, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -98,6 +108,8 @@ struct Entry {
     kind: LightKind,
     light: u32,
     gather: u32,
+    /// The gather representative of this pair (index into the tree's points).
+    grep: u32,
     /// `M·G·V` of the representatives, per unit intensity and strength.
     mgv: Vec3,
     mgv_u: Vec3,
@@ -125,7 +137,14 @@ pub struct CutScratch {
 }
 
 /// Refine a cut of `(gather tree, light trees)` pairs; see the module doc.
-pub fn refine(ctx: &CutContext, gt: &GatherTree, params: &CutParams, scratch: &mut CutScratch) -> CutResult {
+/// `rng` draws the pairs' gather representatives (unused for single-point trees).
+pub fn refine(
+    ctx: &CutContext,
+    gt: &GatherTree,
+    params: &CutParams,
+    scratch: &mut CutScratch,
+    rng: &mut Rng,
+) -> CutResult {
     let mut res = CutResult::default();
     if gt.nodes.is_empty() {
         return res;
@@ -169,13 +188,13 @@ pub fn refine(ctx: &CutContext, gt: &GatherTree, params: &CutParams, scratch: &m
     };
 
     // Start from (gather root, each light root).
-    let g_rep = gt.nodes[0].rep;
     for kind in LightKind::ALL {
         let tree = ctx.tree(kind);
         if let Some(root) = tree.root() {
+            let grep = gt.sample_member(&gt.nodes[0], rng);
             let l_rep = tree.node(root).representative.0;
-            let (mgv, mgv_u) = eval(kind, g_rep, l_rep, &mut res.shadow_rays);
-            push(Entry { kind, light: root.0, gather: 0, mgv, mgv_u }, &mut res, entries, heap);
+            let (mgv, mgv_u) = eval(kind, grep, l_rep, &mut res.shadow_rays);
+            push(Entry { kind, light: root.0, gather: 0, grep, mgv, mgv_u }, &mut res, entries, heap);
             live += 1;
         }
     }
@@ -199,21 +218,28 @@ pub fn refine(ctx: &CutContext, gt: &GatherTree, params: &CutParams, scratch: &m
         res.radiance_unclamped -= e.mgv_u * scale;
         if refine_gather {
             for child in [e.gather + 1, gn.right] {
-                let rep = gt.nodes[child as usize].rep;
-                let (mgv, mgv_u) =
-                    if rep == gn.rep { (e.mgv, e.mgv_u) } else { eval(e.kind, rep, ln.representative.0, &mut res.shadow_rays) };
-                push(Entry { gather: child, mgv, mgv_u, ..e }, &mut res, entries, heap);
+                let cn = &gt.nodes[child as usize];
+                let (grep, mgv, mgv_u) = if cn.contains(e.grep) {
+                    (e.grep, e.mgv, e.mgv_u)
+                } else {
+                    let g = gt.sample_member(cn, rng);
+                    let (m, mu) = eval(e.kind, g, ln.representative.0, &mut res.shadow_rays);
+                    (g, m, mu)
+                };
+                push(Entry { gather: child, grep, mgv, mgv_u, ..e }, &mut res, entries, heap);
             }
         } else {
             let (l, r) = tree.children(NodeId(e.light));
             for child in [l, r] {
                 let rep = tree.node(child).representative;
-                let (mgv, mgv_u) = if rep == ln.representative {
-                    (e.mgv, e.mgv_u)
+                let (grep, mgv, mgv_u) = if rep == ln.representative {
+                    (e.grep, e.mgv, e.mgv_u)
                 } else {
-                    eval(e.kind, gn.rep, rep.0, &mut res.shadow_rays)
+                    let g = gt.sample_member(&gn, rng);
+                    let (m, mu) = eval(e.kind, g, rep.0, &mut res.shadow_rays);
+                    (g, m, mu)
                 };
-                push(Entry { light: child.0, mgv, mgv_u, ..e }, &mut res, entries, heap);
+                push(Entry { light: child.0, grep, mgv, mgv_u, ..e }, &mut res, entries, heap);
             }
         }
         live += 1;
@@ -224,3 +250,4 @@ pub fn refine(ctx: &CutContext, gt: &GatherTree, params: &CutParams, scratch: &m
     res.cut_size = live;
     res
 }
+

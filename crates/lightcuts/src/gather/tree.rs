@@ -1,8 +1,10 @@
 //! The per-pixel gather tree (algorithms.md §4): a binary tree over a pixel's
 //! gather points, each node with the bound data of its points
 //! ([`GatherBound`]: box, normal cone, mirror-direction cone, material
-//! extremes), its summed strength and a representative point chosen with
-//! probability proportional to strength.
+//! extremes) and its summed strength. Its members are contiguous in the
+//! tree's point array, so a representative can be drawn for each (gather
+//! node, light node) pair with probability proportional to strength
+//! ([`GatherTree::sample_member`]); see `cut::refine` for why per pair.
 //!
 //! Built top-down: a node's points are split at the median of the widest axis
 //! of the points' box in (position, c·normal) space, c = the box diagonal, so
@@ -21,8 +23,10 @@ pub struct GatherNode {
     pub bound: GatherBound,
     /// Summed strength.
     pub strength: f32,
-    /// Representative: index into `GatherTree::points`.
-    pub rep: u32,
+    /// First member: index into `GatherTree::points` (members are contiguous).
+    pub first: u32,
+    /// Number of members.
+    pub count: u32,
     /// Right child (`u32::MAX` for a leaf); the left child is the next node.
     pub right: u32,
 }
@@ -33,6 +37,11 @@ impl GatherNode {
     pub fn is_leaf(&self) -> bool {
         self.right == u32::MAX
     }
+    /// True if point `p` (an index into `GatherTree::points`) is a member.
+    #[inline]
+    pub fn contains(&self, p: u32) -> bool {
+        p >= self.first && p < self.first + self.count
+    }
 }
 
 /// A gather tree; reusable buffers (build clears them).
@@ -40,50 +49,81 @@ impl GatherNode {
 pub struct GatherTree {
     /// Nodes, root first. Empty when there is no gather point.
     pub nodes: Vec<GatherNode>,
-    /// The gather points the nodes refer to.
+    /// The gather points, in leaf order: node `n`'s members are
+    /// `points[n.first .. n.first + n.count]`.
     pub points: Vec<GatherPoint>,
+    /// Prefix sums of the points' strengths (`points.len() + 1` entries).
+    cum: Vec<f32>,
     order: Vec<u32>,
+    scratch: Vec<GatherPoint>,
 }
 
 impl GatherTree {
-    /// Rebuild over `points` (those that reflect light); `rng` picks representatives.
-    pub fn build(&mut self, points: &[GatherPoint], rng: &mut Rng) {
+    /// Rebuild over `points` (those that reflect light).
+    pub fn build(&mut self, points: &[GatherPoint]) {
         self.nodes.clear();
-        self.points.clear();
-        self.points.extend(points.iter().copied().filter(|p| p.reflects()));
+        self.scratch.clear();
+        self.scratch.extend(points.iter().copied().filter(|p| p.reflects()));
         self.order.clear();
-        self.order.extend(0..self.points.len() as u32);
-        if self.points.is_empty() {
+        self.order.extend(0..self.scratch.len() as u32);
+        self.points.clear();
+        if self.scratch.is_empty() {
+            self.finish();
             return;
         }
         let mut order = std::mem::take(&mut self.order);
-        self.build_node(&mut order, rng);
+        self.build_node(&mut order, 0);
+        // Put the points in leaf order.
+        self.points.extend(order.iter().map(|&i| self.scratch[i as usize]));
         self.order = order;
+        self.finish();
     }
 
     /// A tree of one gather point (lightcuts).
     pub fn single(&mut self, point: &GatherPoint) {
         self.nodes.clear();
         self.points.clear();
-        if !point.reflects() {
-            return;
+        if point.reflects() {
+            self.points.push(*point);
+            self.nodes.push(leaf(point, 0));
         }
-        self.points.push(*point);
-        self.nodes.push(leaf(point, 0));
+        self.finish();
     }
 
-    fn build_node(&mut self, idx: &mut [u32], rng: &mut Rng) -> u32 {
+    fn finish(&mut self) {
+        self.cum.clear();
+        self.cum.push(0.0);
+        let mut acc = 0.0;
+        for p in &self.points {
+            acc += p.strength;
+            self.cum.push(acc);
+        }
+    }
+
+    /// A member of node `n` drawn with probability proportional to strength.
+    #[inline]
+    pub fn sample_member(&self, n: &GatherNode, rng: &mut Rng) -> u32 {
+        if n.count == 1 {
+            return n.first;
+        }
+        let (a, b) = (n.first as usize, (n.first + n.count) as usize);
+        let u = self.cum[a] + rng.next_f32() * (self.cum[b] - self.cum[a]);
+        let k = self.cum[a + 1..b].partition_point(|&c| c <= u);
+        (a + k).min(b - 1) as u32
+    }
+
+    fn build_node(&mut self, idx: &mut [u32], first: u32) -> u32 {
         let me = self.nodes.len() as u32;
         if idx.len() == 1 {
-            let p = self.points[idx[0] as usize];
-            self.nodes.push(leaf(&p, idx[0]));
+            let p = self.scratch[idx[0] as usize];
+            self.nodes.push(leaf(&p, first));
             return me;
         }
         // Split at the median of the widest axis in (position, c·normal) space.
         let mut lo = [f32::INFINITY; 6];
         let mut hi = [f32::NEG_INFINITY; 6];
         for &i in idx.iter() {
-            let p = &self.points[i as usize];
+            let p = &self.scratch[i as usize];
             for (k, v) in p.position.to_array().into_iter().chain(p.ns.to_array()).enumerate() {
                 lo[k] = lo[k].min(v);
                 hi[k] = hi[k].max(v);
@@ -95,25 +135,31 @@ impl GatherTree {
         let axis = (0..6).max_by(|&a, &b| ext(a).total_cmp(&ext(b))).unwrap_or(0);
         let key = |p: &GatherPoint| if axis < 3 { p.position[axis] } else { p.ns[axis - 3] };
         let mid = idx.len() / 2;
-        let points = &self.points;
+        let points = &self.scratch;
         idx.select_nth_unstable_by(mid, |&a, &b| key(&points[a as usize]).total_cmp(&key(&points[b as usize])));
-        self.nodes.push(leaf(&self.points[idx[0] as usize], idx[0])); // placeholder, overwritten below
+        // Reserve this node's slot; it is filled in once the children exist.
+        self.nodes.push(leaf(&self.scratch[idx[0] as usize], first));
         let (l, r) = idx.split_at_mut(mid);
-        let left = self.build_node(l, rng);
-        let right = self.build_node(r, rng);
+        let left = self.build_node(l, first);
+        let right = self.build_node(r, first + mid as u32);
         let (a, b) = (self.nodes[left as usize], self.nodes[right as usize]);
-        let total = a.strength + b.strength;
-        let rep = if rng.next_f32() * total < a.strength { a.rep } else { b.rep };
-        self.nodes[me as usize] = GatherNode { bound: a.bound.union(&b.bound), strength: total, rep, right };
+        self.nodes[me as usize] = GatherNode {
+            bound: a.bound.union(&b.bound),
+            strength: a.strength + b.strength,
+            first,
+            count: a.count + b.count,
+            right,
+        };
         me
     }
 }
 
-fn leaf(p: &GatherPoint, index: u32) -> GatherNode {
+fn leaf(p: &GatherPoint, first: u32) -> GatherNode {
     GatherNode {
         bound: GatherBound::point(p.position, p.ns, p.refl, &p.bsdf),
         strength: p.strength,
-        rep: index,
+        first,
+        count: 1,
         right: u32::MAX,
     }
 }

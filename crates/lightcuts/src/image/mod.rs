@@ -21,11 +21,9 @@
 //!
 //! ```no_run
 //! use lightcuts::image::{write_image, Image};
-//! use lightcuts::math::Vec3;
 //! let image = Image::new(4, 2);
 //! let cut_size = vec![1.0f32; 8];
 //! write_image("out.exr".as_ref(), &image, 0.0, &[("cut_size", &cut_size)]).unwrap();
-//! # let _ = Vec3::ZERO;
 //! ```
 
 mod diagnostics;
@@ -139,7 +137,19 @@ fn temp_file_for(path: &Path) -> Result<tempfile::NamedTempFile> {
         use std::os::unix::fs::PermissionsExt;
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    builder.tempfile_in(parent_dir(path)).map_err(|e| Error::io(path, e))
+    builder
+        .tempfile_in(parent_dir(path))
+        .map_err(|e| Error::io(path, without_temp_path(e)))
+}
+
+/// tempfile's errors end in ` at path "<random temporary name>"`; the user
+/// needs only the operating system's reason (the caller names the real file).
+fn without_temp_path(e: std::io::Error) -> std::io::Error {
+    let text = e.to_string();
+    match text.rfind(" at path ") {
+        Some(i) => std::io::Error::new(e.kind(), text[..i].to_string()),
+        None => e,
+    }
 }
 
 /// Write a file atomically: `fill` writes the whole contents into a temporary
@@ -229,6 +239,7 @@ mod tests {
             let path = missing.join(name);
             let err = write_image(&path, &Image::new(2, 2), 0.0, &[]).unwrap_err().to_string();
             assert!(err.contains(name), "{err}");
+            assert!(!err.contains(".lightcuts-"), "temporary name in `{err}`");
             assert!(check_writable(&path).is_err());
         }
         assert!(names_in(dir.path()).is_empty());

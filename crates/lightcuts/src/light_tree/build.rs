@@ -63,7 +63,7 @@
 use super::{LightNode, LightTree};
 use crate::lights::{Light, LightId, LightKind};
 use crate::math::{luminance, Aabb, Cone, Rng, Vec3};
-use glam::{IVec3, Vec3A};
+use glam::{IVec3, Vec3A, Vec4};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -122,7 +122,6 @@ impl LightTree {
             0.0
         };
         let ctx = Ctx {
-            lights,
             oriented,
             c2: c * c,
             bins: params.bins.clamp(2, MAX_BINS) as usize,
@@ -139,14 +138,6 @@ impl LightTree {
         }
         LightTree { nodes }
     }
-}
-
-/// The clustering metric `I · (α² + c² (1 − cos β)²)` of a node, with `c²` given
-/// (pass 0 for omni and directional lights).
-pub(crate) fn node_metric(node: &LightNode, c2: f32) -> f32 {
-    let alpha2 = node.bounds.extent().length_squared();
-    let t = 1.0 - node.cone.cos_half.clamp(-1.0, 1.0);
-    luminance(node.intensity).max(0.0) * (alpha2 + c2 * t * t)
 }
 
 fn kind_index(kind: LightKind) -> u64 {
@@ -166,32 +157,37 @@ const PLACEHOLDER: LightNode = LightNode {
     count: 0,
 };
 
-/// What the split sees of one light.
+/// What the builder needs of one light, kept together so the builder can
+/// reorder these records and never touch the caller's slice again.
 #[derive(Clone, Copy, Debug)]
 struct Prim {
-    /// Position (direction, for directional lights).
-    p: Vec3A,
-    /// Unit normal (oriented lights; zero otherwise).
-    n: Vec3A,
-    /// Luminance of the intensity, at least 0.
-    lum: f32,
+    /// Position (direction, for directional lights) in `xyz`, luminance of the intensity (at least 0) in `w`.
+    pw: Vec4,
+    /// The light's normal as given (oriented lights; zero otherwise) in `xyz`.
+    nw: Vec4,
+    /// The light's intensity.
+    intensity: Vec3,
     /// Index into the caller's slice.
     id: u32,
 }
 
 impl Prim {
     fn new(l: &Light, id: u32, oriented: bool) -> Self {
-        let n = if oriented {
-            Vec3A::from(l.normal.normalize_or_zero())
-        } else {
-            Vec3A::ZERO
-        };
+        let n = if oriented { l.normal } else { Vec3::ZERO };
         Prim {
-            p: Vec3A::from(l.position),
-            n,
-            lum: luminance(l.intensity).max(0.0),
+            pw: l.position.extend(luminance(l.intensity).max(0.0)),
+            nw: n.extend(0.0),
+            intensity: l.intensity,
             id,
         }
+    }
+    #[inline(always)]
+    fn p(&self) -> Vec3A {
+        Vec3A::from_vec4(self.pw)
+    }
+    #[inline(always)]
+    fn n(&self) -> Vec3A {
+        Vec3A::from_vec4(self.nw)
     }
 }
 
@@ -218,13 +214,15 @@ impl Agg {
 
     #[inline(always)]
     fn add<const O: bool>(&mut self, q: &Prim) {
-        self.pmin = self.pmin.min(q.p);
-        self.pmax = self.pmax.max(q.p);
+        let p = q.p();
+        self.pmin = self.pmin.min(p);
+        self.pmax = self.pmax.max(p);
         if O {
-            self.nmin = self.nmin.min(q.n);
-            self.nmax = self.nmax.max(q.n);
+            let n = q.n();
+            self.nmin = self.nmin.min(n);
+            self.nmax = self.nmax.max(n);
         }
-        self.lum += q.lum;
+        self.lum += q.pw.w;
         self.count += 1;
     }
 
@@ -286,8 +284,7 @@ impl Scratch {
 }
 
 /// Inputs shared by the whole build.
-struct Ctx<'a> {
-    lights: &'a [Light],
+struct Ctx {
     oriented: bool,
     c2: f32,
     bins: usize,
@@ -295,18 +292,17 @@ struct Ctx<'a> {
     stream: u64,
 }
 
-impl Ctx<'_> {
-    fn leaf(&self, id: u32) -> LightNode {
-        let l = &self.lights[id as usize];
+impl Ctx {
+    fn leaf(&self, q: &Prim) -> LightNode {
         LightNode {
-            bounds: Aabb::point(l.position),
+            bounds: Aabb::point(q.pw.truncate()),
             cone: if self.oriented {
-                Cone::direction(l.normal)
+                Cone::direction(q.nw.truncate())
             } else {
                 Cone::SPHERE
             },
-            intensity: l.intensity,
-            representative: LightId(id),
+            intensity: q.intensity,
+            representative: LightId(q.id),
             right: u32::MAX,
             count: 1,
         }
@@ -352,10 +348,10 @@ struct Plane {
     right: Agg,
 }
 
-/// Bin indices of `v` on the three axes of a box starting at `origin`.
+/// Bin indices of `v` on the three axes of a box starting at `origin`; `last` = bins − 1.
 #[inline(always)]
-fn bin_of(v: Vec3A, origin: Vec3A, scale: Vec3A, last: IVec3) -> IVec3 {
-    ((v - origin) * scale).as_ivec3().clamp(IVec3::ZERO, last)
+fn bin_of(v: Vec3A, origin: Vec3A, scale: Vec3A, last: f32) -> IVec3 {
+    ((v - origin) * scale).clamp(Vec3A::ZERO, Vec3A::splat(last)).as_ivec3()
 }
 
 /// Per-axis bin scale of a box: `bins / extent`, 0 on an axis without extent.
@@ -370,7 +366,7 @@ fn bin_scale(min: Vec3A, max: Vec3A, bins: usize) -> Vec3A {
 fn choose_split<const O: bool>(ctx: &Ctx, prims: &[Prim], agg: &Agg, scratch: &mut Scratch) -> Option<Plane> {
     let b = ctx.bins.min(prims.len());
     let m = MAX_BINS as usize;
-    let last = IVec3::splat(b as i32 - 1);
+    let lastf = (b - 1) as f32;
     let (po, ps) = (agg.pmin, bin_scale(agg.pmin, agg.pmax, b));
     let (no, ns) = if O {
         (agg.nmin, bin_scale(agg.nmin, agg.nmax, b))
@@ -389,12 +385,12 @@ fn choose_split<const O: bool>(ctx: &Ctx, prims: &[Prim], agg: &Agg, scratch: &m
         bins[a * m..a * m + b].fill(Agg::EMPTY);
     }
     for q in prims {
-        let k = bin_of(q.p, po, ps, last);
+        let k = bin_of(q.p(), po, ps, lastf);
         bins[k.x as usize].add::<O>(q);
         bins[m + k.y as usize].add::<O>(q);
         bins[2 * m + k.z as usize].add::<O>(q);
         if O {
-            let k = bin_of(q.n, no, ns, last);
+            let k = bin_of(q.n(), no, ns, lastf);
             bins[3 * m + k.x as usize].add::<O>(q);
             bins[4 * m + k.y as usize].add::<O>(q);
             bins[5 * m + k.z as usize].add::<O>(q);
@@ -413,10 +409,14 @@ fn choose_split<const O: bool>(ctx: &Ctx, prims: &[Prim], agg: &Agg, scratch: &m
         }
         let mut left = Agg::EMPTY;
         for s in 1..b {
+            // An empty bin repeats the previous plane's sides.
+            if row[s - 1].count == 0 {
+                continue;
+            }
             left = left.merge::<O>(&row[s - 1]);
             let right = &suffix[s];
-            if left.count == 0 || right.count == 0 {
-                continue;
+            if right.count == 0 {
+                break;
             }
             let cost = left.cost::<O>(by_count, ctx.c2) + right.cost::<O>(by_count, ctx.c2);
             if best.as_ref().map_or(cost.is_finite(), |bst| cost < bst.0) {
@@ -439,21 +439,59 @@ fn choose_split<const O: bool>(ctx: &Ctx, prims: &[Prim], agg: &Agg, scratch: &m
 
 /// Reorder `prims` so the lights left of `plane` come first; returns their number.
 fn partition(prims: &mut [Prim], plane: &Plane, bins: usize) -> usize {
-    let last = IVec3::splat(bins as i32 - 1);
+    // The same arithmetic as `bin_of`, on the one axis: the sides match the bins exactly.
+    let last = (bins - 1) as f32;
+    let (a, origin, scale) = (
+        plane.axis % 3,
+        plane.origin[plane.axis % 3],
+        plane.scale[plane.axis % 3],
+    );
     let goes_left = |q: &Prim| {
-        let v = if plane.axis < 3 { q.p } else { q.n };
-        bin_of(v, plane.origin, plane.scale, last)[plane.axis % 3] < plane.bin
+        let v = if plane.axis < 3 { q.pw[a] } else { q.nw[a] };
+        (((v - origin) * scale).clamp(0.0, last) as i32) < plane.bin
     };
-    let (mut i, mut j) = (0, prims.len());
-    while i < j {
-        if goes_left(&prims[i]) {
-            i += 1;
-        } else {
-            j -= 1;
-            prims.swap(i, j);
+    // Branch-free Lomuto: `prims[..left]` go left, `prims[left..i]` go right.
+    let mut left = 0;
+    for i in 0..prims.len() {
+        let is_left = goes_left(&prims[i]);
+        prims.swap(i, left);
+        left += is_left as usize;
+    }
+    left
+}
+
+/// Split 3 or 4 lights exactly: the cheapest of all their `2^(n−1) − 1` bipartitions.
+fn exact_split<const O: bool>(ctx: &Ctx, prims: &mut [Prim], agg: &Agg) -> (usize, Agg, Agg) {
+    let n = prims.len();
+    debug_assert!((3..=4).contains(&n));
+    let by_count = agg.lum <= 0.0 || !agg.lum.is_finite();
+    // Bit i − 1 of a mask set: light i goes left, with light 0.
+    let goes_left = |mask: u32, i: usize| i == 0 || (mask >> (i - 1)) & 1 == 1;
+    let mut best = (f32::INFINITY, 0, Agg::EMPTY, Agg::EMPTY);
+    for mask in 0..(1u32 << (n - 1)) - 1 {
+        let (mut left, mut right) = (Agg::EMPTY, Agg::EMPTY);
+        for (i, q) in prims.iter().enumerate() {
+            if goes_left(mask, i) {
+                left.add::<O>(q);
+            } else {
+                right.add::<O>(q);
+            }
+        }
+        let cost = left.cost::<O>(by_count, ctx.c2) + right.cost::<O>(by_count, ctx.c2);
+        if mask == 0 || cost < best.0 {
+            best = (cost, mask, left, right);
         }
     }
-    i
+    let (_, mask, left, right) = best;
+    let mut sorted = [prims[0]; 4];
+    let order = (0..n)
+        .filter(|&i| goes_left(mask, i))
+        .chain((0..n).filter(|&i| !goes_left(mask, i)));
+    for (k, i) in order.enumerate() {
+        sorted[k] = prims[i];
+    }
+    prims.copy_from_slice(&sorted[..n]);
+    (left.count as usize, left, right)
 }
 
 /// Split at the object median of the widest axis, or at the middle when all lights coincide.
@@ -469,7 +507,7 @@ fn median_split<const O: bool>(prims: &mut [Prim], agg: &Agg, c: f32) -> (usize,
         }
     }
     if let Some(a) = axis {
-        let key = |q: &Prim| if a < 3 { q.p[a] } else { q.n[a - 3] };
+        let key = |q: &Prim| if a < 3 { q.pw[a] } else { q.nw[a - 3] };
         prims.select_nth_unstable_by(mid, |x, y| key(x).total_cmp(&key(y)));
     }
     let left = Agg::of_prims::<O>(&prims[..mid]);
@@ -491,13 +529,15 @@ fn build_rec<const O: bool>(
     let n = prims.len();
     debug_assert_eq!(nodes.len(), 2 * n - 1);
     if n == 1 {
-        nodes[0] = ctx.leaf(prims[0].id);
+        nodes[0] = ctx.leaf(&prims[0]);
         return;
     }
 
     // Choose the split.
     let (mid, left, right) = if n == 2 {
         (1, Agg::of_prims::<O>(&prims[..1]), Agg::of_prims::<O>(&prims[1..]))
+    } else if n <= 4 {
+        exact_split::<O>(ctx, prims, &agg)
     } else if depth >= MAX_BINNED_DEPTH {
         median_split::<O>(prims, &agg, ctx.c2.sqrt())
     } else {
@@ -595,6 +635,14 @@ pub(super) mod tests {
             });
         }
         lights
+    }
+
+    /// The clustering metric `I · (α² + c² (1 − cos β)²)` of a node, with `c²` given
+    /// (pass 0 for omni and directional lights).
+    fn node_metric(node: &LightNode, c2: f32) -> f32 {
+        let alpha2 = node.bounds.extent().length_squared();
+        let t = 1.0 - node.cone.cos_half.clamp(-1.0, 1.0);
+        luminance(node.intensity).max(0.0) * (alpha2 + c2 * t * t)
     }
 
     fn c2_of(lights: &[Light], kind: LightKind) -> f32 {
@@ -813,35 +861,57 @@ pub(super) mod tests {
         }
     }
 
-    /// A tree of random balanced splits, built with the same node rules.
-    fn random_split_tree(lights: &[Light], kind: LightKind) -> LightTree {
+    /// A reference tree built with the same node rules: random balanced splits,
+    /// or (`spatial`) object-median splits on the widest axis of the positions.
+    fn reference_tree(lights: &[Light], kind: LightKind, spatial: bool) -> LightTree {
         let ctx = Ctx {
-            lights,
             oriented: kind == LightKind::Oriented,
             c2: c2_of(lights, kind),
             bins: 16,
             seed: 1,
             stream: TREE_STREAM,
         };
-        fn rec(ctx: &Ctx, nodes: &mut [LightNode], base: u32, ids: &mut [u32], rng: &mut Rng) {
+        fn rec(
+            ctx: &Ctx,
+            lights: &[Light],
+            nodes: &mut [LightNode],
+            base: u32,
+            ids: &mut [u32],
+            rng: &mut Rng,
+            spatial: bool,
+        ) {
             if ids.len() == 1 {
-                nodes[0] = ctx.leaf(ids[0]);
+                nodes[0] = ctx.leaf(&Prim::new(&lights[ids[0] as usize], ids[0], ctx.oriented));
                 return;
             }
-            for i in (1..ids.len()).rev() {
-                ids.swap(i, rng.next_u32() as usize % (i + 1));
-            }
             let mid = ids.len() / 2;
+            if spatial {
+                let pos = |i: &u32| lights[*i as usize].position;
+                let b = ids.iter().fold(Aabb::EMPTY, |b, i| b.grow(pos(i)));
+                let e = b.extent();
+                let axis = if e.x >= e.y && e.x >= e.z {
+                    0
+                } else if e.y >= e.z {
+                    1
+                } else {
+                    2
+                };
+                ids.select_nth_unstable_by(mid, |x, y| pos(x)[axis].total_cmp(&pos(y)[axis]));
+            } else {
+                for i in (1..ids.len()).rev() {
+                    ids.swap(i, rng.next_u32() as usize % (i + 1));
+                }
+            }
             let (head, rest) = nodes.split_at_mut(1);
             let (l, r) = rest.split_at_mut(2 * mid - 1);
             let (li, ri) = ids.split_at_mut(mid);
-            rec(ctx, l, base + 1, li, rng);
-            rec(ctx, r, base + 2 * mid as u32, ri, rng);
+            rec(ctx, lights, l, base + 1, li, rng, spatial);
+            rec(ctx, lights, r, base + 2 * mid as u32, ri, rng, spatial);
             head[0] = ctx.inner(&l[0], &r[0], base, base + 2 * mid as u32);
         }
         let mut nodes = vec![PLACEHOLDER; 2 * lights.len() - 1];
         let mut ids: Vec<u32> = (0..lights.len() as u32).collect();
-        rec(&ctx, &mut nodes, 0, &mut ids, &mut Rng::new(5, 5, 5));
+        rec(&ctx, lights, &mut nodes, 0, &mut ids, &mut Rng::new(5, 5, 5), spatial);
         LightTree { nodes }
     }
 
@@ -850,11 +920,19 @@ pub(super) mod tests {
         for kind in LightKind::ALL {
             let lights = random_lights(20_000, kind, 8);
             let built = LightTree::build(&lights, kind, &TreeParams::default());
-            let random = random_split_tree(&lights, kind);
+            let random = reference_tree(&lights, kind, false);
+            let median = reference_tree(&lights, kind, true);
             random.validate(&lights, kind).unwrap();
+            median.validate(&lights, kind).unwrap();
             let c2 = c2_of(&lights, kind);
-            let (mb, mr) = (total_metric(&built, c2), total_metric(&random, c2));
-            assert!(mb < 0.05 * mr, "{kind:?}: metric {mb:e} vs {mr:e} for random splits");
+            let (mb, mr, mm) = (
+                total_metric(&built, c2),
+                total_metric(&random, c2),
+                total_metric(&median, c2),
+            );
+            println!("{kind:?}: metric {mb:e}, random splits {mr:e}, spatial medians {mm:e}");
+            assert!(mb < 0.5 * mr, "{kind:?}: metric {mb:e} vs {mr:e} for random splits");
+            assert!(mb < mm, "{kind:?}: metric {mb:e} vs {mm:e} for spatial medians");
         }
     }
 

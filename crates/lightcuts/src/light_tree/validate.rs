@@ -175,3 +175,117 @@ fn cone_contains(outer: &Cone, inner: &Cone) -> bool {
 fn angle(a: Vec3, b: Vec3) -> f32 {
     a.cross(b).length().atan2(a.dot(b))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::build::tests::random_lights;
+    use super::*;
+    use crate::light_tree::TreeParams;
+    use crate::lights::LightId;
+
+    fn tree(kind: LightKind) -> (Vec<Light>, LightTree) {
+        let lights = random_lights(500, kind, 99);
+        let tree = LightTree::build(&lights, kind, &TreeParams::default());
+        tree.validate(&lights, kind).unwrap();
+        (lights, tree)
+    }
+
+    /// Apply `corrupt` to a fresh valid tree and expect `validate` to name the problem.
+    fn rejects(kind: LightKind, what: &str, corrupt: impl Fn(&mut LightTree)) {
+        let (lights, mut t) = tree(kind);
+        corrupt(&mut t);
+        match t.validate(&lights, kind) {
+            Ok(()) => panic!("{what}: not detected"),
+            Err(e) => println!("{what}: {e}"),
+        }
+    }
+
+    fn first_inner_below_root(t: &LightTree) -> usize {
+        (1..t.nodes.len()).find(|&i| !t.nodes[i].is_leaf()).unwrap()
+    }
+
+    fn first_leaf(t: &LightTree) -> usize {
+        t.nodes.iter().position(|n| n.is_leaf()).unwrap()
+    }
+
+    #[test]
+    fn validate_rejects_broken_trees() {
+        for kind in LightKind::ALL {
+            rejects(kind, "missing node", |t| {
+                t.nodes.pop();
+            });
+            rejects(kind, "leaf intensity", |t| {
+                let i = first_leaf(t);
+                t.nodes[i].intensity += Vec3::splat(0.5);
+            });
+            rejects(kind, "leaf box", |t| {
+                let i = first_leaf(t);
+                t.nodes[i].bounds.max += Vec3::X;
+            });
+            rejects(kind, "inner intensity", |t| {
+                let i = first_inner_below_root(t);
+                t.nodes[i].intensity *= 1.01;
+            });
+            rejects(kind, "inner box", |t| {
+                let i = first_inner_below_root(t);
+                let b = &mut t.nodes[i].bounds;
+                b.max = b.min + 0.9 * (b.max - b.min);
+            });
+            rejects(kind, "count", |t| t.nodes[0].count += 1);
+            rejects(kind, "right pointer", |t| t.nodes[0].right += 1);
+            rejects(kind, "representative outside its subtree", |t| {
+                let right = t.nodes[0].right as usize;
+                t.nodes[1].representative = t.nodes[right].representative;
+            });
+            rejects(kind, "light in two leaves", |t| {
+                let leaves: Vec<usize> = (0..t.nodes.len()).filter(|&i| t.nodes[i].is_leaf()).collect();
+                let rep = t.nodes[leaves[0]].representative;
+                t.nodes[leaves[1]].representative = rep;
+            });
+            rejects(kind, "light out of range", |t| {
+                let i = first_leaf(t);
+                t.nodes[i].representative = LightId(10_000);
+            });
+        }
+        rejects(LightKind::Oriented, "leaf cone", |t| {
+            let i = first_leaf(t);
+            t.nodes[i].cone.axis = -t.nodes[i].cone.axis;
+        });
+        rejects(LightKind::Oriented, "inner cone", |t| {
+            let i = first_inner_below_root(t);
+            t.nodes[i].cone.cos_half = 1.0;
+        });
+        rejects(LightKind::Omni, "omni cone", |t| {
+            let i = first_leaf(t);
+            t.nodes[i].cone = Cone::direction(Vec3::Z);
+        });
+    }
+
+    #[test]
+    fn validate_accepts_empty_and_rejects_nodes_without_lights() {
+        assert!(LightTree::default().validate(&[], LightKind::Omni).is_ok());
+        let (_, t) = tree(LightKind::Omni);
+        assert!(t.validate(&[], LightKind::Omni).is_err());
+    }
+
+    #[test]
+    fn cone_containment() {
+        let z = Cone {
+            axis: Vec3::Z,
+            cos_half: 0.5f32.cos(),
+        };
+        let tilted = Cone {
+            axis: Vec3::new(0.3f32.sin(), 0.0, 0.3f32.cos()),
+            cos_half: 0.19f32.cos(),
+        };
+        assert!(cone_contains(&z, &tilted));
+        assert!(!cone_contains(&tilted, &z));
+        assert!(cone_contains(&Cone::SPHERE, &z));
+        assert!(!cone_contains(&z, &Cone::SPHERE));
+        let too_wide = Cone {
+            cos_half: 0.21f32.cos(),
+            ..tilted
+        };
+        assert!(!cone_contains(&z, &too_wide));
+    }
+}

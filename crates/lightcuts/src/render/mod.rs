@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Random-number stream of gather-tree representatives.
+/// Random-number stream of the pairs' gather representatives.
 const STREAM_GATHER_TREE: u64 = 4;
 
 /// How pixels are shaded.
@@ -183,15 +183,17 @@ pub fn render(
         .map_init(Scratch::default, |s, y| {
             let row = (0..w)
                 .map(|x| {
+                    let pixel = y as u64 * w as u64 + x as u64;
                     points_for_pixel(scene, accel, x, y, w, h, params.spp, params.seed, &mut s.points);
                     let emitted: Vec3 = s.points.iter().map(|p| p.emitted * p.strength).sum();
                     let mut r = match params.method {
                         Method::Brute => brute::shade_pixel(&ctx, &s.points),
                         Method::Lightcuts => {
                             let mut acc = PixelResult::default();
+                            let mut rng = Rng::new(params.seed, STREAM_GATHER_TREE, pixel);
                             for p in &s.points {
                                 s.tree.single(p);
-                                let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut);
+                                let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng);
                                 acc.radiance += c.radiance;
                                 acc.unclamped += c.radiance_unclamped;
                                 acc.cut += c.cut_size;
@@ -201,10 +203,9 @@ pub fn render(
                             acc
                         }
                         Method::Mdlc => {
-                            let pixel = y as u64 * w as u64 + x as u64;
                             let mut rng = Rng::new(params.seed, STREAM_GATHER_TREE, pixel);
-                            s.tree.build(&s.points, &mut rng);
-                            let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut);
+                            s.tree.build(&s.points);
+                            let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng);
                             PixelResult {
                                 radiance: c.radiance,
                                 unclamped: c.radiance_unclamped,

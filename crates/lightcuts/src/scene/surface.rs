@@ -39,7 +39,12 @@ impl SurfacePoint {
             ns = -ns;
         }
         let uv = mesh.uvs[i0] * b0 + mesh.uvs[i1] * b1 + mesh.uvs[i2] * b2;
-        SurfacePoint { position: origin + dir * hit.t, ng, ns, uv, material: mesh.material[t].0 }
+        // Interpolate the position from the vertices rather than origin + t·dir:
+        // it stays on the triangle's plane to within a few ULPs of the vertex
+        // coordinates, which is what the ray-origin offset assumes.
+        let _ = (origin, dir);
+        let position = mesh.positions[i0] * b0 + mesh.positions[i1] * b1 + mesh.positions[i2] * b2;
+        SurfacePoint { position, ng, ns, uv, material: mesh.material[t].0 }
     }
 
     /// The BSDF at this point (diffuse texture looked up).

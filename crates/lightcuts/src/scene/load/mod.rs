@@ -1,8 +1,573 @@
-//! Scene loading (placeholder: being written).
-use super::Scene;
-use crate::error::Result;
+//! Scene files: the TOML scene format, which names OBJ+MTL and PLY meshes,
+//! explicit lights, the camera, the film and render defaults.
+//!
+//! [`load`] reads a `.toml` file (any other extension is an error) and returns
+//! a [`Scene`] whose triangles are all in one world-space mesh. The format
+//! (version 1) is below and in `docs/scene-format.md`; every table rejects
+//! keys it does not know, naming the key and its line.
+//!
+//! ```toml
+//! [camera]
+//! position = [278, 273, -800]
+//! look_at = [278, 273, 0]
+//! fov_y = 39.3076
+//!
+//! [film]
+//! width = 512
+//! height = 512
+//!
+//! [[mesh]]
+//! file = "cornell-box.obj"
+//!
+//! [[mesh]]
+//! file = "bunny.ply"
+//! transform = { scale = 100, rotate = { axis = [0, 1, 0], degrees = 30 }, translate = [180, 0, 170] }
+//! material = { kd = [0.8, 0.8, 0.8] }
+//!
+//! [[light]]
+//! type = "point"
+//! position = [278, 500, 279]
+//! intensity = [1e5, 1e5, 1e5]
+//! ```
+//!
+//! | key | meaning | default |
+//! |---|---|---|
+//! | `version` | format version (only `1`) | `1` |
+//! | `[camera]` `position`, `look_at` | eye and target point, scene units | required |
+//! | `[camera]` `up` | up vector | `[0, 1, 0]` |
+//! | `[camera]` `fov_y` | vertical field of view, degrees, in (0, 180) | required |
+//! | `[camera]` `aperture_radius` | thin-lens radius, scene units (0 = pinhole) | `0` |
+//! | `[camera]` `focus_distance` | distance of the plane in focus (> 0) | distance to `look_at` |
+//! | `[film]` `width`, `height` | image size in pixels, positive integers | `512`, `512` (when `[film]` is absent) |
+//! | `[[mesh]]` `file` | OBJ (with its MTL files) or PLY, relative to the scene file | required |
+//! | `[[mesh]]` `transform` | `translate = [x,y,z]`, `rotate = { axis = [..], degrees = .. }`, `scale` (number or `[x,y,z]`), or `matrix` (16 numbers, row-major 4×4, last row `0 0 0 1`); applied scale, then rotate, then translate | identity |
+//! | `[[mesh]]` `material` | overrides the material of all the mesh's triangles: `kd`, `ks`, `ns`, `ke` (number or `[r,g,b]`), `two_sided` | the file's (PLY: diffuse 0.5 grey) |
+//! | `[[light]]` `type` | `"point"`, `"spot"` or `"directional"` | required |
+//! | point | `position`, `intensity` (W/sr, number or RGB) | required |
+//! | spot | `position`, `look_at` or `direction`, `intensity` (on the axis, W/sr), `cone_angle` (outer half-angle, degrees, in (0, 180]), `falloff_start` (inner half-angle, degrees) | `falloff_start` = `cone_angle` |
+//! | directional | `direction` (the way the light travels), `irradiance` (W/m², number or RGB) | required |
+//! | `[[light]]` `scale` | multiplies `intensity` / `irradiance` | `1` |
+//! | `[render]` | `method`, `spp`, `indirect`, `error`, `max_cut`, `seed` ([`RenderDefaults`]) | unset |
+//!
+//! Normals are transformed with the inverse transpose of the transform; a
+//! transform with negative determinant (a mirror) reverses each triangle's
+//! winding so that fronts stay fronts. After loading, degenerate triangles
+//! (zero area or non-finite normal) are skipped and counted in
+//! [`Scene::skipped_degenerate`]; a NaN or infinite vertex is an error naming
+//! the file and vertex; a scene with no light at all (no `[[light]]` and no
+//! emissive triangle) is [`Error::InvalidScene`]. Problems recovered from
+//! (missing textures or MTL files) are listed in [`Scene::warnings`].
+//! `[render] method` is not checked here: the front end parses it.
+
+mod obj;
+mod ply;
+mod scene_file;
+mod texture;
+
+use self::scene_file::{line_of, toml_error, LightDesc, MaterialDesc, SceneFile, TransformDesc};
+use super::{Camera, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, Texture, TextureId, TriangleMesh};
+use crate::error::{Error, Result};
+use crate::math::{Vec2, Vec3};
+use glam::{Mat3, Mat4, Quat};
 use std::path::Path;
-/// Load a scene file.
-pub fn load(_path: &Path) -> Result<Scene> {
-    todo!()
+use toml::Spanned;
+
+/// One mesh file as read, in its own (object) space, before merging.
+#[derive(Debug, Default)]
+pub(crate) struct MeshData {
+    pub positions: Vec<Vec3>,
+    pub normals: Vec<Vec3>,
+    pub uvs: Vec<Vec2>,
+    pub indices: Vec<[u32; 3]>,
+    /// Index into `materials` for each triangle.
+    pub material: Vec<u32>,
+    /// Materials; `diffuse_texture` indexes `textures`.
+    pub materials: Vec<Material>,
+    pub textures: Vec<Texture>,
+    pub warnings: Vec<String>,
+    /// Faces with fewer than 3 vertices dropped while reading.
+    pub skipped_degenerate: usize,
 }
+
+/// Load a scene file. Only the TOML scene format (`.toml`) is supported; OBJ
+/// and PLY meshes are named from a scene file.
+pub fn load(path: &Path) -> Result<Scene> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if ext.as_deref() != Some("toml") {
+        let got = ext.map_or("no extension".to_string(), |e| format!("extension `.{e}`"));
+        return Err(Error::parse(
+            path,
+            None,
+            format!(
+                "unsupported scene file ({got}): scenes are TOML files (.toml, see docs/scene-format.md); \
+                 OBJ and PLY meshes are loaded through a scene file's [[mesh]] table"
+            ),
+        ));
+    }
+    let src = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    load_toml_str(path, &src)
+}
+
+/// Load a scene from TOML text `src`; `path` names it in messages and is the
+/// base of relative mesh paths.
+pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
+    let file: SceneFile = toml::from_str(src).map_err(|e| toml_error(path, src, &e))?;
+    let at = |span: std::ops::Range<usize>| Some(line_of(src, span.start));
+    let err = |span: std::ops::Range<usize>, msg: String| Error::parse(path, at(span), msg);
+
+    // Version and camera.
+    if let Some(v) = &file.version {
+        if *v.get_ref() != 1 {
+            return Err(err(
+                v.span(),
+                format!("unsupported scene format version {} (only 1 exists)", v.get_ref()),
+            ));
+        }
+    }
+    let camera = build_camera(&file, &err)?;
+
+    // Film.
+    let film = match &file.film {
+        None => Film {
+            width: 512,
+            height: 512,
+        },
+        Some(f) => {
+            let dim = |v: &Spanned<i64>, key: &str| -> Result<u32> {
+                u32::try_from(*v.get_ref()).ok().filter(|&x| x > 0).ok_or_else(|| {
+                    err(
+                        v.span(),
+                        format!("[film] `{key}` must be a positive integer, not {}", v.get_ref()),
+                    )
+                })
+            };
+            Film {
+                width: dim(&f.width, "width")?,
+                height: dim(&f.height, "height")?,
+            }
+        }
+    };
+
+    // Render defaults.
+    let render = match file.render {
+        None => RenderDefaults::default(),
+        Some(r) => RenderDefaults {
+            method: r.method,
+            spp: r.spp,
+            indirect: r.indirect,
+            error: r.error,
+            max_cut: r.max_cut,
+            seed: r.seed,
+        },
+    };
+
+    let mut scene = Scene {
+        name: path.display().to_string(),
+        camera,
+        film,
+        mesh: TriangleMesh::default(),
+        materials: Vec::new(),
+        textures: Vec::new(),
+        lights: Vec::new(),
+        render,
+        skipped_degenerate: 0,
+        warnings: Vec::new(),
+    };
+
+    // Meshes.
+    let base = path.parent().unwrap_or(Path::new(""));
+    for m in &file.meshes {
+        let span = m.span();
+        let m = m.get_ref();
+        let file_path = base.join(m.file.get_ref());
+        let kind = file_path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        let mut data = match kind.as_deref() {
+            Some("obj") => obj::load(&file_path, m.material.is_none())?,
+            Some("ply") => {
+                let d = ply::load(&file_path)?;
+                if m.material.is_none() {
+                    scene.warnings.push(format!(
+                        "{}: a PLY file has no material and the [[mesh]] gives none; using diffuse 0.5 grey",
+                        file_path.display()
+                    ));
+                }
+                d
+            }
+            _ => {
+                return Err(err(
+                    m.file.span(),
+                    format!(
+                        "mesh file {}: unsupported format (use .obj or .ply)",
+                        file_path.display()
+                    ),
+                ))
+            }
+        };
+        if let Some(mat) = &m.material {
+            let material = override_material(mat.get_ref(), &file_path)
+                .map_err(|msg| err(mat.span(), format!("[[mesh]] material: {msg}")))?;
+            data.materials = vec![material];
+            data.textures.clear();
+            data.material.iter_mut().for_each(|x| *x = 0);
+        }
+        if let Some(t) = &m.transform {
+            let matrix =
+                transform_matrix(t.get_ref()).map_err(|msg| err(t.span(), format!("[[mesh]] transform: {msg}")))?;
+            apply_transform(&mut data, matrix);
+        }
+        merge(&mut scene, data, &file_path).map_err(|e| match e {
+            Error::Parse { path, line: None, msg } if path == file_path => Error::parse(
+                path,
+                None,
+                format!(
+                    "{msg} (after the transform of the [[mesh]] at line {})",
+                    line_of(src, span.start)
+                ),
+            ),
+            e => e,
+        })?;
+    }
+
+    // Lights.
+    for l in &file.lights {
+        let light = build_light(l.get_ref()).map_err(|msg| err(l.span(), msg))?;
+        scene.lights.push(light);
+    }
+
+    // A scene must be able to show something.
+    if scene.mesh.is_empty() && scene.lights.is_empty() {
+        return Err(Error::InvalidScene {
+            path: path.into(),
+            msg: "the scene has no triangles and no light".into(),
+        });
+    }
+    if !scene.has_light() {
+        return Err(Error::InvalidScene {
+            path: path.into(),
+            msg: "the scene has no light (add a [[light]] or give a material an emission `Ke`/`ke`)".into(),
+        });
+    }
+    Ok(scene)
+}
+
+/// `[camera]` as a [`Camera`], checked.
+fn build_camera(file: &SceneFile, err: &dyn Fn(std::ops::Range<usize>, String) -> Error) -> Result<Camera> {
+    let c = &file.camera;
+    let position = Vec3::from(*c.position.get_ref());
+    let look_at = Vec3::from(*c.look_at.get_ref());
+    let up = c.up.as_ref().map_or(Vec3::Y, |u| Vec3::from(*u.get_ref()));
+    for (v, span, key) in [
+        (position, c.position.span(), "position"),
+        (look_at, c.look_at.span(), "look_at"),
+    ] {
+        if !v.is_finite() {
+            return Err(err(span, format!("[camera] `{key}` must be finite")));
+        }
+    }
+    let forward = look_at - position;
+    if forward.length_squared() == 0.0 {
+        return Err(err(
+            c.look_at.span(),
+            "[camera] `look_at` must differ from `position`".into(),
+        ));
+    }
+    if !up.is_finite() || forward.normalize().cross(up).length() <= 1e-6 * up.length() {
+        let span = c.up.as_ref().map_or(c.look_at.span(), |u| u.span());
+        return Err(err(
+            span,
+            "[camera] `up` must be finite and not parallel to the view direction".into(),
+        ));
+    }
+    let fov = *c.fov_y.get_ref();
+    if !(fov > 0.0 && fov < 180.0) {
+        return Err(err(
+            c.fov_y.span(),
+            format!("[camera] `fov_y` must be in (0, 180) degrees, not {fov}"),
+        ));
+    }
+    let aperture_radius = c.aperture_radius.as_ref().map_or(0.0, |a| *a.get_ref());
+    if let Some(a) = &c.aperture_radius {
+        if !(aperture_radius >= 0.0 && aperture_radius.is_finite()) {
+            return Err(err(
+                a.span(),
+                format!("[camera] `aperture_radius` must be ≥ 0, not {aperture_radius}"),
+            ));
+        }
+    }
+    let focus_distance = match &c.focus_distance {
+        None => None,
+        Some(f) => {
+            let d = *f.get_ref();
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(err(f.span(), format!("[camera] `focus_distance` must be > 0, not {d}")));
+            }
+            Some(d)
+        }
+    };
+    Ok(Camera {
+        position,
+        look_at,
+        up,
+        fov_y_deg: fov,
+        aperture_radius,
+        focus_distance,
+    })
+}
+
+/// A `material` table as a [`Material`]; the error is a message.
+fn override_material(m: &MaterialDesc, file: &Path) -> std::result::Result<Material, String> {
+    let rgb = |v: Option<scene_file::Rgb>, key: &str, default: Vec3| -> std::result::Result<Vec3, String> {
+        let c = v.map_or(default, |v| Vec3::from(v.0));
+        if !c.is_finite() || c.min_element() < 0.0 {
+            return Err(format!("`{key}` must be finite and not negative"));
+        }
+        Ok(c)
+    };
+    let exponent = m.ns.unwrap_or(0.0);
+    if !(exponent >= 0.0 && exponent.is_finite()) {
+        return Err("`ns` must be finite and not negative".into());
+    }
+    let name = file
+        .file_name()
+        .map_or("mesh".into(), |f| f.to_string_lossy().into_owned());
+    Ok(Material {
+        name: format!("{name} (scene override)"),
+        diffuse: rgb(m.kd, "kd", Material::default().diffuse)?,
+        diffuse_texture: None,
+        specular: rgb(m.ks, "ks", Vec3::ZERO)?,
+        exponent,
+        emission: rgb(m.ke, "ke", Vec3::ZERO)?,
+        two_sided: m.two_sided.unwrap_or(false),
+    })
+}
+
+/// The `world_from_object` matrix of a `transform` table: translate · rotate · scale, or `matrix`.
+fn transform_matrix(t: &TransformDesc) -> std::result::Result<Mat4, String> {
+    let m = if let Some(values) = &t.matrix {
+        if t.translate.is_some() || t.rotate.is_some() || t.scale.is_some() {
+            return Err("give either `matrix` or `translate`/`rotate`/`scale`, not both".into());
+        }
+        let arr: [f32; 16] = values
+            .as_slice()
+            .try_into()
+            .map_err(|_| format!("`matrix` needs 16 numbers, not {}", values.len()))?;
+        let m = Mat4::from_cols_array(&arr).transpose();
+        if m.row(3) != glam::Vec4::new(0.0, 0.0, 0.0, 1.0) {
+            return Err("`matrix` must be affine (its last row 0 0 0 1)".into());
+        }
+        m
+    } else {
+        let scale = Vec3::from(t.scale.map_or([1.0; 3], |s| s.0));
+        let rotation = match &t.rotate {
+            None => Quat::IDENTITY,
+            Some(r) => {
+                let axis = Vec3::from(r.axis);
+                if !axis.is_finite() || axis.length_squared() == 0.0 || !r.degrees.is_finite() {
+                    return Err("`rotate` needs a non-zero finite `axis` and finite `degrees`".into());
+                }
+                Quat::from_axis_angle(axis.normalize(), r.degrees.to_radians())
+            }
+        };
+        let translate = Vec3::from(t.translate.unwrap_or([0.0; 3]));
+        Mat4::from_scale_rotation_translation(scale, rotation, translate)
+    };
+    let det = Mat3::from_mat4(m).determinant();
+    if !m.is_finite() || !det.is_finite() || det == 0.0 {
+        return Err(format!(
+            "the transform must be finite and invertible (determinant {det})"
+        ));
+    }
+    Ok(m)
+}
+
+/// Transform positions and normals; a mirror reverses the winding.
+fn apply_transform(data: &mut MeshData, m: Mat4) {
+    let linear = Mat3::from_mat4(m);
+    let normal_matrix = linear.inverse().transpose();
+    for p in &mut data.positions {
+        *p = m.transform_point3(*p);
+    }
+    for n in &mut data.normals {
+        *n = normal_matrix * *n;
+    }
+    if linear.determinant() < 0.0 {
+        for t in &mut data.indices {
+            t.swap(1, 2);
+        }
+    }
+}
+
+/// Append a mesh to the scene: check its vertices, drop degenerate triangles
+/// and unused vertices, remap material and texture indices.
+fn merge(scene: &mut Scene, data: MeshData, file: &Path) -> Result<()> {
+    if let Some(i) = data.positions.iter().position(|p| !p.is_finite()) {
+        return Err(Error::parse(file, None, format!("vertex {i} is NaN or infinite")));
+    }
+    scene.warnings.extend(data.warnings);
+    scene.skipped_degenerate += data.skipped_degenerate;
+    let mat_base = scene.materials.len() as u32;
+    let tex_base = scene.textures.len() as u32;
+    for mut m in data.materials {
+        m.diffuse_texture = m.diffuse_texture.map(|t| TextureId(t.0 + tex_base));
+        scene.materials.push(m);
+    }
+    scene.textures.extend(data.textures);
+
+    let mesh = &mut scene.mesh;
+    let mut remap = vec![u32::MAX; data.positions.len()];
+    for (t, tri) in data.indices.iter().enumerate() {
+        let Some(corners) = tri
+            .iter()
+            .map(|&i| data.positions.get(i as usize).copied())
+            .collect::<Option<Vec<_>>>()
+        else {
+            return Err(Error::parse(
+                file,
+                None,
+                format!("triangle {t} refers to a vertex that does not exist"),
+            ));
+        };
+        let cross = (corners[1] - corners[0]).cross(corners[2] - corners[0]);
+        if !cross.is_finite() || cross.length_squared() == 0.0 || !cross.normalize().is_finite() {
+            scene.skipped_degenerate += 1;
+            continue;
+        }
+        let mut out = [0u32; 3];
+        for (o, &i) in out.iter_mut().zip(tri) {
+            let i = i as usize;
+            if remap[i] == u32::MAX {
+                if mesh.positions.len() >= u32::MAX as usize {
+                    return Err(Error::parse(file, None, "too many vertices (more than 2^32)"));
+                }
+                remap[i] = mesh.positions.len() as u32;
+                mesh.positions.push(data.positions[i]);
+                let n = data.normals.get(i).copied().unwrap_or(Vec3::ZERO).normalize_or_zero();
+                mesh.normals.push(n);
+                let uv = data
+                    .uvs
+                    .get(i)
+                    .copied()
+                    .filter(|uv| uv.is_finite())
+                    .unwrap_or(Vec2::ZERO);
+                mesh.uvs.push(uv);
+            }
+            *o = remap[i];
+        }
+        mesh.indices.push(out);
+        let local = data.material.get(t).copied().unwrap_or(0);
+        mesh.material.push(MaterialId(mat_base + local));
+    }
+    Ok(())
+}
+
+/// A `[[light]]` table as a [`SceneLight`]; the error is a message.
+fn build_light(l: &LightDesc) -> std::result::Result<SceneLight, String> {
+    let kind = l.kind.get_ref().as_str();
+    let present = [
+        ("position", l.position.is_some()),
+        ("look_at", l.look_at.is_some()),
+        ("direction", l.direction.is_some()),
+        ("intensity", l.intensity.is_some()),
+        ("irradiance", l.irradiance.is_some()),
+        ("scale", l.scale.is_some()),
+        ("cone_angle", l.cone_angle.is_some()),
+        ("falloff_start", l.falloff_start.is_some()),
+    ];
+    let allowed: &[&str] = match kind {
+        "point" => &["position", "intensity", "scale"],
+        "spot" => &[
+            "position",
+            "look_at",
+            "direction",
+            "intensity",
+            "scale",
+            "cone_angle",
+            "falloff_start",
+        ],
+        "directional" => &["direction", "irradiance", "scale"],
+        other => {
+            return Err(format!(
+                "unknown light type `{other}` (expected \"point\", \"spot\" or \"directional\")"
+            ))
+        }
+    };
+    if let Some((key, _)) = present.iter().find(|(k, p)| *p && !allowed.contains(k)) {
+        return Err(format!("key `{key}` is not used by a {kind} light"));
+    }
+    let need = |v: Option<[f32; 3]>, key: &str| -> std::result::Result<Vec3, String> {
+        let v = Vec3::from(v.ok_or_else(|| format!("a {kind} light needs `{key}`"))?);
+        if !v.is_finite() {
+            return Err(format!("{kind} light: `{key}` must be finite"));
+        }
+        Ok(v)
+    };
+    let scale = l.scale.unwrap_or(1.0);
+    if !(scale >= 0.0 && scale.is_finite()) {
+        return Err(format!("{kind} light: `scale` must be finite and not negative"));
+    }
+    let power = |v: Option<scene_file::Rgb>, key: &str| -> std::result::Result<Vec3, String> {
+        let v = Vec3::from(v.ok_or_else(|| format!("a {kind} light needs `{key}`"))?.0) * scale;
+        if !v.is_finite() || v.min_element() < 0.0 {
+            return Err(format!("{kind} light: `{key}` must be finite and not negative"));
+        }
+        Ok(v)
+    };
+    let unit = |v: Vec3, key: &str| -> std::result::Result<Vec3, String> {
+        let n = v.normalize_or_zero();
+        if n == Vec3::ZERO {
+            return Err(format!("{kind} light: `{key}` must not be zero"));
+        }
+        Ok(n)
+    };
+    Ok(match kind {
+        "point" => SceneLight::Point {
+            position: need(l.position, "position")?,
+            intensity: power(l.intensity, "intensity")?,
+        },
+        "spot" => {
+            let position = need(l.position, "position")?;
+            let direction = match (l.look_at, l.direction) {
+                (Some(_), Some(_)) => return Err("a spot light takes `look_at` or `direction`, not both".into()),
+                (Some(t), None) => unit(Vec3::from(t) - position, "look_at - position")?,
+                (None, Some(d)) => unit(need(Some(d), "direction")?, "direction")?,
+                (None, None) => return Err("a spot light needs `look_at` or `direction`".into()),
+            };
+            let outer = l.cone_angle.ok_or("a spot light needs `cone_angle`")?;
+            if !(outer > 0.0 && outer <= 180.0) {
+                return Err(format!(
+                    "spot light: `cone_angle` must be in (0, 180] degrees, not {outer}"
+                ));
+            }
+            let inner = l.falloff_start.unwrap_or(outer);
+            if !(inner >= 0.0 && inner <= outer) {
+                return Err(format!(
+                    "spot light: `falloff_start` must be in [0, cone_angle = {outer}], not {inner}"
+                ));
+            }
+            SceneLight::Spot {
+                position,
+                direction,
+                intensity: power(l.intensity, "intensity")?,
+                cos_inner: inner.to_radians().cos(),
+                cos_outer: outer.to_radians().cos(),
+            }
+        }
+        _ => SceneLight::Directional {
+            direction: unit(need(l.direction, "direction")?, "direction")?,
+            irradiance: power(l.irradiance, "irradiance")?,
+        },
+    })
+}
+
+/// Where the shared scenes live, for tests that use them.
+#[cfg(test)]
+fn shared_scenes() -> Option<std::path::PathBuf> {
+    let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/scenes"));
+    p.is_dir().then_some(p)
+}
+
+#[cfg(test)]
+mod tests;

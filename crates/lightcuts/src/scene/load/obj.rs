@@ -103,8 +103,12 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
+    // tobj's index arithmetic overflows (a panic in debug builds) on indices
+    // far out of range, so those are found before it sees them.
+    if let Some((line, msg)) = first_bad_face_index(&text, true) {
+        return Err(Error::parse(path, Some(line), msg));
+    }
     let mut reader = LineReader::new(text.as_bytes());
     let result = tobj::load_obj_buf(&mut reader, &opts, |lib| {
         if !with_materials {
@@ -124,6 +128,12 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
             }
         };
         let text = String::from_utf8_lossy(&bytes);
+        if let Some((line, msg)) = check_mtl_colours(&text) {
+            if st.error.is_none() {
+                st.error = Some(Error::parse(&mtl_path, Some(line), msg));
+            }
+            return Err(tobj::LoadError::MaterialParseError);
+        }
         let mut r = LineReader::new(text.as_bytes());
         match tobj::load_mtl_buf(&mut r) {
             Ok(m) => {
@@ -148,7 +158,10 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
         Err(e) => return Err(obj_error(path, &text, &e, read_line)),
     };
     let materials = materials.unwrap_or_default();
-    let mut data = MeshData { warnings: std::mem::take(&mut st.warnings), ..MeshData::default() };
+    let mut data = MeshData {
+        warnings: std::mem::take(&mut st.warnings),
+        ..MeshData::default()
+    };
 
     // Convert the materials, each with the MTL file it came from.
     let mut lib_of = Vec::with_capacity(materials.len());
@@ -172,10 +185,20 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
         let base = data.positions.len();
         let nv = m.positions.len() / 3;
         for v in 0..nv {
-            data.positions.push(Vec3::new(m.positions[3 * v], m.positions[3 * v + 1], m.positions[3 * v + 2]));
-            let n = m.normals.get(3 * v..3 * v + 3).map_or(Vec3::ZERO, |n| Vec3::new(n[0], n[1], n[2]));
+            data.positions.push(Vec3::new(
+                m.positions[3 * v],
+                m.positions[3 * v + 1],
+                m.positions[3 * v + 2],
+            ));
+            let n = m
+                .normals
+                .get(3 * v..3 * v + 3)
+                .map_or(Vec3::ZERO, |n| Vec3::new(n[0], n[1], n[2]));
             data.normals.push(n);
-            let uv = m.texcoords.get(2 * v..2 * v + 2).map_or(Vec2::ZERO, |t| Vec2::new(t[0], t[1]));
+            let uv = m
+                .texcoords
+                .get(2 * v..2 * v + 2)
+                .map_or(Vec2::ZERO, |t| Vec2::new(t[0], t[1]));
             data.uvs.push(uv);
         }
         let mat = match m.material_id {
@@ -201,7 +224,11 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
         let (line, which) = first_bad_vertex_line(&text).map_or((None, format!("a vertex ({k})")), |(l, n)| {
             (Some(l), format!("vertex {n}"))
         });
-        return Err(Error::parse(path, line, format!("{which} has a coordinate that is NaN or infinite")));
+        return Err(Error::parse(
+            path,
+            line,
+            format!("{which} has a coordinate that is NaN or infinite"),
+        ));
     }
     Ok(data)
 }
@@ -219,7 +246,11 @@ fn convert_material(
         Some(c) => rgb(c),
         None => match m.unknown_param.get("Ke") {
             Some(s) => parse3(s).ok_or_else(|| {
-                Error::parse(mtl, None, format!("material `{}`: malformed `Ke {s}` (needs 3 numbers)", m.name))
+                Error::parse(
+                    mtl,
+                    None,
+                    format!("material `{}`: malformed `Ke {s}` (needs 3 numbers)", m.name),
+                )
             })?,
             None => Vec3::ZERO,
         },
@@ -274,7 +305,11 @@ fn convert_material(
             };
         }
     }
-    let default_kd = if diffuse_texture.is_some() { Vec3::ONE } else { Material::default().diffuse };
+    let default_kd = if diffuse_texture.is_some() {
+        Vec3::ONE
+    } else {
+        Material::default().diffuse
+    };
     let mat = Material {
         name: m.name.clone(),
         diffuse: m.diffuse.map_or(default_kd, rgb),
@@ -289,7 +324,10 @@ fn convert_material(
         return Err(Error::parse(
             mtl,
             None,
-            format!("material `{}`: Kd, Ks, Ns and Ke must be finite and not negative", m.name),
+            format!(
+                "material `{}`: Kd, Ks, Ns and Ke must be finite and not negative",
+                m.name
+            ),
         ));
     }
     Ok(mat)
@@ -297,7 +335,11 @@ fn convert_material(
 
 /// Three whitespace-separated numbers.
 fn parse3(s: &str) -> Option<Vec3> {
-    let v: Vec<f32> = s.split_whitespace().map(str::parse).collect::<std::result::Result<_, _>>().ok()?;
+    let v: Vec<f32> = s
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<std::result::Result<_, _>>()
+        .ok()?;
     (v.len() == 3).then(|| Vec3::new(v[0], v[1], v[2]))
 }
 
@@ -324,7 +366,7 @@ fn obj_error(path: &Path, text: &str, e: &tobj::LoadError, read_line: usize) -> 
     use tobj::LoadError::*;
     match e {
         FaceVertexOutOfBounds | FaceTexCoordOutOfBounds | FaceNormalOutOfBounds | FaceColorOutOfBounds => {
-            match first_bad_face_index(text) {
+            match first_bad_face_index(text, false) {
                 Some((line, msg)) => Error::parse(path, Some(line), msg),
                 None => Error::parse(path, None, describe(e)),
             }
@@ -337,43 +379,68 @@ fn obj_error(path: &Path, text: &str, e: &tobj::LoadError, read_line: usize) -> 
     }
 }
 
-/// The first `f` line with an index out of range, and what is wrong with it.
-/// Positive indices are checked against the file's totals (first pass) and
-/// then against the counts so far (second pass, for files that refer ahead).
-fn first_bad_face_index(text: &str) -> Option<(usize, String)> {
-    const KINDS: [(&str, &str); 3] = [("v", "vertex"), ("vt", "texture coordinate"), ("vn", "normal")];
+/// The first `f` line with an index out of range (or 0), and what is wrong
+/// with it. With `ahead`, positive indices may refer to anything in the file;
+/// without, only to what precedes the face (tobj's rule within a group).
+fn first_bad_face_index(text: &str, ahead: bool) -> Option<(usize, String)> {
+    const KINDS: [(&str, &str, &str); 3] = [
+        ("v", "vertex", "vertices"),
+        ("vt", "texture coordinate", "texture coordinates"),
+        ("vn", "normal", "normals"),
+    ];
+    let kind_of = |line: &str| {
+        KINDS
+            .iter()
+            .position(|(s, _, _)| line.split_whitespace().next() == Some(*s))
+    };
     let mut totals = [0i64; 3];
     for line in text.lines() {
-        if let Some(k) = KINDS.iter().position(|(s, _)| line.split_whitespace().next() == Some(*s)) {
+        if let Some(k) = kind_of(line) {
             totals[k] += 1;
         }
     }
-    for ahead in [true, false] {
-        let mut so_far = [0i64; 3];
-        for (i, line) in text.lines().enumerate() {
-            let mut words = line.split_whitespace();
-            let head = words.next();
-            if let Some(k) = KINDS.iter().position(|(s, _)| head == Some(*s)) {
-                so_far[k] += 1;
-                continue;
+    let mut so_far = [0i64; 3];
+    for (i, line) in text.lines().enumerate() {
+        if let Some(k) = kind_of(line) {
+            so_far[k] += 1;
+            continue;
+        }
+        let mut words = line.split_whitespace();
+        if words.next() != Some("f") {
+            continue;
+        }
+        for w in words {
+            for (k, part) in w.split('/').enumerate().take(3) {
+                let Ok(idx) = part.parse::<i64>() else { continue };
+                let limit = if ahead { totals[k] } else { so_far[k] };
+                let (_, name, names) = KINDS[k];
+                let msg = if idx == 0 {
+                    format!("face refers to {name} 0 (OBJ indices start at 1, or count back from -1)")
+                } else if idx > 0 && idx > limit {
+                    format!("face refers to {name} {idx}, but there are only {limit} {names}")
+                } else if idx < 0 && so_far[k] + idx < 0 {
+                    format!("face refers to {name} {idx}, but only {} {names} precede it", so_far[k])
+                } else {
+                    continue;
+                };
+                return Some((i + 1, msg));
             }
-            if head != Some("f") {
-                continue;
-            }
-            for w in words {
-                for (k, part) in w.split('/').enumerate().take(3) {
-                    let Ok(idx) = part.parse::<i64>() else { continue };
-                    let limit = if ahead { totals[k] } else { so_far[k] };
-                    let ok = if idx > 0 { idx <= limit } else { so_far[k] + idx >= 0 };
-                    if !ok {
-                        let (_, name) = KINDS[k];
-                        return Some((
-                            i + 1,
-                            format!("face refers to {name} {idx}, but there are only {} {name}s", limit),
-                        ));
-                    }
-                }
-            }
+        }
+    }
+    None
+}
+
+/// The first colour statement (`Ka`, `Kd`, `Ks`, `Ke`) without 3 numbers:
+/// tobj panics on those instead of returning an error.
+fn check_mtl_colours(text: &str) -> Option<(usize, String)> {
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        let Some(key @ ("Ka" | "Kd" | "Ks" | "Ke")) = words.next() else {
+            continue;
+        };
+        let numbers = words.take(3).take_while(|w| w.parse::<f32>().is_ok()).count();
+        if numbers < 3 {
+            return Some((i + 1, format!("`{key}` needs 3 numbers")));
         }
     }
     None
@@ -414,10 +481,19 @@ mod tests {
     #[test]
     fn bad_face_index_is_found() {
         let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n";
-        let (line, msg) = first_bad_face_index(text).unwrap();
+        let (line, msg) = first_bad_face_index(text, true).unwrap();
         assert_eq!(line, 5);
         assert!(msg.contains("vertex 4"), "{msg}");
-        assert!(first_bad_face_index("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n").is_none());
-        assert_eq!(first_bad_face_index("v 0 0 0\nf -2 1 1\n").map(|x| x.0), Some(2));
+        assert!(first_bad_face_index("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n", true).is_none());
+        assert_eq!(first_bad_face_index("v 0 0 0\nf -2 1 1\n", true).map(|x| x.0), Some(2));
+        assert_eq!(first_bad_face_index("f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n", true), None);
+        assert_eq!(
+            first_bad_face_index("f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n", false).map(|x| x.0),
+            Some(1)
+        );
+        assert!(first_bad_face_index("v 0 0 0\nf 1 1 0\n", true)
+            .unwrap()
+            .1
+            .contains("vertex 0"));
     }
 }

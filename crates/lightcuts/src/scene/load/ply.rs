@@ -62,12 +62,19 @@ fn check_header(path: &Path, bytes: &[u8]) -> Result<usize> {
     let mut line = 0;
     while start < bytes.len() {
         line += 1;
-        let end = bytes[start..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| start + i);
+        let end = bytes[start..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |i| start + i);
         let text = String::from_utf8_lossy(&bytes[start..end]);
         let text = text.trim();
         for run in text.split(|c: char| !c.is_ascii_digit()).filter(|r| !r.is_empty()) {
             if run.parse::<u64>().is_err() {
-                return Err(Error::parse(path, Some(line), format!("number {run} in the header is too large")));
+                return Err(Error::parse(
+                    path,
+                    Some(line),
+                    format!("number {run} in the header is too large"),
+                ));
             }
         }
         if text == "end_header" {
@@ -104,7 +111,9 @@ fn read_element(
                 let mut s = String::new();
                 loop {
                     s.clear();
-                    let n = cur.read_line(&mut s).map_err(|e| Error::parse(path, Some(*line + 1), e.to_string()))?;
+                    let n = cur
+                        .read_line(&mut s)
+                        .map_err(|e| Error::parse(path, Some(*line + 1), e.to_string()))?;
                     if n == 0 {
                         return Err(Error::parse(path, Some(*line + 1), ends_early(i)));
                     }
@@ -149,9 +158,13 @@ pub(crate) fn load(path: &Path) -> Result<MeshData> {
     let mut line = check_header(path, &bytes)?;
     let parser = Parser::<DefaultElement>::new();
     let mut cur = Cursor::new(&bytes[..]);
-    let header = parser
-        .read_header(&mut cur)
-        .map_err(|e| Error::parse(path, None, format!("malformed header: {}", e.to_string().replace('\n', " "))))?;
+    let header = parser.read_header(&mut cur).map_err(|e| {
+        Error::parse(
+            path,
+            None,
+            format!("malformed header: {}", e.to_string().replace('\n', " ")),
+        )
+    })?;
 
     // Read every element, in header order.
     let mut vertices = (Vec::new(), Vec::new());
@@ -191,23 +204,38 @@ pub(crate) fn load(path: &Path) -> Result<MeshData> {
 
     // Vertices.
     let (verts, vlines) = vertices;
-    let mut data = MeshData { warnings, ..MeshData::default() };
+    let mut data = MeshData {
+        warnings,
+        ..MeshData::default()
+    };
     let first = verts.first();
     let has = |k: &str| first.is_some_and(|e| scalar(e, k).is_some());
     let has_normals = has("nx") && has("ny") && has("nz");
-    let uv_keys = [("u", "v"), ("s", "t"), ("texture_u", "texture_v"), ("texture_s", "texture_t")];
+    let uv_keys = [
+        ("u", "v"),
+        ("s", "t"),
+        ("texture_u", "texture_v"),
+        ("texture_s", "texture_t"),
+    ];
     let uv_key = uv_keys.iter().find(|(u, v)| has(u) && has(v));
     for (i, e) in verts.iter().enumerate() {
         let at = vlines.get(i).copied();
-        let get = |k: &str| {
-            scalar(e, k).ok_or_else(|| Error::parse(path, at, format!("vertex {i} has no number `{k}`")))
-        };
+        let get =
+            |k: &str| scalar(e, k).ok_or_else(|| Error::parse(path, at, format!("vertex {i} has no number `{k}`")));
         let p = Vec3::new(get("x")? as f32, get("y")? as f32, get("z")? as f32);
         if !p.is_finite() {
-            return Err(Error::parse(path, at, format!("vertex {i} has a coordinate that is NaN or infinite")));
+            return Err(Error::parse(
+                path,
+                at,
+                format!("vertex {i} has a coordinate that is NaN or infinite"),
+            ));
         }
         data.positions.push(p);
-        let n = if has_normals { Vec3::new(get("nx")? as f32, get("ny")? as f32, get("nz")? as f32) } else { Vec3::ZERO };
+        let n = if has_normals {
+            Vec3::new(get("nx")? as f32, get("ny")? as f32, get("nz")? as f32)
+        } else {
+            Vec3::ZERO
+        };
         data.normals.push(n);
         let uv = match uv_key {
             Some((u, v)) => Vec2::new(get(u)? as f32, get(v)? as f32),
@@ -221,9 +249,15 @@ pub(crate) fn load(path: &Path) -> Result<MeshData> {
     let nv = data.positions.len() as i64;
     for (f, e) in faces.iter().enumerate() {
         let at = flines.get(f).copied();
-        let idx = int_list(e, "vertex_indices").or_else(|| int_list(e, "vertex_index")).ok_or_else(|| {
-            Error::parse(path, at, format!("face {f} has no integer list `vertex_indices` or `vertex_index`"))
-        })?;
+        let idx = int_list(e, "vertex_indices")
+            .or_else(|| int_list(e, "vertex_index"))
+            .ok_or_else(|| {
+                Error::parse(
+                    path,
+                    at,
+                    format!("face {f} has no integer list `vertex_indices` or `vertex_index`"),
+                )
+            })?;
         if let Some(&bad) = idx.iter().find(|&&i| i < 0 || i >= nv) {
             return Err(Error::parse(
                 path,
@@ -240,6 +274,9 @@ pub(crate) fn load(path: &Path) -> Result<MeshData> {
             data.material.push(0);
         }
     }
-    data.materials.push(Material { name: "PLY default".into(), ..Material::default() });
+    data.materials.push(Material {
+        name: "PLY default".into(),
+        ..Material::default()
+    });
     Ok(data)
 }

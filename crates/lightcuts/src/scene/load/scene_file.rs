@@ -168,7 +168,10 @@ fn section_at(src: &str, line: usize) -> String {
         let t = l.split('#').next().unwrap_or("").trim();
         if t.starts_with('[') && t.ends_with(']') {
             let inner = t.trim_matches(|c| c == '[' || c == ']').trim();
-            let ok = inner.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_' || c == '"')
+            let ok = inner
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic() || c == '_' || c == '"')
                 && inner.chars().all(|c| c.is_ascii_alphanumeric() || "_-.\" ".contains(c));
             if ok {
                 section = t.to_string();
@@ -188,7 +191,9 @@ fn inline_path(src: &str, offset: usize) -> Vec<String> {
         match c {
             '{' => {
                 let before = prefix[..i].trim_end().trim_end_matches('=').trim_end();
-                let key = before.rsplit(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '-')).next();
+                let key = before
+                    .rsplit(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+                    .next();
                 stack.push(key.unwrap_or("").to_string());
             }
             '}' => {

@@ -58,17 +58,21 @@ pub(crate) fn resolve(dir: &Path, name: &str) -> Resolved {
 fn same_stem(path: &Path) -> Option<PathBuf> {
     let stem = path.file_stem()?.to_str()?;
     let dir = path.parent()?;
-    let mut found: Vec<PathBuf> = std::fs::read_dir(if dir.as_os_str().is_empty() { Path::new(".") } else { dir })
-        .ok()?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.is_file()
-                && p.file_stem().and_then(|s| s.to_str()) == Some(stem)
-                && p.extension()
-                    .and_then(|e| e.to_str())
-                    .is_some_and(|e| EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-        })
-        .collect();
+    let mut found: Vec<PathBuf> = std::fs::read_dir(if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    })
+    .ok()?
+    .filter_map(|e| e.ok().map(|e| e.path()))
+    .filter(|p| {
+        p.is_file()
+            && p.file_stem().and_then(|s| s.to_str()) == Some(stem)
+            && p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+    })
+    .collect();
     found.sort();
     found.into_iter().next()
 }
@@ -76,7 +80,11 @@ fn same_stem(path: &Path) -> Option<PathBuf> {
 /// Decode an 8-bit sRGB code to linear (IEC 61966-2-1 decoding curve).
 pub(crate) fn srgb_to_linear(code: u8) -> f32 {
     let c = code as f64 / 255.0;
-    let l = if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) };
+    let l = if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    };
     l as f32
 }
 
@@ -96,9 +104,16 @@ pub(crate) fn load(path: &Path) -> Result<Texture, String> {
         return Err("the image is empty".into());
     }
     let table = srgb_table();
-    let texels =
-        img.pixels().map(|p| Vec3::new(table[p[0] as usize], table[p[1] as usize], table[p[2] as usize])).collect();
-    Ok(Texture { path: path.display().to_string(), width, height, texels })
+    let texels = img
+        .pixels()
+        .map(|p| Vec3::new(table[p[0] as usize], table[p[1] as usize], table[p[2] as usize]))
+        .collect();
+    Ok(Texture {
+        path: path.display().to_string(),
+        width,
+        height,
+        texels,
+    })
 }
 
 #[cfg(test)]
