@@ -32,6 +32,8 @@ pub enum Command {
     /// Render a scene file (or the built-in Cornell box) to an image.
     #[command(after_help = RENDER_AFTER_HELP)]
     Render(RenderArgs),
+    /// Benchmark the renderer on the built-in Cornell box (the README's performance figures).
+    Bench(crate::bench::BenchArgs),
 }
 
 const RENDER_AFTER_HELP: &str = "\
@@ -333,6 +335,7 @@ mod tests {
         v.extend_from_slice(args);
         Cli::try_parse_from(v).map(|c| match c.command {
             Command::Render(r) => r,
+            Command::Bench(_) => unreachable!("parsed `render`"),
         })
     }
 

@@ -14,6 +14,7 @@
 //! and a failed run leaves none of its output files behind.
 
 mod args;
+mod bench;
 mod stats;
 
 use anyhow::{bail, Context, Result};
@@ -120,7 +121,13 @@ fn one_line(s: &str) -> String {
 }
 
 fn run(cli: Cli, start: Instant) -> Result<()> {
-    let Command::Render(args) = cli.command;
+    let args = match cli.command {
+        Command::Render(args) => args,
+        Command::Bench(b) => {
+            let pool = lightcuts::accel::thread_pool(b.threads).context("cannot start the worker threads")?;
+            return pool.install(|| bench::run(&b));
+        }
+    };
     check_outputs(&args)?;
     let pool = lightcuts::accel::thread_pool(args.threads).context("cannot start the worker threads")?;
     let threads = pool.current_num_threads();

@@ -307,7 +307,7 @@ fn stats_json_has_every_key() {
         let t = s["time_s"][key]
             .as_f64()
             .unwrap_or_else(|| panic!("stats.time_s has no `{key}`"));
-        assert!(t >= 0.0 && t < 600.0, "time_s.{key} = {t}");
+        assert!((0.0..600.0).contains(&t), "time_s.{key} = {t}");
     }
     assert!(s["time_s"]["total"].as_f64() >= s["time_s"]["render"].as_f64());
     assert!(s["cut_size"]["mean"].is_number() && s["cut_size"]["max"].is_u64());

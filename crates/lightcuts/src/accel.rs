@@ -51,7 +51,11 @@ impl Segment {
     /// The segment between two points, shortened by a relative epsilon at the far end.
     #[inline]
     pub fn between(from: Vec3, to: Vec3) -> Segment {
-        Segment { origin: from, dir: to - from, tfar: 1.0 - 1e-4 }
+        Segment {
+            origin: from,
+            dir: to - from,
+            tfar: 1.0 - 1e-4,
+        }
     }
 }
 
@@ -142,7 +146,11 @@ impl Accel {
                 return Err(Error::Accel("could not create an Embree device".into()));
             }
             let escene = sys::rtcNewScene(device);
-            let accel = Accel { device, scene: escene, bounds: mesh.bounds() };
+            let accel = Accel {
+                device,
+                scene: escene,
+                bounds: mesh.bounds(),
+            };
             let q = match quality {
                 BuildQuality::Medium => sys::RTCBuildQuality::MEDIUM,
                 BuildQuality::High => sys::RTCBuildQuality::HIGH,
@@ -222,7 +230,12 @@ impl Accel {
         // SAFETY: the ray-hit is 16-byte aligned and lives for the call.
         unsafe { sys::rtcIntersect1(self.scene, &mut ctx, &mut rh.0) };
         let h = &rh.0.hit;
-        (h.geomID != u32::MAX).then_some(Hit { t: rh.0.ray.tfar, prim: h.primID, u: h.u, v: h.v })
+        (h.geomID != u32::MAX).then_some(Hit {
+            t: rh.0.ray.tfar,
+            prim: h.primID,
+            u: h.u,
+            v: h.v,
+        })
     }
 
     /// True if anything blocks the segment `origin + t·dir`, `t` in `(0, tfar)`.
@@ -249,8 +262,10 @@ impl Accel {
         if segments.is_empty() {
             return;
         }
-        let mut rays: Vec<AlignedRay> =
-            segments.iter().map(|s| AlignedRay(make_ray(s.origin, s.dir, 0.0, s.tfar))).collect();
+        let mut rays: Vec<AlignedRay> = segments
+            .iter()
+            .map(|s| AlignedRay(make_ray(s.origin, s.dir, 0.0, s.tfar)))
+            .collect();
         let mut ctx = context(coherent);
         for chunk in rays.chunks_mut(u32::MAX as usize) {
             // SAFETY: the rays are contiguous, 16-byte aligned, with a stride of
@@ -326,8 +341,8 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Camera, Film, Material, MaterialId, RenderDefaults, SceneLight, TriangleMesh};
     use crate::math::Vec2;
+    use crate::scene::{Camera, Film, Material, MaterialId, RenderDefaults, SceneLight, TriangleMesh};
 
     /// A unit square in the plane z = 0 facing +z, and one at z = 1 facing -z.
     fn two_planes() -> Scene {
@@ -339,18 +354,32 @@ mod tests {
                 mesh.normals.push(Vec3::ZERO);
                 mesh.uvs.push(Vec2::ZERO);
             }
-            let (t1, t2) = if flip { ([b, b + 2, b + 1], [b, b + 3, b + 2]) } else { ([b, b + 1, b + 2], [b, b + 2, b + 3]) };
+            let (t1, t2) = if flip {
+                ([b, b + 2, b + 1], [b, b + 3, b + 2])
+            } else {
+                ([b, b + 1, b + 2], [b, b + 2, b + 3])
+            };
             mesh.indices.extend([t1, t2]);
             mesh.material.extend([MaterialId(0), MaterialId(0)]);
         }
         Scene {
             name: "test".into(),
-            camera: Camera { position: Vec3::ZERO, look_at: Vec3::Z, up: Vec3::Y, fov_y_deg: 45.0, aperture_radius: 0.0, focus_distance: None },
+            camera: Camera {
+                position: Vec3::ZERO,
+                look_at: Vec3::Z,
+                up: Vec3::Y,
+                fov_y_deg: 45.0,
+                aperture_radius: 0.0,
+                focus_distance: None,
+            },
             film: Film { width: 4, height: 4 },
             mesh,
             materials: vec![Material::default()],
             textures: vec![],
-            lights: vec![SceneLight::Point { position: Vec3::splat(0.5), intensity: Vec3::ONE }],
+            lights: vec![SceneLight::Point {
+                position: Vec3::splat(0.5),
+                intensity: Vec3::ONE,
+            }],
             render: RenderDefaults::default(),
             skipped_degenerate: 0,
             warnings: vec![],
@@ -361,10 +390,14 @@ mod tests {
     fn closest_hit_and_occlusion() {
         let s = two_planes();
         let a = Accel::build(&s).unwrap();
-        let h = a.intersect(Vec3::new(0.3, 0.4, 0.5), Vec3::Z, 0.0, f32::INFINITY).unwrap();
+        let h = a
+            .intersect(Vec3::new(0.3, 0.4, 0.5), Vec3::Z, 0.0, f32::INFINITY)
+            .unwrap();
         assert!((h.t - 0.5).abs() < 1e-5);
         assert!(h.prim >= 2);
-        assert!(a.intersect(Vec3::new(2.0, 0.4, 0.5), Vec3::Z, 0.0, f32::INFINITY).is_none());
+        assert!(a
+            .intersect(Vec3::new(2.0, 0.4, 0.5), Vec3::Z, 0.0, f32::INFINITY)
+            .is_none());
         assert!(a.occluded(Vec3::new(0.5, 0.5, -1.0), Vec3::Z, 1.5));
         assert!(!a.occluded(Vec3::new(0.5, 0.5, -1.0), Vec3::Z, 0.9));
     }
@@ -391,7 +424,11 @@ mod tests {
         let segs: Vec<Segment> = (0..1000)
             .map(|_| {
                 let o = Vec3::new(rng.next_f32() * 2.0 - 0.5, rng.next_f32() * 2.0 - 0.5, -0.5);
-                Segment { origin: o, dir: Vec3::new(0.1, 0.0, 1.0), tfar: rng.next_f32() * 2.0 }
+                Segment {
+                    origin: o,
+                    dir: Vec3::new(0.1, 0.0, 1.0),
+                    tfar: rng.next_f32() * 2.0,
+                }
             })
             .collect();
         let mut out = Vec::new();

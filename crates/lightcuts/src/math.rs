@@ -28,7 +28,10 @@ impl Default for Aabb {
 
 impl Aabb {
     /// The empty box (union identity).
-    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
 
     /// The box holding one point.
     pub fn point(p: Vec3) -> Self {
@@ -36,11 +39,17 @@ impl Aabb {
     }
     /// The smallest box holding `self` and `p`.
     pub fn grow(self, p: Vec3) -> Self {
-        Aabb { min: self.min.min(p), max: self.max.max(p) }
+        Aabb {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
     }
     /// The smallest box holding both boxes.
     pub fn union(self, o: Aabb) -> Self {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
     /// True for the empty box.
     pub fn is_empty(&self) -> bool {
@@ -85,7 +94,10 @@ impl Aabb {
     /// (the Minkowski difference): every direction from a point of `o` to a
     /// point of `self` lies in it.
     pub fn minus(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min - o.max, max: self.max - o.min }
+        Aabb {
+            min: self.min - o.max,
+            max: self.max - o.min,
+        }
     }
     /// The eight corners.
     pub fn corners(&self) -> [Vec3; 8] {
@@ -117,10 +129,16 @@ pub struct Cone {
 impl Cone {
     /// The cone holding exactly one direction.
     pub fn direction(d: Vec3) -> Self {
-        Cone { axis: d.normalize_or_zero(), cos_half: 1.0 }
+        Cone {
+            axis: d.normalize_or_zero(),
+            cos_half: 1.0,
+        }
     }
     /// The cone holding every direction.
-    pub const SPHERE: Cone = Cone { axis: Vec3::Z, cos_half: -1.0 };
+    pub const SPHERE: Cone = Cone {
+        axis: Vec3::Z,
+        cos_half: -1.0,
+    };
 
     /// Half-angle in radians.
     pub fn half_angle(&self) -> f32 {
@@ -167,7 +185,7 @@ impl Cone {
 }
 
 /// A right-handed orthonormal frame whose `z` is a given unit vector.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frame {
     /// First tangent.
     pub x: Vec3,
@@ -269,7 +287,10 @@ pub fn sample_uniform_disk(u: Vec2) -> Vec2 {
     let (r, theta) = if o.x.abs() > o.y.abs() {
         (o.x, std::f32::consts::FRAC_PI_4 * (o.y / o.x))
     } else {
-        (o.y, std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (o.x / o.y))
+        (
+            o.y,
+            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (o.x / o.y),
+        )
     };
     Vec2::new(r * theta.cos(), r * theta.sin())
 }
@@ -290,8 +311,14 @@ mod tests {
         for _ in 0..10_000 {
             let a = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
             let b = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-            let ca = Cone { axis: a, cos_half: rng.next_f32() * 2.0 - 1.0 };
-            let cb = Cone { axis: b, cos_half: rng.next_f32() * 2.0 - 1.0 };
+            let ca = Cone {
+                axis: a,
+                cos_half: rng.next_f32() * 2.0 - 1.0,
+            };
+            let cb = Cone {
+                axis: b,
+                cos_half: rng.next_f32() * 2.0 - 1.0,
+            };
             let u = ca.union(cb);
             // Boundary directions of both cones must be inside the union.
             for c in [ca, cb] {

@@ -55,13 +55,25 @@ pub fn shadow_segment(p: Vec3, ng: Vec3, l: &Light, kind: LightKind) -> Segment 
     match kind {
         LightKind::Directional => {
             let n = if ng.dot(l.position) >= 0.0 { ng } else { -ng };
-            Segment { origin: offset_ray_origin(p, n), dir: l.position, tfar: f32::INFINITY }
+            Segment {
+                origin: offset_ray_origin(p, n),
+                dir: l.position,
+                tfar: f32::INFINITY,
+            }
         }
         LightKind::Omni | LightKind::Oriented => {
-            let to = if kind == LightKind::Oriented { offset_ray_origin(l.position, l.normal) } else { l.position };
+            let to = if kind == LightKind::Oriented {
+                offset_ray_origin(l.position, l.normal)
+            } else {
+                l.position
+            };
             let n = if ng.dot(to - p) >= 0.0 { ng } else { -ng };
             let from = offset_ray_origin(p, n);
-            Segment { origin: from, dir: to - from, tfar: 1.0 - 1e-5 }
+            Segment {
+                origin: from,
+                dir: to - from,
+                tfar: 1.0 - 1e-5,
+            }
         }
     }
 }

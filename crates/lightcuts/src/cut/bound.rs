@@ -21,7 +21,7 @@
 use crate::lights::LightKind;
 use crate::math::{Aabb, Cone, Frame, Vec3};
 use crate::scene::material::SurfaceBsdf;
-use std::f32::consts::{FRAC_1_PI, FRAC_PI_2};
+use std::f32::consts::FRAC_1_PI;
 
 /// What a bound needs to know of a gather point or a cluster of them.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -40,19 +40,26 @@ pub struct GatherBound {
     pub n_min: f32,
     /// Largest Phong exponent.
     pub n_max: f32,
+    /// Frame about `normal_cone.axis` (precomputed for the cosine bounds).
+    pub nframe: Frame,
+    /// Frame about `refl_cone.axis`.
+    pub rframe: Frame,
 }
 
 impl GatherBound {
     /// The bound data of one gather point.
     pub fn point(position: Vec3, ns: Vec3, refl: Vec3, bsdf: &SurfaceBsdf) -> Self {
+        let (normal_cone, refl_cone) = (Cone::direction(ns), Cone::direction(refl));
         GatherBound {
             bounds: Aabb::point(position),
-            normal_cone: Cone::direction(ns),
-            refl_cone: Cone::direction(refl),
+            normal_cone,
+            refl_cone,
             kd_max: bsdf.kd,
             ks_max: bsdf.ks,
             n_min: bsdf.exponent,
             n_max: bsdf.exponent,
+            nframe: Frame::from_z(normal_cone.axis),
+            rframe: Frame::from_z(refl_cone.axis),
         }
     }
     /// The bound data of the union of two clusters.
@@ -63,14 +70,18 @@ impl GatherBound {
             (false, true) => (o.n_min, o.n_max),
             (false, false) => (0.0, 0.0),
         };
+        let normal_cone = self.normal_cone.union(o.normal_cone);
+        let refl_cone = self.refl_cone.union(o.refl_cone);
         GatherBound {
             bounds: self.bounds.union(o.bounds),
-            normal_cone: self.normal_cone.union(o.normal_cone),
-            refl_cone: self.refl_cone.union(o.refl_cone),
+            normal_cone,
+            refl_cone,
             kd_max: self.kd_max.max(o.kd_max),
             ks_max: self.ks_max.max(o.ks_max),
             n_min,
             n_max,
+            nframe: Frame::from_z(normal_cone.axis),
+            rframe: Frame::from_z(refl_cone.axis),
         }
     }
 }
@@ -79,6 +90,12 @@ impl GatherBound {
 /// (0 when no vector of the box makes an angle under 90° with the axis).
 #[inline]
 pub fn max_cos_in_box(axis: Vec3, b: &Aabb) -> f32 {
+    max_cos_in_frame(&Frame::from_z(axis), b)
+}
+
+/// [`max_cos_in_box`] with the axis's frame already made (`f.z` is the axis).
+#[inline]
+pub fn max_cos_in_frame(f: &Frame, b: &Aabb) -> f32 {
     // Interval of a linear function over the box: exact extent in the frame.
     #[inline]
     fn range(a: Vec3, b: &Aabb) -> (f32, f32) {
@@ -88,15 +105,26 @@ pub fn max_cos_in_box(axis: Vec3, b: &Aabb) -> f32 {
         let mx = lo.max(hi);
         (mn.x + mn.y + mn.z, mx.x + mx.y + mx.z)
     }
-    let f = Frame::from_z(axis);
     let (_, zmax) = range(f.z, b);
     if zmax <= 0.0 {
         return 0.0;
     }
     let (x0, x1) = range(f.x, b);
     let (y0, y1) = range(f.y, b);
-    let dx = if x0 > 0.0 { x0 } else if x1 < 0.0 { -x1 } else { 0.0 };
-    let dy = if y0 > 0.0 { y0 } else if y1 < 0.0 { -y1 } else { 0.0 };
+    let dx = if x0 > 0.0 {
+        x0
+    } else if x1 < 0.0 {
+        -x1
+    } else {
+        0.0
+    };
+    let dy = if y0 > 0.0 {
+        y0
+    } else if y1 < 0.0 {
+        -y1
+    } else {
+        0.0
+    };
     let r2 = dx * dx + dy * dy;
     if r2 <= 0.0 {
         return 1.0;
@@ -105,36 +133,34 @@ pub fn max_cos_in_box(axis: Vec3, b: &Aabb) -> f32 {
     (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
 }
 
-/// Widen a cosine bound by a cone of axes: `cos(max(0, acos(c) − β))`, clamped at 0 past 90°.
+/// Widen a cosine bound by a cone of axes: `cos(max(0, θ − β))` with
+/// `cos θ = c`, clamped at 0 past 90°. Computed as `c·cos β + sin θ·sin β`
+/// (no inverse trigonometry), plus a margin of 2e-3 for the float error of
+/// `sin θ = sqrt(1 − c²)` near `c = 1`.
 #[inline]
 pub fn widen_by_cone(c: f32, cone: &Cone) -> f32 {
-    if cone.cos_half >= 1.0 || c >= 1.0 {
+    let cb = cone.cos_half;
+    if cb >= 1.0 || c >= 1.0 {
         return c;
     }
-    if cone.cos_half <= -1.0 {
+    if c >= cb {
         return 1.0;
     }
-    // acos loses precision near 0 (an error of ~sqrt(2·ulp) radians): keep a margin.
-    let theta = c.acos() - cone.half_angle() - 2e-3;
-    if theta <= 0.0 {
-        1.0
-    } else if theta >= FRAC_PI_2 {
-        0.0
-    } else {
-        (theta.cos() * (1.0 + 1e-5)).min(1.0)
-    }
+    let sb = (1.0 - cb * cb).max(0.0).sqrt();
+    let s = (1.0 - c * c).max(0.0).sqrt();
+    (c * cb + s * sb + 2e-3).clamp(0.0, 1.0)
 }
 
 /// Upper bound of `M` for lights in direction box `dirs` (vectors from gather points to lights).
 #[inline]
 pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
-    let cos_n = widen_by_cone(max_cos_in_box(g.normal_cone.axis, dirs), &g.normal_cone);
+    let cos_n = widen_by_cone(max_cos_in_frame(&g.nframe, dirs), &g.normal_cone);
     if cos_n <= 0.0 {
         return Vec3::ZERO;
     }
     let mut m = g.kd_max * (FRAC_1_PI * cos_n);
     if g.ks_max.max_element() > 0.0 {
-        let cos_r = widen_by_cone(max_cos_in_box(g.refl_cone.axis, dirs), &g.refl_cone);
+        let cos_r = widen_by_cone(max_cos_in_frame(&g.rframe, dirs), &g.refl_cone);
         if cos_r > 0.0 {
             let lobe = (g.n_max + 2.0) * (0.5 * FRAC_1_PI) * cos_r.powf(g.n_min);
             m += g.ks_max * (lobe * cos_n);
@@ -145,10 +171,10 @@ pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
 
 /// Upper bound of `M·G` (RGB, per unit light intensity) over all member pairs
 /// of gather cluster `g` and a light cluster of `kind` with box `lb` and normal
-/// cone `lcone`. `clamp2` is the squared VPL clamp distance when every light of
-/// the cluster is a VPL, else 0.
+/// cone `lcone` (`lframe`: the frame about its axis). `clamp2` is the squared
+/// VPL clamp distance when every light of the cluster is a VPL, else 0.
 #[inline]
-pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, clamp2: f32) -> Vec3 {
+pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, lframe: &Frame, clamp2: f32) -> Vec3 {
     match kind {
         LightKind::Directional => bound_material(g, lb),
         LightKind::Omni | LightKind::Oriented => {
@@ -161,7 +187,7 @@ pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, cla
             if kind == LightKind::Oriented {
                 // Directions from the lights to the gather points: −D.
                 let back = g.bounds.minus(lb);
-                geo = widen_by_cone(max_cos_in_box(lcone.axis, &back), lcone);
+                geo = widen_by_cone(max_cos_in_frame(lframe, &back), lcone);
                 if geo <= 0.0 {
                     return Vec3::ZERO;
                 }
@@ -201,9 +227,21 @@ mod tests {
         let ks = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
         let n = [1.0, 5.0, 20.0, 100.0, 1000.0][(rng.next_u32() % 5) as usize] * (0.5 + rng.next_f32());
         match m {
-            Mat::Diffuse => SurfaceBsdf { kd, ks: Vec3::ZERO, exponent: 0.0 },
-            Mat::Glossy => SurfaceBsdf { kd: Vec3::ZERO, ks, exponent: n },
-            Mat::Both => SurfaceBsdf { kd: kd * 0.5, ks: ks * 0.5, exponent: n },
+            Mat::Diffuse => SurfaceBsdf {
+                kd,
+                ks: Vec3::ZERO,
+                exponent: 0.0,
+            },
+            Mat::Glossy => SurfaceBsdf {
+                kd: Vec3::ZERO,
+                ks,
+                exponent: n,
+            },
+            Mat::Both => SurfaceBsdf {
+                kd: kd * 0.5,
+                ks: ks * 0.5,
+                exponent: n,
+            },
         }
     }
 
@@ -214,10 +252,18 @@ mod tests {
         let mut worst = 0.0f32;
         for case in 0..cases {
             // Only clusters of VPLs (oriented) are clamped.
-            let clamp2 = if kind == LightKind::Oriented && rng.next_f32() < 0.3 { rng.next_f32() * 0.05 } else { 0.0 };
+            let clamp2 = if kind == LightKind::Oriented && rng.next_f32() < 0.3 {
+                rng.next_f32() * 0.05
+            } else {
+                0.0
+            };
             // Gather points.
             let gc = rand_in(&mut rng, Vec3::ZERO, 1.0);
-            let gr = if max_gather == 1 || rng.next_f32() < 0.3 { 0.0 } else { rng.next_f32() * 0.3 };
+            let gr = if max_gather == 1 || rng.next_f32() < 0.3 {
+                0.0
+            } else {
+                rng.next_f32() * 0.3
+            };
             let ng = 1 + rng.next_u32() % max_gather;
             let base_n = rand_dir(&mut rng);
             let mut gps = Vec::new();
@@ -261,14 +307,19 @@ mod tests {
                     }
                 };
                 lb = lb.grow(l.position);
-                let c = if kind == LightKind::Oriented { Cone::direction(l.normal) } else { Cone::SPHERE };
+                let c = if kind == LightKind::Oriented {
+                    Cone::direction(l.normal)
+                } else {
+                    Cone::SPHERE
+                };
                 cone = Some(match cone {
                     None => c,
                     Some(k) => k.union(c),
                 });
                 lights.push(l);
             }
-            let bound = bound_pair(&gb, kind, &lb, &cone.unwrap(), clamp2);
+            let cone = cone.unwrap();
+            let bound = bound_pair(&gb, kind, &lb, &cone, &Frame::from_z(cone.axis), clamp2);
             for &(p, n, wo, b) in &gps {
                 for l in &lights {
                     let exact = eval_mg(p, n, wo, &b, l, kind, clamp2).0;
@@ -276,7 +327,7 @@ mod tests {
                     if !ok {
                         let dirs = lb.minus(&gb.bounds);
                         let back = gb.bounds.minus(&lb);
-                        let c = cone.unwrap();
+                        let c = cone;
                         let wi = (l.position - p).normalize();
                         eprintln!("cos_n exact {} bound {} | cos_phi exact {} bound {} (maxcos {}, cone {:?} contains {}) | d2 exact {} bound {}",
                             n.dot(wi), widen_by_cone(max_cos_in_box(gb.normal_cone.axis, &dirs), &gb.normal_cone),
@@ -294,7 +345,10 @@ mod tests {
             }
         }
         // The bound must also be reasonably tight somewhere (the test can fail both ways).
-        assert!(worst > 0.5, "{kind:?} {mat:?}: bound never within 2x of exact (worst ratio {worst})");
+        assert!(
+            worst > 0.5,
+            "{kind:?} {mat:?}: bound never within 2x of exact (worst ratio {worst})"
+        );
     }
 
     #[test]

@@ -19,7 +19,9 @@
 //! — would all have the same sign: a pixel straddling a shadow edge came out
 //! as its representative's side of the edge (up to 2× off at 2 samples per
 //! pixel). Drawing per pair keeps each estimate unbiased and lets the errors
-//! of a cut's pairs cancel, as they do in lightcuts.
+//! of a cut's pairs cancel, as they do in lightcuts. The draws of one cut use
+//! a golden-ratio sequence `u_k = frac(u_0 + k·0.618…)` (random `u_0`), so
+//! the pairs of a cut use the gather points evenly (stratified), not iid.
 //!
 //! | parameter | meaning | default |
 //! |---|---|---|
@@ -27,15 +29,16 @@
 //! | `max_cut` | largest cut, in pairs | 1000 |
 
 use super::bound::bound_pair;
-use crate::accel::Accel;
+use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Rng, Vec3};
+use crate::math::{luminance, Frame, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::sync::Mutex;
 
 /// Cut settings.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -48,7 +51,10 @@ pub struct CutParams {
 
 impl Default for CutParams {
     fn default() -> Self {
-        CutParams { error: 0.02, max_cut: 1000 }
+        CutParams {
+            error: 0.02,
+            max_cut: 1000,
+        }
     }
 }
 
@@ -64,6 +70,10 @@ pub struct CutContext<'a> {
     pub clamp2: f32,
     /// Per node of the oriented tree: `clamp2` if every light below is a VPL, else 0.
     pub oriented_clamp2: Vec<f32>,
+    /// Per node of the oriented tree: the frame about its normal cone's axis.
+    pub oriented_frames: Vec<Frame>,
+    /// When set, every shadow segment traced is also appended here (for benchmarks).
+    pub record: Option<&'a Mutex<Vec<Segment>>>,
 }
 
 impl<'a> CutContext<'a> {
@@ -81,12 +91,32 @@ impl<'a> CutContext<'a> {
             };
         }
         let oriented_clamp2 = all_vpl.iter().map(|&v| if v { clamp2 } else { 0.0 }).collect();
-        CutContext { accel, lights, trees, clamp2, oriented_clamp2 }
+        let oriented_frames = nodes.iter().map(|n| Frame::from_z(n.cone.axis)).collect();
+        CutContext {
+            accel,
+            lights,
+            trees,
+            clamp2,
+            oriented_clamp2,
+            oriented_frames,
+            record: None,
+        }
     }
 
     #[inline]
     fn tree(&self, kind: LightKind) -> &LightTree {
         self.trees.get(kind)
+    }
+
+    /// Trace a shadow segment: true if it is blocked.
+    #[inline]
+    pub fn occluded(&self, seg: &Segment) -> bool {
+        if let Some(rec) = self.record {
+            if let Ok(mut v) = rec.lock() {
+                v.push(*seg);
+            }
+        }
+        self.accel.occluded_segment(seg)
     }
 }
 
@@ -129,6 +159,20 @@ impl Ord for Key {
     }
 }
 
+/// Stratified uniform numbers for the gather draws of one cut.
+struct GoldenSequence(f32);
+
+impl GoldenSequence {
+    fn new(rng: &mut Rng) -> Self {
+        GoldenSequence(rng.next_f32())
+    }
+    #[inline]
+    fn next(&mut self) -> f32 {
+        self.0 = (self.0 + 0.618_034).fract();
+        self.0
+    }
+}
+
 /// Reusable buffers of [`refine`] (one per thread).
 #[derive(Default)]
 pub struct CutScratch {
@@ -150,6 +194,7 @@ pub fn refine(
         return res;
     }
     let CutScratch { entries, heap } = scratch;
+    let mut draws = GoldenSequence::new(rng);
     entries.clear();
     heap.clear();
     let mut live = 0u32;
@@ -162,7 +207,7 @@ pub fn refine(
             return (Vec3::ZERO, Vec3::ZERO);
         }
         *rays += 1;
-        if ctx.accel.occluded_segment(&shadow_segment(gp.position, gp.ng, light, kind)) {
+        if ctx.occluded(&shadow_segment(gp.position, gp.ng, light, kind)) {
             (Vec3::ZERO, Vec3::ZERO)
         } else {
             (mg, mgu)
@@ -178,8 +223,15 @@ pub fn refine(
         res.radiance += e.mgv * scale;
         res.radiance_unclamped += e.mgv_u * scale;
         if !(gn.is_leaf() && ln.is_leaf()) {
-            let clamp2 = if e.kind == LightKind::Oriented { ctx.oriented_clamp2[e.light as usize] } else { 0.0 };
-            let b = luminance(bound_pair(&gn.bound, e.kind, &ln.bounds, &ln.cone, clamp2) * scale);
+            let (clamp2, frame) = if e.kind == LightKind::Oriented {
+                (
+                    ctx.oriented_clamp2[e.light as usize],
+                    &ctx.oriented_frames[e.light as usize],
+                )
+            } else {
+                (0.0, &gn.bound.nframe)
+            };
+            let b = luminance(bound_pair(&gn.bound, e.kind, &ln.bounds, &ln.cone, frame, clamp2) * scale);
             if b > 0.0 {
                 heap.push(Key(b, entries.len() as u32));
             }
@@ -191,10 +243,22 @@ pub fn refine(
     for kind in LightKind::ALL {
         let tree = ctx.tree(kind);
         if let Some(root) = tree.root() {
-            let grep = gt.sample_member(&gt.nodes[0], rng);
+            let grep = gt.sample_member(&gt.nodes[0], draws.next());
             let l_rep = tree.node(root).representative.0;
             let (mgv, mgv_u) = eval(kind, grep, l_rep, &mut res.shadow_rays);
-            push(Entry { kind, light: root.0, gather: 0, grep, mgv, mgv_u }, &mut res, entries, heap);
+            push(
+                Entry {
+                    kind,
+                    light: root.0,
+                    gather: 0,
+                    grep,
+                    mgv,
+                    mgv_u,
+                },
+                &mut res,
+                entries,
+                heap,
+            );
             live += 1;
         }
     }
@@ -222,11 +286,22 @@ pub fn refine(
                 let (grep, mgv, mgv_u) = if cn.contains(e.grep) {
                     (e.grep, e.mgv, e.mgv_u)
                 } else {
-                    let g = gt.sample_member(cn, rng);
+                    let g = gt.sample_member(cn, draws.next());
                     let (m, mu) = eval(e.kind, g, ln.representative.0, &mut res.shadow_rays);
                     (g, m, mu)
                 };
-                push(Entry { gather: child, grep, mgv, mgv_u, ..e }, &mut res, entries, heap);
+                push(
+                    Entry {
+                        gather: child,
+                        grep,
+                        mgv,
+                        mgv_u,
+                        ..e
+                    },
+                    &mut res,
+                    entries,
+                    heap,
+                );
             }
         } else {
             let (l, r) = tree.children(NodeId(e.light));
@@ -235,11 +310,22 @@ pub fn refine(
                 let (grep, mgv, mgv_u) = if rep == ln.representative {
                     (e.grep, e.mgv, e.mgv_u)
                 } else {
-                    let g = gt.sample_member(&gn, rng);
+                    let g = gt.sample_member(&gn, draws.next());
                     let (m, mu) = eval(e.kind, g, rep.0, &mut res.shadow_rays);
                     (g, m, mu)
                 };
-                push(Entry { light: child.0, grep, mgv, mgv_u, ..e }, &mut res, entries, heap);
+                push(
+                    Entry {
+                        light: child.0,
+                        grep,
+                        mgv,
+                        mgv_u,
+                        ..e
+                    },
+                    &mut res,
+                    entries,
+                    heap,
+                );
             }
         }
         live += 1;
@@ -250,4 +336,3 @@ pub fn refine(
     res.cut_size = live;
     res
 }
-

@@ -56,20 +56,35 @@ fn radical_inverse(mut i: u32, base: u32) -> f32 {
     r.min(1.0 - f32::EPSILON)
 }
 
-/// The gather points of pixel `(x, y)` of a `width × height` image with `spp`
-/// camera samples. Samples that miss the scene add nothing (black background)
-/// but keep their share of the filter: every returned point has strength `1/spp`.
+/// How pixels are sampled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelSampling {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Camera samples per pixel.
+    pub spp: u32,
+    /// Random seed.
+    pub seed: u64,
+}
+
+/// The gather points of pixel `(x, y)`. Samples that miss the scene add
+/// nothing (black background) but keep their share of the filter: every
+/// returned point has strength `1/spp`.
 pub fn points_for_pixel(
     scene: &Scene,
     accel: &Accel,
-    x: u32,
-    y: u32,
-    width: u32,
-    height: u32,
-    spp: u32,
-    seed: u64,
+    (x, y): (u32, u32),
+    sampling: &PixelSampling,
     out: &mut Vec<GatherPoint>,
 ) {
+    let PixelSampling {
+        width,
+        height,
+        spp,
+        seed,
+    } = *sampling;
     out.clear();
     let pixel = y as u64 * width as u64 + x as u64;
     let mut rng = Rng::new(seed, STREAM_PIXEL, pixel);
@@ -80,13 +95,24 @@ pub fn points_for_pixel(
             ((i as f32 + 0.5) / spp as f32 + rot[0]).fract(),
             (radical_inverse(i, 2) + rot[1]).fract(),
         );
-        let lens = Vec2::new((radical_inverse(i, 3) + rot[2]).fract(), (radical_inverse(i, 5) + rot[3]).fract());
-        let ray = scene.camera.generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
-        let Some(hit) = accel.intersect(ray.origin, ray.dir, 0.0, f32::INFINITY) else { continue };
+        let lens = Vec2::new(
+            (radical_inverse(i, 3) + rot[2]).fract(),
+            (radical_inverse(i, 5) + rot[3]).fract(),
+        );
+        let ray = scene
+            .camera
+            .generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
+        let Some(hit) = accel.intersect(ray.origin, ray.dir, 0.0, f32::INFINITY) else {
+            continue;
+        };
         let sp = SurfacePoint::from_hit(scene, ray.origin, ray.dir, &hit);
         let wo = -ray.dir;
         let emitted = sp.emitted(scene, wo);
-        let (ng, ns) = if sp.ng.dot(wo) < 0.0 { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+        let (ng, ns) = if sp.ng.dot(wo) < 0.0 {
+            (-sp.ng, -sp.ns)
+        } else {
+            (sp.ng, sp.ns)
+        };
         let refl = (2.0 * ns.dot(wo) * ns - wo).normalize_or_zero();
         out.push(GatherPoint {
             position: sp.position,

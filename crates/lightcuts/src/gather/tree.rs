@@ -14,7 +14,6 @@
 
 use super::GatherPoint;
 use crate::cut::bound::GatherBound;
-use crate::math::Rng;
 
 /// One cluster of gather points.
 #[derive(Clone, Copy, Debug)]
@@ -100,14 +99,15 @@ impl GatherTree {
         }
     }
 
-    /// A member of node `n` drawn with probability proportional to strength.
+    /// A member of node `n` drawn with probability proportional to strength,
+    /// from a uniform number `u` in [0, 1).
     #[inline]
-    pub fn sample_member(&self, n: &GatherNode, rng: &mut Rng) -> u32 {
+    pub fn sample_member(&self, n: &GatherNode, u: f32) -> u32 {
         if n.count == 1 {
             return n.first;
         }
         let (a, b) = (n.first as usize, (n.first + n.count) as usize);
-        let u = self.cum[a] + rng.next_f32() * (self.cum[b] - self.cum[a]);
+        let u = self.cum[a] + u * (self.cum[b] - self.cum[a]);
         let k = self.cum[a + 1..b].partition_point(|&c| c <= u);
         (a + k).min(b - 1) as u32
     }
@@ -136,7 +136,9 @@ impl GatherTree {
         let key = |p: &GatherPoint| if axis < 3 { p.position[axis] } else { p.ns[axis - 3] };
         let mid = idx.len() / 2;
         let points = &self.scratch;
-        idx.select_nth_unstable_by(mid, |&a, &b| key(&points[a as usize]).total_cmp(&key(&points[b as usize])));
+        idx.select_nth_unstable_by(mid, |&a, &b| {
+            key(&points[a as usize]).total_cmp(&key(&points[b as usize]))
+        });
         // Reserve this node's slot; it is filled in once the children exist.
         self.nodes.push(leaf(&self.scratch[idx[0] as usize], first));
         let (l, r) = idx.split_at_mut(mid);

@@ -1,5 +1,5 @@
 //! Light tree construction (algorithms.md §2): a binned top-down split on the
-//! clustering metric of Walter et al. 2005 (§4.1),
+//! clustering metric of Walter et al. 2005,
 //!
 //! ```text
 //! M(C) = I_C · (α_C² + c² · (1 − cos β_C)²)
@@ -18,14 +18,15 @@
 //! facing different ways can be separated (bins are relative to the box, so the
 //! `c`-scaling of the normal axes changes nothing in the binning; `c` enters
 //! through the metric). The cheapest of the `(bins − 1) · axes` candidate
-//! planes wins. While binning, a side's cone is estimated from the box of its
-//! normals: every unit normal `v` within distance `r` (the box's half-diagonal)
-//! of the box centre `m` has `cos(v, m) ≥ (1 + |m|² − r²) / (2|m|)`. The final
+//! planes wins. While binning, a side's cone term is estimated from the box
+//! of its normals: `1 − cos β ≈ β²/2 ≈ r²/2`, with `r` the box's half-diagonal
+//! (cheap, no square root, and in tests as good as an exact bound). The final
 //! node cones are exact unions of the children's cones ([`Cone::union`]).
-//! When all lights of a node coincide (no candidate plane), the node is split at
-//! its middle; below depth 64 the split is an object median on the widest axis,
-//! which bounds the depth of the tree by `64 + log2(n)` even for adversarial
-//! inputs.
+//! Nodes of 3 or 4 lights try all their bipartitions instead of bins.
+//! When no plane separates a node's lights (they all coincide), it is split
+//! by an object median on its widest axis, or at its middle; from depth 64 on,
+//! every split is such a median, which bounds the depth of the tree by
+//! `64 + log2(n)` even for adversarial inputs (no deep recursion).
 //!
 //! The recursion runs in parallel with `rayon::join` on disjoint halves of the
 //! node array (a subtree of `n` leaves occupies exactly `2n − 1` consecutive
@@ -128,7 +129,8 @@ impl LightTree {
             seed: params.seed,
             stream: TREE_STREAM + kind_index(kind),
         };
-        let mut nodes = vec![PLACEHOLDER; 2 * lights.len() - 1];
+        let mut nodes = Vec::new();
+        nodes.par_extend((0..2 * lights.len() - 1).into_par_iter().map(|_| PLACEHOLDER));
         let mut prims = prims;
         let mut scratch = Scratch::new();
         if oriented {
@@ -252,15 +254,9 @@ impl Agg {
         let weight = if by_count { self.count as f32 } else { self.lum };
         let mut m = (self.pmax - self.pmin).length_squared();
         if O {
-            let mid = 0.5 * (self.nmin + self.nmax);
+            // 1 − cos β ≈ β²/2 ≈ r²/2, r the half-diagonal of the normals' box.
             let r2 = (0.5 * (self.nmax - self.nmin)).length_squared();
-            let ml = mid.length();
-            let cos_beta = if ml < 1e-6 {
-                -1.0
-            } else {
-                ((1.0 + ml * ml - r2) / (2.0 * ml)).clamp(-1.0, 1.0)
-            };
-            let t = 1.0 - cos_beta;
+            let t = (0.5 * r2).min(2.0);
             m += c2 * t * t;
         }
         weight * m
@@ -909,7 +905,8 @@ pub(super) mod tests {
             rec(ctx, lights, r, base + 2 * mid as u32, ri, rng, spatial);
             head[0] = ctx.inner(&l[0], &r[0], base, base + 2 * mid as u32);
         }
-        let mut nodes = vec![PLACEHOLDER; 2 * lights.len() - 1];
+        let mut nodes = Vec::new();
+        nodes.par_extend((0..2 * lights.len() - 1).into_par_iter().map(|_| PLACEHOLDER));
         let mut ids: Vec<u32> = (0..lights.len() as u32).collect();
         rec(&ctx, lights, &mut nodes, 0, &mut ids, &mut Rng::new(5, 5, 5), spatial);
         LightTree { nodes }

@@ -13,7 +13,7 @@ mod validate;
 
 pub use build::TreeParams;
 
-use crate::lights::{Light, LightId, LightKind};
+use crate::lights::{LightId, LightKind};
 use crate::math::{Aabb, Cone, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -101,9 +101,4 @@ impl LightTrees {
             directional: LightTree::build(&lights.directional, LightKind::Directional, params),
         }
     }
-}
-
-/// Convenience: the light array of a kind.
-pub fn lights_of<'a>(lights: &'a crate::lights::LightSet, kind: LightKind) -> &'a [Light] {
-    lights.of(kind)
 }

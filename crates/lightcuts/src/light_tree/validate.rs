@@ -137,7 +137,8 @@ fn check_inner(i: u32, node: &LightNode, l: &LightNode, r: &LightNode) -> Result
     }
     let sum = l.intensity + r.intensity;
     let scale = l.intensity.abs() + r.intensity.abs();
-    if !(((node.intensity - sum).abs() - INTENSITY_TOL * scale).max_element() <= 1e-30) {
+    let excess = ((node.intensity - sum).abs() - INTENSITY_TOL * scale).max_element();
+    if excess > 1e-30 || excess.is_nan() {
         return Err(format!(
             "node {i}: intensity {} ≠ sum of its children's {sum}",
             node.intensity

@@ -50,9 +50,19 @@ pub fn emitter_faces(scene: &Scene) -> Vec<EmitterFace> {
         if area <= 0.0 || n == Vec3::ZERO {
             continue;
         }
-        faces.push(EmitterFace { triangle: t as u32, normal: n, radiance: mat.emission, area });
+        faces.push(EmitterFace {
+            triangle: t as u32,
+            normal: n,
+            radiance: mat.emission,
+            area,
+        });
         if mat.two_sided {
-            faces.push(EmitterFace { triangle: t as u32, normal: -n, radiance: mat.emission, area });
+            faces.push(EmitterFace {
+                triangle: t as u32,
+                normal: -n,
+                radiance: mat.emission,
+                area,
+            });
         }
     }
     faces
@@ -71,7 +81,11 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
     let faces = emitter_faces(scene);
     let total: f32 = faces.iter().map(|f| luminance(f.power())).sum();
     for (fi, f) in faces.iter().enumerate() {
-        let share = if total > 0.0 { luminance(f.power()) / total } else { 1.0 / faces.len() as f32 };
+        let share = if total > 0.0 {
+            luminance(f.power()) / total
+        } else {
+            1.0 / faces.len() as f32
+        };
         let n = ((params.area_samples as f32 * share).round() as u32).max(1);
         let [a, b, c] = scene.mesh.corners(f.triangle as usize);
         let mut rng = Rng::new(params.seed, STREAM_AREA, fi as u64);
@@ -89,16 +103,22 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
     for l in &scene.lights {
         match *l {
             SceneLight::Point { position, intensity } => set.omni.push(Light::omni(position, intensity)),
-            SceneLight::Spot { position, direction, intensity, cos_inner, cos_outer } => {
+            SceneLight::Spot {
+                position,
+                direction,
+                intensity,
+                cos_inner,
+                cos_outer,
+            } => {
                 let mut light = Light::omni(position, intensity);
                 light.normal = direction.normalize();
                 light.cos_outer = cos_outer;
                 light.cos_inner = cos_inner.max(cos_outer);
                 set.omni.push(light);
             }
-            SceneLight::Directional { direction, irradiance } => {
-                set.directional.push(Light::directional(-direction.normalize(), irradiance))
-            }
+            SceneLight::Directional { direction, irradiance } => set
+                .directional
+                .push(Light::directional(-direction.normalize(), irradiance)),
         }
     }
     set

@@ -54,15 +54,36 @@ pub struct Light {
 impl Light {
     /// A plain omni light.
     pub fn omni(position: Vec3, intensity: Vec3) -> Self {
-        Light { position, normal: Vec3::Z, intensity, cos_outer: -2.0, cos_inner: -2.0, is_vpl: false }
+        Light {
+            position,
+            normal: Vec3::Z,
+            intensity,
+            cos_outer: -2.0,
+            cos_inner: -2.0,
+            is_vpl: false,
+        }
     }
     /// An oriented (cosine) light.
     pub fn oriented(position: Vec3, normal: Vec3, intensity: Vec3, is_vpl: bool) -> Self {
-        Light { position, normal, intensity, cos_outer: -2.0, cos_inner: -2.0, is_vpl }
+        Light {
+            position,
+            normal,
+            intensity,
+            cos_outer: -2.0,
+            cos_inner: -2.0,
+            is_vpl,
+        }
     }
     /// A directional light; `towards_light` is the unit direction to the light.
     pub fn directional(towards_light: Vec3, intensity: Vec3) -> Self {
-        Light { position: towards_light, normal: Vec3::Z, intensity, cos_outer: -2.0, cos_inner: -2.0, is_vpl: false }
+        Light {
+            position: towards_light,
+            normal: Vec3::Z,
+            intensity,
+            cos_outer: -2.0,
+            cos_inner: -2.0,
+            is_vpl: false,
+        }
     }
     /// Spot fall-off factor for unit direction `d` from the light (1 for a plain omni light).
     #[inline]

@@ -42,7 +42,13 @@ pub struct LightParams {
 
 impl Default for LightParams {
     fn default() -> Self {
-        LightParams { indirect: 20_000, area_samples: 1024, clamp_distance: 0.01, max_depth: 32, seed: 1 }
+        LightParams {
+            indirect: 20_000,
+            area_samples: 1024,
+            clamp_distance: 0.01,
+            max_depth: 32,
+            seed: 1,
+        }
     }
 }
 
@@ -84,7 +90,10 @@ impl LightSet {
     /// Make every point light of `scene`: direct lights, then VPLs from a particle trace.
     pub fn generate(scene: &Scene, accel: &Accel, params: &LightParams) -> Result<Self> {
         if !scene.has_light() {
-            return Err(Error::InvalidScene { path: scene.name.clone().into(), msg: "the scene has no light".into() });
+            return Err(Error::InvalidScene {
+                path: scene.name.clone().into(),
+                msg: "the scene has no light".into(),
+            });
         }
         let mut set = direct::generate(scene, params);
         let diag = scene.bounds().diagonal();

@@ -34,10 +34,24 @@ const STREAM_PARTICLE: u64 = 2;
 /// A place particles start from.
 #[derive(Clone, Copy, Debug)]
 enum Source {
-    Face { corners: [Vec3; 3], normal: Vec3, power: Vec3 },
-    Point { position: Vec3, intensity: Vec3 },
-    Spot { light: Light },
-    Directional { towards: Vec3, irradiance: Vec3, center: Vec3, radius: f32 },
+    Face {
+        corners: [Vec3; 3],
+        normal: Vec3,
+        power: Vec3,
+    },
+    Point {
+        position: Vec3,
+        intensity: Vec3,
+    },
+    Spot {
+        light: Light,
+    },
+    Directional {
+        towards: Vec3,
+        irradiance: Vec3,
+        center: Vec3,
+        radius: f32,
+    },
 }
 
 impl Source {
@@ -55,7 +69,11 @@ impl Source {
         let u1 = Vec2::new(rng.next_f32(), rng.next_f32());
         let u2 = Vec2::new(rng.next_f32(), rng.next_f32());
         match *self {
-            Source::Face { corners: [a, b, c], normal, power } => {
+            Source::Face {
+                corners: [a, b, c],
+                normal,
+                power,
+            } => {
                 let (b1, b2) = sample_uniform_triangle(u1);
                 let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
                 let d = Frame::from_z(normal).to_world(sample_cosine_hemisphere(u2));
@@ -67,7 +85,12 @@ impl Source {
                 let w = light.spot_factor(d) * 2.0 * PI * (1.0 - light.cos_outer);
                 (light.position, d, light.intensity * w)
             }
-            Source::Directional { towards, irradiance, center, radius } => {
+            Source::Directional {
+                towards,
+                irradiance,
+                center,
+                radius,
+            } => {
                 let f = Frame::from_z(towards);
                 let disk = crate::math::sample_uniform_disk(u1) * radius;
                 let o = center + towards * (2.0 * radius) + f.x * disk.x + f.y * disk.y;
@@ -91,16 +114,25 @@ fn sources(scene: &Scene) -> Vec<Source> {
     for l in &scene.lights {
         out.push(match *l {
             SceneLight::Point { position, intensity } => Source::Point { position, intensity },
-            SceneLight::Spot { position, direction, intensity, cos_inner, cos_outer } => {
+            SceneLight::Spot {
+                position,
+                direction,
+                intensity,
+                cos_inner,
+                cos_outer,
+            } => {
                 let mut light = Light::omni(position, intensity);
                 light.normal = direction.normalize();
                 light.cos_outer = cos_outer;
                 light.cos_inner = cos_inner.max(cos_outer);
                 Source::Spot { light }
             }
-            SceneLight::Directional { direction, irradiance } => {
-                Source::Directional { towards: -direction.normalize(), irradiance, center, radius }
-            }
+            SceneLight::Directional { direction, irradiance } => Source::Directional {
+                towards: -direction.normalize(),
+                irradiance,
+                center,
+                radius,
+            },
         });
     }
     out
@@ -127,7 +159,9 @@ fn trace_path(
     let (mut origin, mut dir, power) = srcs[s].emit(&mut rng);
     let mut power = power / p_s;
     for _depth in 0..params.max_depth {
-        let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else { break };
+        let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else {
+            break;
+        };
         let sp = SurfacePoint::from_hit(scene, origin, dir, &hit);
         // Face the side the particle arrived from.
         let flip = sp.ng.dot(dir) > 0.0;

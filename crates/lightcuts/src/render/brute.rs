@@ -21,7 +21,7 @@ pub(super) fn shade_pixel(ctx: &CutContext, points: &[GatherPoint]) -> PixelResu
                     continue;
                 }
                 r.rays += 1;
-                if !ctx.accel.occluded_segment(&shadow_segment(gp.position, gp.ng, l, kind)) {
+                if !ctx.occluded(&shadow_segment(gp.position, gp.ng, l, kind)) {
                     sum += mg * l.intensity;
                     sum_u += mgu * l.intensity;
                 }

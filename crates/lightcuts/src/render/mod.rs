@@ -14,11 +14,11 @@
 
 pub mod brute;
 
-use crate::accel::Accel;
+use crate::accel::{Accel, Segment};
 use crate::cut::refine::{refine, CutContext, CutScratch};
 use crate::cut::CutParams;
 use crate::error::{Error, Result};
-use crate::gather::point::points_for_pixel;
+use crate::gather::point::{points_for_pixel, PixelSampling};
 use crate::gather::{GatherPoint, GatherTree};
 use crate::image::Image;
 use crate::light_tree::LightTrees;
@@ -29,6 +29,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Mutex;
 
 /// Random-number stream of the pairs' gather representatives.
 const STREAM_GATHER_TREE: u64 = 4;
@@ -46,13 +47,20 @@ pub enum Method {
 
 impl Method {
     /// Every method with its name.
-    pub const ALL: [(Method, &'static str); 3] =
-        [(Method::Brute, "brute"), (Method::Lightcuts, "lightcuts"), (Method::Mdlc, "mdlc")];
+    pub const ALL: [(Method, &'static str); 3] = [
+        (Method::Brute, "brute"),
+        (Method::Lightcuts, "lightcuts"),
+        (Method::Mdlc, "mdlc"),
+    ];
 }
 
 impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let name = Method::ALL.iter().find(|(m, _)| m == self).map(|(_, n)| *n).unwrap_or("?");
+        let name = Method::ALL
+            .iter()
+            .find(|(m, _)| m == self)
+            .map(|(_, n)| *n)
+            .unwrap_or("?");
         f.write_str(name)
     }
 }
@@ -89,7 +97,15 @@ pub struct RenderParams {
 
 impl Default for RenderParams {
     fn default() -> Self {
-        RenderParams { method: Method::Mdlc, width: 512, height: 512, spp: 8, error: 0.02, max_cut: 1000, seed: 1 }
+        RenderParams {
+            method: Method::Mdlc,
+            width: 512,
+            height: 512,
+            spp: 8,
+            error: 0.02,
+            max_cut: 1000,
+            seed: 1,
+        }
     }
 }
 
@@ -106,7 +122,10 @@ impl RenderParams {
             return Err(Error::InvalidParam("spp must be positive".into()));
         }
         if !(self.error > 0.0 && self.error < 1.0) {
-            return Err(Error::InvalidParam(format!("error must be in (0, 1) (got {})", self.error)));
+            return Err(Error::InvalidParam(format!(
+                "error must be in (0, 1) (got {})",
+                self.error
+            )));
         }
         if self.max_cut == 0 {
             return Err(Error::InvalidParam("max-cut must be at least 1".into()));
@@ -173,10 +192,47 @@ pub fn render(
     params: &RenderParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderOutput> {
+    render_impl(scene, accel, lights, trees, params, progress, None)
+}
+
+/// Render as [`render`] does and also return every shadow segment it traced
+/// (in no particular order): the rays of a real render, for measuring the
+/// ray tracer alone on the same work (`lightcuts bench`).
+pub fn render_recording_rays(
+    scene: &Scene,
+    accel: &Accel,
+    lights: &LightSet,
+    trees: &LightTrees,
+    params: &RenderParams,
+) -> Result<(RenderOutput, Vec<Segment>)> {
+    let rec = Mutex::new(Vec::new());
+    let out = render_impl(scene, accel, lights, trees, params, &|_| {}, Some(&rec))?;
+    Ok((out, rec.into_inner().unwrap_or_default()))
+}
+
+fn render_impl(
+    scene: &Scene,
+    accel: &Accel,
+    lights: &LightSet,
+    trees: &LightTrees,
+    params: &RenderParams,
+    progress: &(dyn Fn(u64) + Sync),
+    record: Option<&Mutex<Vec<Segment>>>,
+) -> Result<RenderOutput> {
     params.validate()?;
     let (w, h) = (params.width, params.height);
-    let ctx = CutContext::new(accel, lights, trees);
-    let cut_params = CutParams { error: params.error, max_cut: params.max_cut };
+    let mut ctx = CutContext::new(accel, lights, trees);
+    ctx.record = record;
+    let cut_params = CutParams {
+        error: params.error,
+        max_cut: params.max_cut,
+    };
+    let sampling = PixelSampling {
+        width: w,
+        height: h,
+        spp: params.spp,
+        seed: params.seed,
+    };
 
     let rows: Vec<Vec<PixelResult>> = (0..h)
         .into_par_iter()
@@ -184,7 +240,7 @@ pub fn render(
             let row = (0..w)
                 .map(|x| {
                     let pixel = y as u64 * w as u64 + x as u64;
-                    points_for_pixel(scene, accel, x, y, w, h, params.spp, params.seed, &mut s.points);
+                    points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
                     let emitted: Vec3 = s.points.iter().map(|p| p.emitted * p.strength).sum();
                     let mut r = match params.method {
                         Method::Brute => brute::shade_pixel(&ctx, &s.points),
@@ -230,7 +286,10 @@ pub fn render(
     // Assemble the image and the counters (in pixel order: deterministic sums).
     let mut pixels = Vec::with_capacity((w * h) as usize);
     let mut cut_size = Vec::with_capacity((w * h) as usize);
-    let mut stats = RenderStats { camera_rays: w as u64 * h as u64 * params.spp as u64, ..Default::default() };
+    let mut stats = RenderStats {
+        camera_rays: w as u64 * h as u64 * params.spp as u64,
+        ..Default::default()
+    };
     let (mut clamped, mut unclamped) = (0.0f64, 0.0f64);
     let mut cut_sum = 0u64;
     for r in rows.iter().flatten() {
@@ -245,6 +304,18 @@ pub fn render(
         unclamped += luminance(r.unclamped) as f64;
     }
     stats.cut_mean = cut_sum as f64 / (w as f64 * h as f64);
-    stats.clamp_removed_fraction = if unclamped > 0.0 { ((unclamped - clamped) / unclamped).max(0.0) } else { 0.0 };
-    Ok(RenderOutput { image: Image { width: w, height: h, pixels }, cut_size, stats })
+    stats.clamp_removed_fraction = if unclamped > 0.0 {
+        ((unclamped - clamped) / unclamped).max(0.0)
+    } else {
+        0.0
+    };
+    Ok(RenderOutput {
+        image: Image {
+            width: w,
+            height: h,
+            pixels,
+        },
+        cut_size,
+        stats,
+    })
 }

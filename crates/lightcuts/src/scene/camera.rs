@@ -48,13 +48,21 @@ impl Camera {
         let sy = (1.0 - 2.0 * film.y / height as f32) * tan_half;
         let dir = (forward + right * sx + up * sy).normalize();
         if self.aperture_radius <= 0.0 {
-            return CameraRay { origin: self.position, dir };
+            return CameraRay {
+                origin: self.position,
+                dir,
+            };
         }
-        let focus = self.focus_distance.unwrap_or_else(|| (self.look_at - self.position).dot(forward));
+        let focus = self
+            .focus_distance
+            .unwrap_or_else(|| (self.look_at - self.position).dot(forward));
         // Point in focus along this ray: distance focus along `forward`.
         let p_focus = self.position + dir * (focus / dir.dot(forward));
         let d = sample_uniform_disk(lens) * self.aperture_radius;
         let origin = self.position + right * d.x + up * d.y;
-        CameraRay { origin, dir: (p_focus - origin).normalize() }
+        CameraRay {
+            origin,
+            dir: (p_focus - origin).normalize(),
+        }
     }
 }

@@ -143,7 +143,11 @@ mod tests {
 
     #[test]
     fn diffuse_m_is_albedo_over_pi_times_cosine() {
-        let b = SurfaceBsdf { kd: Vec3::splat(0.5), ks: Vec3::ZERO, exponent: 0.0 };
+        let b = SurfaceBsdf {
+            kd: Vec3::splat(0.5),
+            ks: Vec3::ZERO,
+            exponent: 0.0,
+        };
         let wi = Vec3::new(0.6, 0.0, 0.8);
         let m = b.eval_m(Vec3::Z, Vec3::Z, wi);
         assert!((m.x - 0.5 / PI * 0.8).abs() < 1e-6);

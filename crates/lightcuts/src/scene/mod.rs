@@ -59,7 +59,11 @@ impl TriangleMesh {
     /// The three corners of triangle `t`.
     pub fn corners(&self, t: usize) -> [Vec3; 3] {
         let [a, b, c] = self.indices[t];
-        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
     }
     /// Unnormalised geometric normal (length = twice the area), CCW front.
     pub fn cross(&self, t: usize) -> Vec3 {
@@ -165,6 +169,11 @@ impl Scene {
     }
     /// True if the scene has any light: an explicit one or an emissive triangle.
     pub fn has_light(&self) -> bool {
-        !self.lights.is_empty() || self.mesh.material.iter().any(|m| self.materials[m.0 as usize].is_emissive())
+        !self.lights.is_empty()
+            || self
+                .mesh
+                .material
+                .iter()
+                .any(|m| self.materials[m.0 as usize].is_emissive())
     }
 }

@@ -44,7 +44,13 @@ impl SurfacePoint {
         // coordinates, which is what the ray-origin offset assumes.
         let _ = (origin, dir);
         let position = mesh.positions[i0] * b0 + mesh.positions[i1] * b1 + mesh.positions[i2] * b2;
-        SurfacePoint { position, ng, ns, uv, material: mesh.material[t].0 }
+        SurfacePoint {
+            position,
+            ng,
+            ns,
+            uv,
+            material: mesh.material[t].0,
+        }
     }
 
     /// The BSDF at this point (diffuse texture looked up).
@@ -54,7 +60,11 @@ impl SurfacePoint {
         if let Some(tex) = m.diffuse_texture {
             kd *= scene.textures[tex.0 as usize].lookup(self.uv);
         }
-        SurfaceBsdf { kd, ks: m.specular, exponent: m.exponent }
+        SurfaceBsdf {
+            kd,
+            ks: m.specular,
+            exponent: m.exponent,
+        }
     }
 
     /// Radiance emitted towards `wo` (unit, pointing away from the surface).

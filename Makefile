@@ -1,0 +1,29 @@
+# lightcuts: the two commands of the README.
+#   make demo   set up, then render the built-in Cornell box to demo.png (and demo.exr)
+#   make test   set up, then run every test
+# `make setup` installs what a fresh Debian 12 machine with only the Rust
+# toolchain lacks: Intel Embree 3 (libembree-dev).
+
+CARGO ?= cargo
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: setup demo test bench lint
+
+setup:
+	@if ! ldconfig -p 2>/dev/null | grep -q libembree3.so || [ ! -e /usr/include/embree3/rtcore.h ]; then \
+		echo "installing libembree-dev (Intel Embree 3) ..."; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libembree-dev; \
+	fi
+
+demo: setup
+	$(CARGO) run --release -p lightcuts-cli -- render -o demo.png --stats demo-stats.json
+
+test: setup
+	$(CARGO) test --release --workspace
+
+bench: setup
+	$(CARGO) run --release -p lightcuts-cli -- bench
+
+lint:
+	$(CARGO) fmt --all --check
+	$(CARGO) clippy --all-targets -- -D warnings
