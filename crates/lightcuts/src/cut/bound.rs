@@ -20,6 +20,7 @@
 
 use crate::lights::LightKind;
 use crate::math::{Aabb, Cone, Frame, Vec3};
+use glam::Vec3A;
 use crate::scene::material::SurfaceBsdf;
 use std::f32::consts::FRAC_1_PI;
 
@@ -41,9 +42,9 @@ pub struct GatherBound {
     /// Largest Phong exponent.
     pub n_max: f32,
     /// Frame about `normal_cone.axis` (precomputed for the cosine bounds).
-    pub nframe: Frame,
+    pub nframe: CosFrame,
     /// Frame about `refl_cone.axis`.
-    pub rframe: Frame,
+    pub rframe: CosFrame,
 }
 
 impl GatherBound {
@@ -58,8 +59,8 @@ impl GatherBound {
             ks_max: bsdf.ks,
             n_min: bsdf.exponent,
             n_max: bsdf.exponent,
-            nframe: Frame::from_z(normal_cone.axis),
-            rframe: Frame::from_z(refl_cone.axis),
+            nframe: CosFrame::new(normal_cone.axis),
+            rframe: CosFrame::new(refl_cone.axis),
         }
     }
     /// The bound data of the union of two clusters.
@@ -80,9 +81,26 @@ impl GatherBound {
             ks_max: self.ks_max.max(o.ks_max),
             n_min,
             n_max,
-            nframe: Frame::from_z(normal_cone.axis),
-            rframe: Frame::from_z(refl_cone.axis),
+            nframe: CosFrame::new(normal_cone.axis),
+            rframe: CosFrame::new(refl_cone.axis),
         }
+    }
+}
+
+/// A frame about an axis, stored by columns in SIMD registers: what
+/// [`max_cos_in_frame`] needs to take a box's extent in the frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CosFrame {
+    /// `cols[i]` = (x_i, y_i, z_i): component `i` of the frame's three axes.
+    cols: [Vec3A; 3],
+}
+
+impl CosFrame {
+    /// The frame whose z is unit `axis`.
+    pub fn new(axis: Vec3) -> Self {
+        let f = Frame::from_z(axis);
+        let col = |i: usize| Vec3A::new(f.x[i], f.y[i], f.z[i]);
+        CosFrame { cols: [col(0), col(1), col(2)] }
     }
 }
 
@@ -90,42 +108,28 @@ impl GatherBound {
 /// (0 when no vector of the box makes an angle under 90° with the axis).
 #[inline]
 pub fn max_cos_in_box(axis: Vec3, b: &Aabb) -> f32 {
-    max_cos_in_frame(&Frame::from_z(axis), b)
+    max_cos_in_frame(&CosFrame::new(axis), b)
 }
 
-/// [`max_cos_in_box`] with the axis's frame already made (`f.z` is the axis).
-#[inline]
-pub fn max_cos_in_frame(f: &Frame, b: &Aabb) -> f32 {
-    // Interval of a linear function over the box: exact extent in the frame.
-    #[inline]
-    fn range(a: Vec3, b: &Aabb) -> (f32, f32) {
-        let lo = a * b.min;
-        let hi = a * b.max;
-        let mn = lo.min(hi);
-        let mx = lo.max(hi);
-        (mn.x + mn.y + mn.z, mx.x + mx.y + mx.z)
+/// [`max_cos_in_box`] with the axis's frame already made.
+#[inline(always)]
+pub fn max_cos_in_frame(f: &CosFrame, b: &Aabb) -> f32 {
+    // Exact extent of the box in the frame (interval arithmetic on the three
+    // linear coordinate functions, all three at once).
+    let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
+    for i in 0..3 {
+        let a = f.cols[i] * b.min[i];
+        let c = f.cols[i] * b.max[i];
+        lo += a.min(c);
+        hi += a.max(c);
     }
-    let (_, zmax) = range(f.z, b);
+    let zmax = hi.z;
     if zmax <= 0.0 {
         return 0.0;
     }
-    let (x0, x1) = range(f.x, b);
-    let (y0, y1) = range(f.y, b);
-    let dx = if x0 > 0.0 {
-        x0
-    } else if x1 < 0.0 {
-        -x1
-    } else {
-        0.0
-    };
-    let dy = if y0 > 0.0 {
-        y0
-    } else if y1 < 0.0 {
-        -y1
-    } else {
-        0.0
-    };
-    let r2 = dx * dx + dy * dy;
+    // Distance of the box from the z axis, in x and y.
+    let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
+    let r2 = d.x * d.x + d.y * d.y;
     if r2 <= 0.0 {
         return 1.0;
     }
@@ -174,7 +178,7 @@ pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
 /// cone `lcone` (`lframe`: the frame about its axis). `clamp2` is the squared
 /// VPL clamp distance when every light of the cluster is a VPL, else 0.
 #[inline]
-pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, lframe: &Frame, clamp2: f32) -> Vec3 {
+pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, lframe: &CosFrame, clamp2: f32) -> Vec3 {
     match kind {
         LightKind::Directional => bound_material(g, lb),
         LightKind::Omni | LightKind::Oriented => {
@@ -186,8 +190,11 @@ pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, lfr
             let mut geo = 1.0;
             if kind == LightKind::Oriented {
                 // Directions from the lights to the gather points: −D.
-                let back = g.bounds.minus(lb);
-                geo = widen_by_cone(max_cos_in_frame(lframe, &back), lcone);
+                // A cone of half-angle ≥ 90° admits every direction within 90° of its axis: no bound.
+                if lcone.cos_half > 0.0 {
+                    let back = g.bounds.minus(lb);
+                    geo = widen_by_cone(max_cos_in_frame(lframe, &back), lcone);
+                }
                 if geo <= 0.0 {
                     return Vec3::ZERO;
                 }
@@ -319,7 +326,7 @@ mod tests {
                 lights.push(l);
             }
             let cone = cone.unwrap();
-            let bound = bound_pair(&gb, kind, &lb, &cone, &Frame::from_z(cone.axis), clamp2);
+            let bound = bound_pair(&gb, kind, &lb, &cone, &CosFrame::new(cone.axis), clamp2);
             for &(p, n, wo, b) in &gps {
                 for l in &lights {
                     let exact = eval_mg(p, n, wo, &b, l, kind, clamp2).0;

@@ -33,10 +33,10 @@ use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Frame, Rng, Vec3};
+use crate::math::{luminance, Rng, Vec3};
+use super::bound::CosFrame;
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::sync::Mutex;
 
@@ -71,7 +71,7 @@ pub struct CutContext<'a> {
     /// Per node of the oriented tree: `clamp2` if every light below is a VPL, else 0.
     pub oriented_clamp2: Vec<f32>,
     /// Per node of the oriented tree: the frame about its normal cone's axis.
-    pub oriented_frames: Vec<Frame>,
+    pub oriented_frames: Vec<CosFrame>,
     /// When set, every shadow segment traced is also appended here (for benchmarks).
     pub record: Option<&'a Mutex<Vec<Segment>>>,
 }
@@ -91,7 +91,7 @@ impl<'a> CutContext<'a> {
             };
         }
         let oriented_clamp2 = all_vpl.iter().map(|&v| if v { clamp2 } else { 0.0 }).collect();
-        let oriented_frames = nodes.iter().map(|n| Frame::from_z(n.cone.axis)).collect();
+        let oriented_frames = nodes.iter().map(|n| CosFrame::new(n.cone.axis)).collect();
         CutContext {
             accel,
             lights,
@@ -145,18 +145,20 @@ struct Entry {
     mgv_u: Vec3,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Key(f32, u32);
-impl Eq for Key {}
-impl PartialOrd for Key {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
+/// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
+#[inline]
+fn key(bound: f32, idx: usize) -> u64 {
+    ((bound.to_bits() as u64) << 32) | idx as u64
 }
-impl Ord for Key {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.0.total_cmp(&o.0).then(o.1.cmp(&self.1))
-    }
+
+/// Ask the CPU to start loading `x` into the cache.
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is a hint; it never faults, whatever the address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch(x as *const T as *const i8, std::arch::x86_64::_MM_HINT_T0)
+    };
 }
 
 /// Stratified uniform numbers for the gather draws of one cut.
@@ -177,7 +179,7 @@ impl GoldenSequence {
 #[derive(Default)]
 pub struct CutScratch {
     entries: Vec<Entry>,
-    heap: BinaryHeap<Key>,
+    heap: BinaryHeap<u64>,
 }
 
 /// Refine a cut of `(gather tree, light trees)` pairs; see the module doc.
@@ -215,7 +217,7 @@ pub fn refine(
     };
 
     // Add a pair to the cut: its estimate joins the total, its bound the heap.
-    let push = |e: Entry, res: &mut CutResult, entries: &mut Vec<Entry>, heap: &mut BinaryHeap<Key>| {
+    let push = |e: Entry, res: &mut CutResult, entries: &mut Vec<Entry>, heap: &mut BinaryHeap<u64>| {
         let gn = &gt.nodes[e.gather as usize];
         let tree = ctx.tree(e.kind);
         let ln = tree.node(NodeId(e.light));
@@ -233,7 +235,7 @@ pub fn refine(
             };
             let b = luminance(bound_pair(&gn.bound, e.kind, &ln.bounds, &ln.cone, frame, clamp2) * scale);
             if b > 0.0 {
-                heap.push(Key(b, entries.len() as u32));
+                heap.push(key(b, entries.len()));
             }
         }
         entries.push(e);
@@ -263,14 +265,15 @@ pub fn refine(
         }
     }
 
-    while let Some(Key(b, idx)) = heap.pop() {
+    while let Some(k) = heap.pop() {
+        let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32);
         if b <= params.error * luminance(res.radiance) || live >= params.max_cut {
             break;
         }
         let e = entries[idx as usize];
         let tree = ctx.tree(e.kind);
-        let ln = *tree.node(NodeId(e.light));
-        let gn = gt.nodes[e.gather as usize];
+        let ln = tree.node(NodeId(e.light));
+        let gn = &gt.nodes[e.gather as usize];
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
         let refine_gather = !gn.is_leaf()
@@ -305,15 +308,21 @@ pub fn refine(
             }
         } else {
             let (l, r) = tree.children(NodeId(e.light));
-            for child in [l, r] {
+            // The right child is far from its parent in memory: fetch it while
+            // the new representative's shadow ray is traced.
+            prefetch(tree.node(r));
+            let mut kids = [(l, e.grep, e.mgv, e.mgv_u); 2];
+            for (k, child) in [l, r].into_iter().enumerate() {
                 let rep = tree.node(child).representative;
-                let (grep, mgv, mgv_u) = if rep == ln.representative {
-                    (e.grep, e.mgv, e.mgv_u)
+                kids[k] = if rep == ln.representative {
+                    (child, e.grep, e.mgv, e.mgv_u)
                 } else {
-                    let g = gt.sample_member(&gn, draws.next());
+                    let g = gt.sample_member(gn, draws.next());
                     let (m, mu) = eval(e.kind, g, rep.0, &mut res.shadow_rays);
-                    (g, m, mu)
+                    (child, g, m, mu)
                 };
+            }
+            for (child, grep, mgv, mgv_u) in kids {
                 push(
                     Entry {
                         light: child.0,

@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct NodeId(pub u32);
 
-/// One cluster of lights.
-#[repr(C)]
+/// One cluster of lights: 64 bytes, aligned to a cache line.
+#[repr(C, align(64))]
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LightNode {
     /// Box of the members' positions (directional: of their unit directions).
