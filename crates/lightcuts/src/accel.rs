@@ -156,6 +156,9 @@ impl Accel {
                 BuildQuality::High => sys::RTCBuildQuality::HIGH,
             };
             sys::rtcSetSceneBuildQuality(escene, q);
+            // Watertight triangle tests: without ROBUST, rays through a shared
+            // edge or vertex of a closed mesh can slip between its triangles.
+            sys::rtcSetSceneFlags(escene, sys::RTCSceneFlags::ROBUST);
             if !mesh.is_empty() {
                 let geom = sys::rtcNewGeometry(device, sys::RTCGeometryType::TRIANGLE);
                 sys::rtcSetGeometryBuildQuality(geom, q);

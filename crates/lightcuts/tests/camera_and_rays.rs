@@ -270,7 +270,6 @@ fn points_on_closed_box_walls_see_each_other_at_unit_and_mm_scale() {
         let mut rng = Rng::new(11, 0, (hi - lo) as u64);
         let pts = face_points(&faces, 60, &mut rng);
         let mut segs = Vec::new();
-        let mut pairs = Vec::new();
         let mut blocked = 0usize;
         let mut first = None;
         for (i, &(p, np)) in pts.iter().enumerate() {
@@ -281,16 +280,18 @@ fn points_on_closed_box_walls_see_each_other_at_unit_and_mm_scale() {
                 // An oriented light at q (a VPL or area-light sample lying on the wall).
                 let light = Light::oriented(q, nq, Vec3::ONE, true);
                 let seg = shadow_segment(p, np, &light, LightKind::Oriented);
-                // The segment starts and ends inside the box.
+                // Both end points are moved into the box, not through its walls.
                 let inside = |x: Vec3| x.cmpgt(Vec3::splat(lo)).all() && x.cmplt(Vec3::splat(hi)).all();
                 assert!(inside(seg.origin), "origin {} of {p} left the box", seg.origin);
-                assert!(inside(seg.origin + seg.dir), "end of segment to {q} left the box");
+                assert!(
+                    inside(offset_ray_origin(q, nq)),
+                    "offset light position {q} left the box"
+                );
                 if accel.occluded_segment(&seg) {
                     blocked += 1;
                     first.get_or_insert((p, q));
                 }
                 segs.push(seg);
-                pairs.push((i, j));
             }
         }
         assert_eq!(
@@ -308,26 +309,24 @@ fn points_on_closed_box_walls_see_each_other_at_unit_and_mm_scale() {
             out.iter().all(|&b| !b),
             "batch query found occlusion in box [{lo}, {hi}]"
         );
-        // Positive control: the segments between different faces, lengthened to pass
-        // the far point, are blocked by its wall.
+        // Positive control: the same segments made into unbounded rays hit a wall
+        // (the box is closed, so "unoccluded" above was earned). Not all of them:
+        // a ray through a corner of the box can slip between its triangles (see
+        // `closed_box_is_watertight_for_rays_through_corners`).
         let far: Vec<Segment> = segs
             .iter()
-            .zip(&pairs)
-            .filter(|(_, &(i, j))| pts[i].1 != pts[j].1)
-            .map(|(s, _)| Segment {
-                origin: s.origin,
-                dir: s.dir,
-                tfar: 1.5,
+            .map(|s| Segment {
+                tfar: f32::INFINITY,
+                ..*s
             })
             .collect();
-        accel.occluded_batch(&far, true, &mut out);
+        accel.occluded_batch(&far, false, &mut out);
         let hits = out.iter().filter(|&&b| b).count();
-        for (k, (s, &b)) in far.iter().zip(&out).enumerate() {
-            if !b && k % 200 == 0 {
-                eprintln!("DEBUG box {lo} {hi}: {} -> {}", s.origin, s.origin + s.dir * s.tfar);
-            }
-        }
-        assert_eq!(hits, far.len(), "lengthened segments must hit the far wall");
+        assert!(
+            hits as f64 >= 0.9999 * far.len() as f64,
+            "only {hits} of {} rays hit the box",
+            far.len()
+        );
     }
 }
 
@@ -424,4 +423,54 @@ fn no_light_leaks_through_an_l_shaped_corner() {
         }
         assert_eq!(checked, 60);
     }
+}
+
+/// Every ray from inside a closed box hits it: single rays, and both ray streams.
+///
+/// Regression: before `Accel::build` set `RTCSceneFlags::ROBUST`, 1–7 of the
+/// 129,240 rays per box that leave within ~1e-5 of a corner got through
+/// (box [0, 1]: a ray through the corner (0, 0, 1) escaped the coherent
+/// stream; box [-500, 500]: a single ray escaped `rtcOccluded1`), because
+/// Embree's default triangle test is not watertight at shared edges and vertices.
+#[test]
+fn closed_box_is_watertight_for_rays_through_corners() {
+    let mut report = Vec::new();
+    for (lo, hi) in [(0.0f32, 1.0f32), (0.0, 1000.0), (-500.0, 500.0), (1000.0, 2000.0)] {
+        let faces = box_faces(lo, hi);
+        let mut mesh = TriangleMesh::default();
+        for (q, n) in &faces {
+            push_quad(&mut mesh, *q, *n, 0);
+        }
+        let scene = scene_of(mesh);
+        let accel = Accel::build(&scene).unwrap();
+        let mut rng = Rng::new(11, 0, (hi - lo) as u64);
+        let pts = face_points(&faces, 60, &mut rng);
+        let mut rays = Vec::new();
+        for (i, &(p, np)) in pts.iter().enumerate() {
+            for (j, &(q, nq)) in pts.iter().enumerate() {
+                if i != j {
+                    let seg = shadow_segment(p, np, &Light::oriented(q, nq, Vec3::ONE, true), LightKind::Oriented);
+                    rays.push(Segment {
+                        tfar: f32::INFINITY,
+                        ..seg
+                    });
+                }
+            }
+        }
+        let single = rays.iter().filter(|r| !accel.occluded_segment(r)).count();
+        let mut out = Vec::new();
+        accel.occluded_batch(&rays, false, &mut out);
+        let incoherent = out.iter().filter(|&&b| !b).count();
+        accel.occluded_batch(&rays, true, &mut out);
+        let coherent = out.iter().filter(|&&b| !b).count();
+        let example = rays.iter().zip(&out).find(|(_, &b)| !b).map(|(s, _)| *s);
+        if single + incoherent + coherent > 0 {
+            report.push(format!(
+                "box [{lo}, {hi}]: of {} rays {single} escape single, {incoherent} the incoherent stream, \
+                 {coherent} the coherent stream (e.g. {example:?})",
+                rays.len()
+            ));
+        }
+    }
+    assert!(report.is_empty(), "{}", report.join("\n"));
 }

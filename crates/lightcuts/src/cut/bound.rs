@@ -20,8 +20,8 @@
 
 use crate::lights::LightKind;
 use crate::math::{Aabb, Cone, Frame, Vec3};
-use glam::Vec3A;
 use crate::scene::material::SurfaceBsdf;
+use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
 
 /// What a bound needs to know of a gather point or a cluster of them.
@@ -100,7 +100,9 @@ impl CosFrame {
     pub fn new(axis: Vec3) -> Self {
         let f = Frame::from_z(axis);
         let col = |i: usize| Vec3A::new(f.x[i], f.y[i], f.z[i]);
-        CosFrame { cols: [col(0), col(1), col(2)] }
+        CosFrame {
+            cols: [col(0), col(1), col(2)],
+        }
     }
 }
 

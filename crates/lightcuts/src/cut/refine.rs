@@ -29,12 +29,12 @@
 //! | `max_cut` | largest cut, in pairs | 1000 |
 
 use super::bound::bound_pair;
+use super::bound::CosFrame;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
 use crate::math::{luminance, Rng, Vec3};
-use super::bound::CosFrame;
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
 use std::collections::BinaryHeap;
