@@ -153,6 +153,12 @@ pub struct RenderArgs {
     #[arg(long, value_name = "F", value_parser = parse_non_negative)]
     pub clamp: Option<f32>,
 
+    /// Turn off Embree's watertight (robust) triangle tests: about a third faster
+    /// shadow rays, but a ray through a shared edge or vertex can slip between
+    /// triangles [default: robust]
+    #[arg(long)]
+    pub fast_rays: bool,
+
     /// No progress bar and no summary on stderr (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,

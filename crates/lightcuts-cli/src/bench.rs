@@ -12,7 +12,7 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use lightcuts::accel::Accel;
+use lightcuts::accel::{Accel, AccelParams};
 use lightcuts::light_tree::{LightTree, LightTrees, TreeParams};
 use lightcuts::lights::{Light, LightKind, LightParams, LightSet};
 use lightcuts::math::{Rng, Vec3};
@@ -145,6 +145,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         args.brute_spp
     );
 
+    // The cost of watertight (robust) ray tests: the same render on a non-robust BVH.
+    let fast_accel = Accel::build_with(
+        &scene,
+        &AccelParams {
+            robust: false,
+            ..AccelParams::default()
+        },
+    )?;
+    let (lc_fast_s, lc_fast) = timed(args.repeat, || {
+        Ok(render(&scene, &fast_accel, &lights, &trees, &p_lc_small, &|_| {})?)
+    })?;
+    line("lightcuts (non-robust rays)", &p_lc_small, lc_fast_s, &lc_fast);
+
     // Light tree build.
     let mut rng = Rng::new(7, 0, 0);
     let rand_lights: Vec<Light> = (0..args.tree_lights)
@@ -220,6 +233,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "mdlc_s": md_small_s, "brute_spp": args.brute_spp, "brute_s": b8_s, "mdlc_speedup": b8_s / md_small_s,
         },
         "tree_build": {"lights": args.tree_lights, "seconds": tree_1m_s},
+        "lightcuts_non_robust_rays_s": lc_fast_s,
         "rays": {
             "count": rays.len(), "single_rays_per_s": single_rate, "stream_rays_per_s": stream_rate,
             "in_render_rays_per_s": lc_rate, "share_lightcuts": share_lc, "share_mdlc": share_md,

@@ -21,7 +21,7 @@ use anyhow::{bail, Context, Result};
 use args::{Cli, Command, Config, RenderArgs};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use lightcuts::accel::Accel;
+use lightcuts::accel::{Accel, AccelParams};
 use lightcuts::image::{check_writable, false_colour, write_file_atomic, write_image, ImageFormat};
 use lightcuts::light_tree::LightTrees;
 use lightcuts::lights::LightSet;
@@ -201,7 +201,11 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
 
     // Rays, lights, trees.
     let t = Instant::now();
-    let accel = Accel::build(&scene).context("cannot build the ray-tracing structure")?;
+    let accel_params = AccelParams {
+        robust: !args.fast_rays,
+        ..AccelParams::default()
+    };
+    let accel = Accel::build_with(&scene, &accel_params).context("cannot build the ray-tracing structure")?;
     times.bvh = seconds(t);
     let t = Instant::now();
     let lights = LightSet::generate(&scene, &accel, &config.light_params()).context("cannot make the lights")?;

@@ -474,6 +474,7 @@ fn help_lists_every_flag() {
         "--cut-image",
         "--area-samples",
         "--clamp",
+        "--fast-rays",
         "--quiet",
         "brute",
         "lightcuts",
