@@ -149,7 +149,7 @@ pub struct RenderArgs {
     pub area_samples: Option<u32>,
 
     /// VPL clamping distance as a fraction of the scene's bounding-box diagonal: indirect
-    /// geometric terms use max(d, F * diagonal); 0 turns clamping off [default: 0.01].
+    /// geometric terms use max(d, F * diagonal); 0 turns clamping off [default: 0.05].
     #[arg(long, value_name = "F", value_parser = parse_non_negative)]
     pub clamp: Option<f32>,
 
@@ -351,7 +351,7 @@ mod tests {
         let c = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap();
         assert_eq!((c.method, c.width, c.height, c.spp), (MethodArg::Mdlc, 512, 512, 8));
         assert_eq!((c.indirect, c.error, c.max_cut, c.seed), (20_000, 0.02, 1000, 1));
-        assert_eq!((c.area_samples, c.clamp), (1024, 0.01));
+        assert_eq!((c.area_samples, c.clamp), (1024, 0.05));
 
         scene.render.method = Some("Lightcuts".into());
         scene.render.seed = Some(4);

@@ -4,14 +4,14 @@
 //! 99th percentile ≤ 5% over pixels brighter than 1% of the image mean.
 //!
 //! Measured here (run with `--nocapture` to see the figures): at the default
-//! ε = 2% the mean error is 1.4% (lightcuts) and 1.5% (MDLC), p99 4.6% and
-//! 6.3%. A cut's error is the sum of its clusters' errors, each bounded only
-//! by ε·total, and the clusters' visibility errors do not always cancel;
-//! MDLC's worst pixels (shadowed floor, the tall block's edge) also stop at
-//! the 1000-pair cap that 8 gather points share. The acceptance figures hold
-//! at ε = 1% for lightcuts and ε = 0.5% for MDLC, which is what these tests
-//! assert; at ε = 2% they hold each method to the bound itself (mean ≤ 2%,
-//! p99 ≤ 8%).
+//! ε = 2% the mean error is 1.4% (lightcuts) and 1.5% (MDLC), p99 4.9% and
+//! 6.0%. A cut's error is the sum of its clusters' errors, each bounded only
+//! by ε·total, and the clusters' visibility errors do not always cancel; and
+//! 14% of MDLC's pixels (shadowed floor, the blocks' edges) stop at the
+//! 1000-pair cap that their 8 gather points share. The acceptance figures hold
+//! at ε = 1% — for MDLC with the cap lightcuts gives the same 8 gather points
+//! (8 × 1000 pairs) — which is what these tests assert; at ε = 2% they hold
+//! each method to the bound itself (mean ≤ 2%, p99 ≤ 8%).
 
 use lightcuts::accel::Accel;
 use lightcuts::light_tree::{LightTrees, TreeParams};
@@ -46,12 +46,17 @@ fn setup(indirect: u32) -> Setup {
 }
 
 fn run(s: &Setup, method: Method, size: u32, spp: u32, error: f32) -> RenderOutput {
+    run_capped(s, method, size, spp, error, RenderParams::default().max_cut)
+}
+
+fn run_capped(s: &Setup, method: Method, size: u32, spp: u32, error: f32, max_cut: u32) -> RenderOutput {
     let p = RenderParams {
         method,
         width: size,
         height: size,
         spp,
         error,
+        max_cut,
         ..RenderParams::default()
     };
     render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &|_| {}).unwrap()
@@ -75,19 +80,25 @@ fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64, u
     (m, p99, errs.len())
 }
 
-fn compare(s: &Setup, method: Method, spp: u32, accept_eps: f32) {
+fn compare(s: &Setup, method: Method, spp: u32, accept_eps: f32, accept_max_cut: u32) {
     let brute = run(s, Method::Brute, 64, spp, 0.02);
-    for (error, max_mean, max_p99) in [(0.02, 0.02, 0.08), (accept_eps, 0.01, 0.05)] {
-        let out = run(s, method, 64, spp, error);
+    let default_cut = RenderParams::default().max_cut;
+    for (error, max_cut, max_mean, max_p99) in [
+        (0.02, default_cut, 0.02, 0.08),
+        (accept_eps, accept_max_cut, 0.01, 0.05),
+    ] {
+        let out = run_capped(s, method, 64, spp, error, max_cut);
         let (mean, p99, n) = relative_error(&out, &brute);
         println!(
-            "{method} vs brute (64x64, {spp} gather points, {} lights, eps {:.1}%): mean rel. error {:.3}%, \
-             p99 {:.3}% over {n} pixels; mean cut {:.1}, shadow rays {} vs {} ({:.0}x fewer)",
+            "{method} vs brute (64x64, {spp} gather points, {} lights, eps {:.1}%, max cut {max_cut}): \
+             mean rel. error {:.3}%, p99 {:.3}% over {n} pixels; mean cut {:.1} ({} capped), \
+             shadow rays {} vs {} ({:.0}x fewer)",
             s.lights.len(),
             error * 100.0,
             mean * 100.0,
             p99 * 100.0,
             out.stats.cut_mean,
+            out.stats.cut_capped,
             out.stats.shadow_rays,
             brute.stats.shadow_rays,
             brute.stats.shadow_rays as f64 / out.stats.shadow_rays as f64
@@ -101,12 +112,13 @@ fn compare(s: &Setup, method: Method, spp: u32, accept_eps: f32) {
 
 #[test]
 fn lightcuts_matches_brute_force_on_cornell_box() {
-    compare(&setup(20_000), Method::Lightcuts, 1, 0.01);
+    compare(&setup(20_000), Method::Lightcuts, 1, 0.01, 1000);
 }
 
 #[test]
 fn mdlc_matches_brute_force_on_cornell_box() {
-    compare(&setup(20_000), Method::Mdlc, 8, 0.005);
+    // 8,000 pairs: the budget lightcuts gives the same 8 gather points.
+    compare(&setup(20_000), Method::Mdlc, 8, 0.01, 8000);
 }
 
 #[test]

@@ -150,7 +150,8 @@ pub struct RenderStats {
     pub cut_max: u64,
     /// Pixels whose cut stopped at `max_cut` pairs (lightcuts: gather points).
     pub cut_capped: u64,
-    /// Share of the VPLs' contribution (luminance, whole image) that the clamp removed.
+    /// Share of the image's luminance (direct, indirect and emitted, summed over all pixels)
+    /// that the VPL clamp removed: 1 − clamped / unclamped.
     pub clamp_removed_fraction: f64,
 }
 
