@@ -23,21 +23,7 @@ use lightcuts::shade::shadow_segment;
 /// Append the quad `q` (two triangles `(q0,q1,q2)`, `(q0,q2,q3)`), each wound so
 /// that its CCW normal points along `facing`; flat per-vertex normals.
 fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
-    for mut tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-        let mut n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
-        if n.dot(facing) < 0.0 {
-            tri.swap(1, 2);
-            n = -n;
-        }
-        let base = mesh.positions.len() as u32;
-        for p in tri {
-            mesh.positions.push(p);
-            mesh.normals.push(n);
-            mesh.uvs.push(Vec2::ZERO);
-        }
-        mesh.indices.push([base, base + 1, base + 2]);
-        mesh.material.push(MaterialId(mat));
-    }
+    mesh.push_quad_facing(q, facing, MaterialId(mat));
 }
 
 fn scene_of(mesh: TriangleMesh) -> Scene {

@@ -12,27 +12,13 @@
 use lightcuts::accel::{thread_pool, Accel};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightKind, LightParams, LightSet};
-use lightcuts::math::{luminance, Vec2, Vec3};
+use lightcuts::math::{luminance, Vec3};
 use lightcuts::scene::{cornell, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, TriangleMesh};
 use std::f32::consts::PI;
 
 /// Append the quad `q` as two triangles whose CCW normals point along `facing`.
 fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
-    for mut tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-        let mut n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
-        if n.dot(facing) < 0.0 {
-            tri.swap(1, 2);
-            n = -n;
-        }
-        let base = mesh.positions.len() as u32;
-        for p in tri {
-            mesh.positions.push(p);
-            mesh.normals.push(n);
-            mesh.uvs.push(Vec2::ZERO);
-        }
-        mesh.indices.push([base, base + 1, base + 2]);
-        mesh.material.push(MaterialId(mat));
-    }
+    mesh.push_quad_facing(q, facing, MaterialId(mat));
 }
 
 /// The closed box `[0, s]³`, walls facing inwards, material 0 of albedo `rho`;

@@ -7,7 +7,7 @@ use lightcuts::accel::{thread_pool, Accel};
 use lightcuts::gather::point::{points_for_pixel, PixelSampling};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightParams, LightSet};
-use lightcuts::math::{luminance, Vec2, Vec3};
+use lightcuts::math::{luminance, Vec3};
 use lightcuts::render::{render, Method, RenderOutput, RenderParams};
 use lightcuts::scene::{cornell, Camera, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, TriangleMesh};
 use std::f32::consts::FRAC_1_PI;
@@ -84,21 +84,7 @@ fn cornell_renders_are_bit_identical_across_thread_counts() {
 const KD: f32 = 0.5;
 
 fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
-    for mut tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-        let mut n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
-        if n.dot(facing) < 0.0 {
-            tri.swap(1, 2);
-            n = -n;
-        }
-        let base = mesh.positions.len() as u32;
-        for p in tri {
-            mesh.positions.push(p);
-            mesh.normals.push(n);
-            mesh.uvs.push(Vec2::ZERO);
-        }
-        mesh.indices.push([base, base + 1, base + 2]);
-        mesh.material.push(MaterialId(mat));
-    }
+    mesh.push_quad_facing(q, facing, MaterialId(mat));
 }
 
 /// The floor `y = 0`, `x, z ∈ [-1, 1]` (Kd 0.5), seen from above at an angle;

@@ -109,13 +109,9 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
                 intensity,
                 cos_inner,
                 cos_outer,
-            } => {
-                let mut light = Light::omni(position, intensity);
-                light.normal = direction.normalize();
-                light.cos_outer = cos_outer;
-                light.cos_inner = cos_inner.max(cos_outer);
-                set.omni.push(light);
-            }
+            } => set
+                .omni
+                .push(Light::spot(position, direction, intensity, cos_inner, cos_outer)),
             SceneLight::Directional { direction, irradiance } => set
                 .directional
                 .push(Light::directional(-direction.normalize(), irradiance)),

@@ -63,6 +63,18 @@ impl Light {
             is_vpl: false,
         }
     }
+    /// A spot light: an omni light limited to the cone of cosine `cos_outer`
+    /// about unit `direction`, fading from `cos_inner` (clamped to `≥ cos_outer`).
+    pub fn spot(position: Vec3, direction: Vec3, intensity: Vec3, cos_inner: f32, cos_outer: f32) -> Self {
+        Light {
+            position,
+            normal: direction.normalize(),
+            intensity,
+            cos_outer,
+            cos_inner: cos_inner.max(cos_outer),
+            is_vpl: false,
+        }
+    }
     /// An oriented (cosine) light.
     pub fn oriented(position: Vec3, normal: Vec3, intensity: Vec3, is_vpl: bool) -> Self {
         Light {

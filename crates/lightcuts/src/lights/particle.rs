@@ -120,13 +120,9 @@ fn sources(scene: &Scene) -> Vec<Source> {
                 intensity,
                 cos_inner,
                 cos_outer,
-            } => {
-                let mut light = Light::omni(position, intensity);
-                light.normal = direction.normalize();
-                light.cos_outer = cos_outer;
-                light.cos_inner = cos_inner.max(cos_outer);
-                Source::Spot { light }
-            }
+            } => Source::Spot {
+                light: Light::spot(position, direction, intensity, cos_inner, cos_outer),
+            },
             SceneLight::Directional { direction, irradiance } => Source::Directional {
                 towards: -direction.normalize(),
                 irradiance,

@@ -20,7 +20,7 @@
 //! ```
 
 use super::{Camera, Film, Material, MaterialId, RenderDefaults, Scene, TriangleMesh};
-use crate::math::{Vec2, Vec3};
+use crate::math::Vec3;
 
 /// Scene name of the built-in box, used in messages.
 pub const NAME: &str = "<built-in cornell box>";
@@ -235,27 +235,15 @@ pub fn mesh() -> TriangleMesh {
         let part_centre = pts.iter().copied().sum::<Vec3>() / pts.len() as f32;
         for q in &quads {
             let q = q.map(Vec3::from);
-            for mut tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
                 // Make the CCW normal point the way this part must face.
-                let mut n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
                 let c = (tri[0] + tri[1] + tri[2]) / 3.0;
                 let want = match facing {
                     Facing::Wall => room_centre - c,
                     Facing::Block => c - part_centre,
                     Facing::Down => -Vec3::Y,
                 };
-                if n.dot(want) < 0.0 {
-                    tri.swap(1, 2);
-                    n = -n;
-                }
-                let base = mesh.positions.len() as u32;
-                for p in tri {
-                    mesh.positions.push(p);
-                    mesh.normals.push(n);
-                    mesh.uvs.push(Vec2::ZERO);
-                }
-                mesh.indices.push([base, base + 1, base + 2]);
-                mesh.material.push(MaterialId(mat));
+                mesh.push_triangle_facing(tri, want, MaterialId(mat));
             }
         }
     }

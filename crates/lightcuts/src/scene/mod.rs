@@ -78,6 +78,31 @@ impl TriangleMesh {
     pub fn bounds(&self) -> Aabb {
         self.positions.iter().fold(Aabb::EMPTY, |b, &p| b.grow(p))
     }
+
+    /// Append a flat-shaded triangle with its own three vertices, wound so that
+    /// its counter-clockwise (front) normal points along `facing`.
+    pub fn push_triangle_facing(&mut self, mut tri: [Vec3; 3], facing: Vec3, material: MaterialId) {
+        let mut n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
+        if n.dot(facing) < 0.0 {
+            tri.swap(1, 2);
+            n = -n;
+        }
+        let base = self.positions.len() as u32;
+        for p in tri {
+            self.positions.push(p);
+            self.normals.push(n);
+            self.uvs.push(Vec2::ZERO);
+        }
+        self.indices.push([base, base + 1, base + 2]);
+        self.material.push(material);
+    }
+
+    /// Append the quad `q` as triangles `(q0, q1, q2)` and `(q0, q2, q3)`, both
+    /// facing along `facing` (see [`TriangleMesh::push_triangle_facing`]).
+    pub fn push_quad_facing(&mut self, q: [Vec3; 4], facing: Vec3, material: MaterialId) {
+        self.push_triangle_facing([q[0], q[1], q[2]], facing, material);
+        self.push_triangle_facing([q[0], q[2], q[3]], facing, material);
+    }
 }
 
 /// A light given explicitly in the scene file (area lights come from emissive materials).
