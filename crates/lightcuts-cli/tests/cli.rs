@@ -491,7 +491,7 @@ fn help_lists_every_flag() {
         "1000",
         "20000",
         "1024",
-        "0.01",
+        "0.05",
     ] {
         assert!(help.contains(unit), "--help does not mention `{unit}`:\n{help}");
     }
