@@ -105,7 +105,7 @@ pub fn points_for_pixel(
         let Some(hit) = accel.intersect(ray.origin, ray.dir, 0.0, f32::INFINITY) else {
             continue;
         };
-        let sp = SurfacePoint::from_hit(scene, ray.origin, ray.dir, &hit);
+        let sp = SurfacePoint::from_hit(scene, &hit);
         let wo = -ray.dir;
         let emitted = sp.emitted(scene, wo);
         let (ng, ns) = if sp.ng.dot(wo) < 0.0 {

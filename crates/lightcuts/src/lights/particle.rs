@@ -158,7 +158,7 @@ fn trace_path(
         let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else {
             break;
         };
-        let sp = SurfacePoint::from_hit(scene, origin, dir, &hit);
+        let sp = SurfacePoint::from_hit(scene, &hit);
         // Face the side the particle arrived from.
         let flip = sp.ng.dot(dir) > 0.0;
         let (ng, ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };

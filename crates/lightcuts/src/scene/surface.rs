@@ -24,7 +24,7 @@ pub struct SurfacePoint {
 
 impl SurfacePoint {
     /// The surface at a hit on `scene.mesh`.
-    pub fn from_hit(scene: &Scene, origin: Vec3, dir: Vec3, hit: &Hit) -> SurfacePoint {
+    pub fn from_hit(scene: &Scene, hit: &Hit) -> SurfacePoint {
         let mesh = &scene.mesh;
         let t = hit.prim as usize;
         let [i0, i1, i2] = mesh.indices[t].map(|i| i as usize);
@@ -42,7 +42,6 @@ impl SurfacePoint {
         // Interpolate the position from the vertices rather than origin + t·dir:
         // it stays on the triangle's plane to within a few ULPs of the vertex
         // coordinates, which is what the ray-origin offset assumes.
-        let _ = (origin, dir);
         let position = mesh.positions[i0] * b0 + mesh.positions[i1] * b1 + mesh.positions[i2] * b2;
         SurfacePoint {
             position,
