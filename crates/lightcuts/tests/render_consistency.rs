@@ -317,3 +317,60 @@ fn brute_force_matches_analytic_values() {
         }
     }
 }
+
+/// A glossy floor (diffuse + normalised-Phong lobe) under many lights of all
+/// kinds plus VPLs: the glossy bounds drive real cuts, and both cut methods
+/// must stay within the error threshold of brute force on the same lights.
+#[test]
+fn glossy_floor_under_many_lights_agrees_with_brute_force() {
+    let mut rng = lightcuts::math::Rng::new(5, 0, 0);
+    let mut lights: Vec<SceneLight> = (0..150)
+        .map(|_| SceneLight::Point {
+            position: Vec3::new(
+                rng.next_f32() * 2.0 - 1.0,
+                0.6 + rng.next_f32(),
+                rng.next_f32() * 2.0 - 1.0,
+            ),
+            intensity: Vec3::splat(0.02 + 0.05 * rng.next_f32()),
+        })
+        .collect();
+    lights.push(SceneLight::Directional {
+        direction: Vec3::new(0.2, -1.0, 0.4).normalize(),
+        irradiance: Vec3::splat(0.3),
+    });
+    let mut scene = floor_scene(lights, true);
+    scene.materials[0].diffuse = Vec3::splat(0.3);
+    scene.materials[0].specular = Vec3::splat(0.4);
+    scene.materials[0].exponent = 40.0;
+    let s = setup(scene, 2000);
+    let p = RenderParams {
+        width: 16,
+        height: 16,
+        spp: 4,
+        ..RenderParams::default()
+    };
+    let brute = run(
+        &s,
+        &RenderParams {
+            method: Method::Brute,
+            ..p.clone()
+        },
+    );
+    for method in [Method::Lightcuts, Method::Mdlc] {
+        let out = run(&s, &RenderParams { method, ..p.clone() });
+        let (err, lit) = mean_rel_error(&out, &brute);
+        println!(
+            "glossy floor, {method}: mean rel. error {:.3}% over {lit} pixels, mean cut {:.1}, {} lights",
+            err * 100.0,
+            out.stats.cut_mean,
+            s.lights.len()
+        );
+        assert!(lit > 100, "too few lit pixels: {lit}");
+        assert!(err < 0.02, "{method}: mean relative error {err}");
+        assert!(out.stats.cut_mean > 2.0, "{method}: the cut never refined");
+        assert!(
+            out.stats.shadow_rays * 3 < brute.stats.shadow_rays,
+            "{method}: no saving over brute force"
+        );
+    }
+}
