@@ -372,7 +372,7 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
 mod tests {
     use super::*;
     use crate::math::Vec2;
-    use crate::scene::{Camera, Film, Material, MaterialId, RenderDefaults, SceneLight, TriangleMesh};
+    use crate::scene::{Camera, Film, Material, MaterialId, SceneLight, TriangleMesh};
 
     /// A unit square in the plane z = 0 facing +z, and one at z = 1 facing -z.
     fn two_planes() -> Scene {
@@ -392,9 +392,9 @@ mod tests {
             mesh.indices.extend([t1, t2]);
             mesh.material.extend([MaterialId(0), MaterialId(0)]);
         }
-        Scene {
-            name: "test".into(),
-            camera: Camera {
+        Scene::new(
+            "test",
+            Camera {
                 position: Vec3::ZERO,
                 look_at: Vec3::Z,
                 up: Vec3::Y,
@@ -402,18 +402,14 @@ mod tests {
                 aperture_radius: 0.0,
                 focus_distance: None,
             },
-            film: Film { width: 4, height: 4 },
+            Film { width: 4, height: 4 },
             mesh,
-            materials: vec![Material::default()],
-            textures: vec![],
-            lights: vec![SceneLight::Point {
+            vec![Material::default()],
+            vec![SceneLight::Point {
                 position: Vec3::splat(0.5),
                 intensity: Vec3::ONE,
             }],
-            render: RenderDefaults::default(),
-            skipped_degenerate: 0,
-            warnings: vec![],
-        }
+        )
     }
 
     #[test]

@@ -255,6 +255,23 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Radical inverse of `i` in `base` (van der Corput), in [0, 1). Base 2 is a
+/// bit reversal (exact: every value is a binary fraction of at most 24 bits
+/// for `i < 2^24`).
+pub fn radical_inverse(mut i: u32, base: u32) -> f32 {
+    if base == 2 {
+        return (i.reverse_bits() >> 8) as f32 * (1.0 / 16_777_216.0);
+    }
+    let inv = 1.0 / base as f32;
+    let (mut f, mut r) = (inv, 0.0f32);
+    while i > 0 {
+        r += (i % base) as f32 * f;
+        i /= base;
+        f *= inv;
+    }
+    r.min(1.0 - f32::EPSILON)
+}
+
 /// Cosine-weighted direction in the local frame (z up); pdf = cos θ / π.
 pub fn sample_cosine_hemisphere(u: Vec2) -> Vec3 {
     let r = u.x.sqrt();

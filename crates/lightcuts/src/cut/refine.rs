@@ -283,59 +283,49 @@ pub fn refine(
         let scale = ln.intensity * gn.strength;
         res.radiance -= e.mgv * scale;
         res.radiance_unclamped -= e.mgv_u * scale;
-        if refine_gather {
-            for child in [e.gather + 1, gn.right] {
+        // The two children; the one holding the parent's representatives
+        // reuses its M·G·V, the other costs one evaluation (one shadow ray).
+        let kids: [Entry; 2] = if refine_gather {
+            [e.gather + 1, gn.right].map(|child| {
                 let cn = &gt.nodes[child as usize];
-                let (grep, mgv, mgv_u) = if cn.contains(e.grep) {
-                    (e.grep, e.mgv, e.mgv_u)
+                if cn.contains(e.grep) {
+                    Entry { gather: child, ..e }
                 } else {
-                    let g = gt.sample_member(cn, draws.next());
-                    let (m, mu) = eval(e.kind, g, ln.representative.0, &mut res.shadow_rays);
-                    (g, m, mu)
-                };
-                push(
+                    let grep = gt.sample_member(cn, draws.next());
+                    let (mgv, mgv_u) = eval(e.kind, grep, ln.representative.0, &mut res.shadow_rays);
                     Entry {
                         gather: child,
                         grep,
                         mgv,
                         mgv_u,
                         ..e
-                    },
-                    &mut res,
-                    entries,
-                    heap,
-                );
-            }
+                    }
+                }
+            })
         } else {
             let (l, r) = tree.children(NodeId(e.light));
             // The right child is far from its parent in memory: fetch it while
             // the new representative's shadow ray is traced.
             prefetch(tree.node(r));
-            let mut kids = [(l, e.grep, e.mgv, e.mgv_u); 2];
-            for (k, child) in [l, r].into_iter().enumerate() {
+            [l, r].map(|child| {
                 let rep = tree.node(child).representative;
-                kids[k] = if rep == ln.representative {
-                    (child, e.grep, e.mgv, e.mgv_u)
+                if rep == ln.representative {
+                    Entry { light: child.0, ..e }
                 } else {
-                    let g = gt.sample_member(gn, draws.next());
-                    let (m, mu) = eval(e.kind, g, rep.0, &mut res.shadow_rays);
-                    (child, g, m, mu)
-                };
-            }
-            for (child, grep, mgv, mgv_u) in kids {
-                push(
+                    let grep = gt.sample_member(gn, draws.next());
+                    let (mgv, mgv_u) = eval(e.kind, grep, rep.0, &mut res.shadow_rays);
                     Entry {
                         light: child.0,
                         grep,
                         mgv,
                         mgv_u,
                         ..e
-                    },
-                    &mut res,
-                    entries,
-                    heap,
-                );
-            }
+                    }
+                }
+            })
+        };
+        for kid in kids {
+            push(kid, &mut res, entries, heap);
         }
         live += 1;
     }

@@ -8,7 +8,7 @@
 //! the sample set depends only on (seed, pixel).
 
 use crate::accel::Accel;
-use crate::math::{Rng, Vec2, Vec3};
+use crate::math::{radical_inverse, Rng, Vec2, Vec3};
 use crate::scene::material::SurfaceBsdf;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::Scene;
@@ -43,17 +43,6 @@ impl GatherPoint {
     pub fn reflects(&self) -> bool {
         self.bsdf.kd.max_element() > 0.0 || self.bsdf.ks.max_element() > 0.0
     }
-}
-
-fn radical_inverse(mut i: u32, base: u32) -> f32 {
-    let inv = 1.0 / base as f32;
-    let (mut f, mut r) = (inv, 0.0f32);
-    while i > 0 {
-        r += (i % base) as f32 * f;
-        i /= base;
-        f *= inv;
-    }
-    r.min(1.0 - f32::EPSILON)
 }
 
 /// How pixels are sampled.

@@ -10,7 +10,7 @@
 //! intensity `L·A/n` (W/sr on its normal; cosine emission).
 
 use super::{Light, LightParams, LightSet};
-use crate::math::{luminance, sample_uniform_triangle, Rng, Vec2, Vec3};
+use crate::math::{luminance, radical_inverse, sample_uniform_triangle, Rng, Vec2, Vec3};
 use crate::scene::{Scene, SceneLight};
 use std::f32::consts::PI;
 
@@ -68,11 +68,6 @@ pub fn emitter_faces(scene: &Scene) -> Vec<EmitterFace> {
     faces
 }
 
-/// Radical inverse in base 2 (van der Corput).
-fn radical_inverse_2(i: u32) -> f32 {
-    (i.reverse_bits() >> 8) as f32 * (1.0 / 16_777_216.0)
-}
-
 /// The direct lights of `scene` (no VPLs).
 pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
     let mut set = LightSet::default();
@@ -92,7 +87,7 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
         let rot = Vec2::new(rng.next_f32(), rng.next_f32());
         let intensity = f.radiance * (f.area / n as f32);
         for i in 0..n {
-            let u = (Vec2::new((i as f32 + 0.5) / n as f32, radical_inverse_2(i)) + rot).fract();
+            let u = (Vec2::new((i as f32 + 0.5) / n as f32, radical_inverse(i, 2)) + rot).fract();
             let (b1, b2) = sample_uniform_triangle(u);
             let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
             set.oriented.push(Light::oriented(p, f.normal, intensity, false));

@@ -19,7 +19,7 @@
 //! assert_eq!(scene.mesh.len(), 32);
 //! ```
 
-use super::{Camera, Film, Material, MaterialId, RenderDefaults, Scene, TriangleMesh};
+use super::{Camera, Film, Material, MaterialId, Scene, TriangleMesh};
 use crate::math::Vec3;
 
 /// Scene name of the built-in box, used in messages.
@@ -253,21 +253,17 @@ pub fn mesh() -> TriangleMesh {
 /// The built-in Cornell box: 32 triangles, materials white/red/green/light,
 /// the data's camera, a 512 × 512 film.
 pub fn cornell_box() -> Scene {
-    Scene {
-        name: NAME.into(),
-        camera: camera(),
-        film: Film {
+    Scene::new(
+        NAME,
+        camera(),
+        Film {
             width: 512,
             height: 512,
         },
-        mesh: mesh(),
-        materials: materials(),
-        textures: Vec::new(),
-        lights: Vec::new(),
-        render: RenderDefaults::default(),
-        skipped_degenerate: 0,
-        warnings: Vec::new(),
-    }
+        mesh(),
+        materials(),
+        Vec::new(),
+    )
 }
 
 #[cfg(test)]

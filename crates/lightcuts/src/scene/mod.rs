@@ -181,6 +181,30 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// A scene of the given parts, with no textures, no render defaults, no
+    /// skipped triangles and no warnings (scenes built in code).
+    pub fn new(
+        name: impl Into<String>,
+        camera: Camera,
+        film: Film,
+        mesh: TriangleMesh,
+        materials: Vec<Material>,
+        lights: Vec<SceneLight>,
+    ) -> Scene {
+        Scene {
+            name: name.into(),
+            camera,
+            film,
+            mesh,
+            materials,
+            textures: Vec::new(),
+            lights,
+            render: RenderDefaults::default(),
+            skipped_degenerate: 0,
+            warnings: Vec::new(),
+        }
+    }
+
     /// Bounding box of the geometry (and of point/spot light positions).
     pub fn bounds(&self) -> Aabb {
         let mut b = self.mesh.bounds();
