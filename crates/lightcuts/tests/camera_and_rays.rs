@@ -11,34 +11,27 @@
 //!   and at an L-shaped corner a point next to the edge does not see a light
 //!   behind the wall — no leak through the edge.
 
+mod common;
+
+use common::push_quad;
 use lightcuts::accel::{offset_ray_origin, Accel, Segment};
 use lightcuts::lights::{Light, LightKind};
 use lightcuts::math::{Rng, Vec2, Vec3};
-use lightcuts::scene::{cornell, Camera, Film, Material, MaterialId, RenderDefaults, Scene, TriangleMesh};
+use lightcuts::scene::{cornell, Camera, Film, Material, MaterialId, Scene, TriangleMesh};
 use lightcuts::shade::shadow_segment;
 
 // ---------------------------------------------------------------------------
 // Scene building helpers.
 
-/// Append the quad `q` (two triangles `(q0,q1,q2)`, `(q0,q2,q3)`), each wound so
-/// that its CCW normal points along `facing`; flat per-vertex normals.
-fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
-    mesh.push_quad_facing(q, facing, MaterialId(mat));
-}
-
 fn scene_of(mesh: TriangleMesh) -> Scene {
-    Scene {
-        name: "test".into(),
-        camera: cornell::camera(),
-        film: Film { width: 8, height: 8 },
+    Scene::new(
+        "test",
+        cornell::camera(),
+        Film { width: 8, height: 8 },
         mesh,
-        materials: vec![Material::default()],
-        textures: vec![],
-        lights: vec![],
-        render: RenderDefaults::default(),
-        skipped_degenerate: 0,
-        warnings: vec![],
-    }
+        vec![Material::default()],
+        vec![],
+    )
 }
 
 /// One face of the box `[lo, hi]³`: its four corners and its inward normal.

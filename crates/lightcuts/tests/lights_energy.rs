@@ -9,17 +9,15 @@
 //! summed over all bounces. In a closed box of grey albedo ρ lit by emitted
 //! power P, the first hits receive P, the second ρP, …: in all P/(1 − ρ).
 
+mod common;
+
+use common::push_quad;
 use lightcuts::accel::{thread_pool, Accel};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightKind, LightParams, LightSet};
 use lightcuts::math::{luminance, Vec3};
-use lightcuts::scene::{cornell, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, TriangleMesh};
+use lightcuts::scene::{cornell, Film, Material, Scene, SceneLight, TriangleMesh};
 use std::f32::consts::PI;
-
-/// Append the quad `q` as two triangles whose CCW normals point along `facing`.
-fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
-    mesh.push_quad_facing(q, facing, MaterialId(mat));
-}
 
 /// The closed box `[0, s]³`, walls facing inwards, material 0 of albedo `rho`;
 /// with `emitter`, a small square (side `s/10`, radiance 10, Kd 0, material 1)
@@ -58,12 +56,12 @@ fn furnace(s: f32, rho: f32, emitter: bool, lights: Vec<SceneLight>) -> Scene {
             1,
         );
     }
-    Scene {
-        name: "furnace".into(),
-        camera: cornell::camera(),
-        film: Film { width: 8, height: 8 },
+    Scene::new(
+        "furnace",
+        cornell::camera(),
+        Film { width: 8, height: 8 },
         mesh,
-        materials: vec![
+        vec![
             Material {
                 name: "wall".into(),
                 diffuse: Vec3::splat(rho),
@@ -76,12 +74,8 @@ fn furnace(s: f32, rho: f32, emitter: bool, lights: Vec<SceneLight>) -> Scene {
                 ..Material::default()
             },
         ],
-        textures: vec![],
         lights,
-        render: RenderDefaults::default(),
-        skipped_degenerate: 0,
-        warnings: vec![],
-    }
+    )
 }
 
 /// `Σ π·luminance(I)/ρ` over the VPLs: the power arriving at the walls, all bounces.

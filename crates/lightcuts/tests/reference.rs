@@ -13,36 +13,15 @@
 //! (8 × 1000 pairs) — which is what these tests assert; at ε = 2% they hold
 //! each method to the bound itself (mean ≤ 2%, p99 ≤ 8%).
 
-use lightcuts::accel::Accel;
-use lightcuts::light_tree::{LightTrees, TreeParams};
-use lightcuts::lights::{LightParams, LightSet};
+mod common;
+
+use common::{setup, Setup};
 use lightcuts::math::luminance;
 use lightcuts::render::{render, Method, RenderOutput, RenderParams};
 use lightcuts::scene::cornell::cornell_box;
-use lightcuts::scene::Scene;
 
-struct Setup {
-    scene: Scene,
-    accel: Accel,
-    lights: LightSet,
-    trees: LightTrees,
-}
-
-fn setup(indirect: u32) -> Setup {
-    let scene = cornell_box();
-    let accel = Accel::build(&scene).unwrap();
-    let params = LightParams {
-        indirect,
-        ..LightParams::default()
-    };
-    let lights = LightSet::generate(&scene, &accel, &params).unwrap();
-    let trees = LightTrees::build(&lights, &TreeParams::default());
-    Setup {
-        scene,
-        accel,
-        lights,
-        trees,
-    }
+fn setup_cornell(indirect: u32) -> Setup {
+    setup(cornell_box(), indirect)
 }
 
 fn run(s: &Setup, method: Method, size: u32, spp: u32, error: f32) -> RenderOutput {
@@ -112,19 +91,19 @@ fn compare(s: &Setup, method: Method, spp: u32, accept_eps: f32, accept_max_cut:
 
 #[test]
 fn lightcuts_matches_brute_force_on_cornell_box() {
-    compare(&setup(20_000), Method::Lightcuts, 1, 0.01, 1000);
+    compare(&setup_cornell(20_000), Method::Lightcuts, 1, 0.01, 1000);
 }
 
 #[test]
 fn mdlc_matches_brute_force_on_cornell_box() {
     // 8,000 pairs: the budget lightcuts gives the same 8 gather points.
-    compare(&setup(20_000), Method::Mdlc, 8, 0.01, 8000);
+    compare(&setup_cornell(20_000), Method::Mdlc, 8, 0.01, 8000);
 }
 
 #[test]
 fn mdlc_with_one_gather_point_is_lightcuts() {
     // A gather tree of one point makes the product cut a light cut: same image.
-    let s = setup(2000);
+    let s = setup_cornell(2000);
     let a = run(&s, Method::Lightcuts, 32, 1, 0.02);
     let b = run(&s, Method::Mdlc, 32, 1, 0.02);
     assert_eq!(a.image.pixels, b.image.pixels);
@@ -134,7 +113,7 @@ fn mdlc_with_one_gather_point_is_lightcuts() {
 #[test]
 fn tiny_threshold_converges_to_brute_force() {
     // With ε → 0 and no cut limit every pair is refined to leaves: exact.
-    let s = setup(300);
+    let s = setup_cornell(300);
     let brute = run(&s, Method::Brute, 16, 2, 0.02);
     let p = RenderParams {
         method: Method::Mdlc,

@@ -3,41 +3,15 @@
 //! spot, directional, emissive quad — gives the same image with brute force,
 //! lightcuts and MDLC, and the analytic value where there is one.
 
-use lightcuts::accel::{thread_pool, Accel};
+mod common;
+
+use common::{push_quad, run, setup};
+use lightcuts::accel::thread_pool;
 use lightcuts::gather::point::{points_for_pixel, PixelSampling};
-use lightcuts::light_tree::{LightTrees, TreeParams};
-use lightcuts::lights::{LightParams, LightSet};
 use lightcuts::math::{luminance, Vec3};
-use lightcuts::render::{render, Method, RenderOutput, RenderParams};
-use lightcuts::scene::{cornell, Camera, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, TriangleMesh};
+use lightcuts::render::{Method, RenderOutput, RenderParams};
+use lightcuts::scene::{cornell, Camera, Film, Material, Scene, SceneLight, TriangleMesh};
 use std::f32::consts::FRAC_1_PI;
-
-struct Setup {
-    scene: Scene,
-    accel: Accel,
-    lights: LightSet,
-    trees: LightTrees,
-}
-
-fn setup(scene: Scene, indirect: u32) -> Setup {
-    let accel = Accel::build(&scene).unwrap();
-    let params = LightParams {
-        indirect,
-        ..LightParams::default()
-    };
-    let lights = LightSet::generate(&scene, &accel, &params).unwrap();
-    let trees = LightTrees::build(&lights, &TreeParams::default());
-    Setup {
-        scene,
-        accel,
-        lights,
-        trees,
-    }
-}
-
-fn run(s: &Setup, p: &RenderParams) -> RenderOutput {
-    render(&s.scene, &s.accel, &s.lights, &s.trees, p, &|_| {}).unwrap()
-}
 
 fn bits(o: &RenderOutput) -> Vec<[u32; 3]> {
     o.image
@@ -83,10 +57,6 @@ fn cornell_renders_are_bit_identical_across_thread_counts() {
 
 const KD: f32 = 0.5;
 
-fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
-    mesh.push_quad_facing(q, facing, MaterialId(mat));
-}
-
 /// The floor `y = 0`, `x, z ∈ [-1, 1]` (Kd 0.5), seen from above at an angle;
 /// with `emitter`, a 0.5 × 0.5 square at y = 1 facing down (radiance 4, Kd 0).
 fn floor_scene(lights: Vec<SceneLight>, emitter: bool) -> Scene {
@@ -107,9 +77,9 @@ fn floor_scene(lights: Vec<SceneLight>, emitter: bool) -> Scene {
             1,
         );
     }
-    Scene {
-        name: "floor".into(),
-        camera: Camera {
+    Scene::new(
+        "floor",
+        Camera {
             position: v(0.0, 2.2, -2.2),
             look_at: Vec3::ZERO,
             up: Vec3::Y,
@@ -117,9 +87,9 @@ fn floor_scene(lights: Vec<SceneLight>, emitter: bool) -> Scene {
             aperture_radius: 0.0,
             focus_distance: None,
         },
-        film: Film { width: 16, height: 16 },
+        Film { width: 16, height: 16 },
         mesh,
-        materials: vec![
+        vec![
             Material {
                 name: "floor".into(),
                 diffuse: Vec3::splat(KD),
@@ -132,12 +102,8 @@ fn floor_scene(lights: Vec<SceneLight>, emitter: bool) -> Scene {
                 ..Material::default()
             },
         ],
-        textures: vec![],
         lights,
-        render: RenderDefaults::default(),
-        skipped_degenerate: 0,
-        warnings: vec![],
-    }
+    )
 }
 
 /// Mean relative luminance error of `img` against `reference` over pixels brighter
