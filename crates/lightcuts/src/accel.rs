@@ -399,6 +399,8 @@ mod tests {
                 look_at: Vec3::Z,
                 up: Vec3::Y,
                 fov_y_deg: 45.0,
+                fov_axis: crate::scene::FovAxis::Vertical,
+                mirror_x: false,
                 aperture_radius: 0.0,
                 focus_distance: None,
             },

@@ -74,6 +74,8 @@ fn pinhole_centre_pixel_looks_at_look_at_and_row_zero_is_the_top() {
         look_at: Vec3::new(4.0, 0.5, -1.0),
         up: Vec3::new(0.1, 1.0, 0.2),
         fov_y_deg: 50.0,
+        fov_axis: lightcuts::scene::FovAxis::Vertical,
+        mirror_x: false,
         aperture_radius: 0.0,
         focus_distance: None,
     };
@@ -141,6 +143,8 @@ fn thin_lens_rays_of_one_film_point_meet_on_the_focus_plane() {
         look_at: Vec3::new(1.0, 0.0, 0.0),
         up: Vec3::Y,
         fov_y_deg: 45.0,
+        fov_axis: lightcuts::scene::FovAxis::Vertical,
+        mirror_x: false,
         aperture_radius: 0.3,
         focus_distance: Some(7.5),
     };

@@ -84,6 +84,8 @@ fn floor_scene(lights: Vec<SceneLight>, emitter: bool) -> Scene {
             look_at: Vec3::ZERO,
             up: Vec3::Y,
             fov_y_deg: 45.0,
+            fov_axis: lightcuts::scene::FovAxis::Vertical,
+            mirror_x: false,
             aperture_radius: 0.0,
             focus_distance: None,
         },

@@ -236,21 +236,9 @@ mod tests {
         let ks = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
         let n = [1.0, 5.0, 20.0, 100.0, 1000.0][(rng.next_u32() % 5) as usize] * (0.5 + rng.next_f32());
         match m {
-            Mat::Diffuse => SurfaceBsdf {
-                kd,
-                ks: Vec3::ZERO,
-                exponent: 0.0,
-            },
-            Mat::Glossy => SurfaceBsdf {
-                kd: Vec3::ZERO,
-                ks,
-                exponent: n,
-            },
-            Mat::Both => SurfaceBsdf {
-                kd: kd * 0.5,
-                ks: ks * 0.5,
-                exponent: n,
-            },
+            Mat::Diffuse => SurfaceBsdf::reflective(kd, Vec3::ZERO, 0.0),
+            Mat::Glossy => SurfaceBsdf::reflective(Vec3::ZERO, ks, n),
+            Mat::Both => SurfaceBsdf::reflective(kd * 0.5, ks * 0.5, n),
         }
     }
 

@@ -221,6 +221,8 @@ pub fn camera() -> Camera {
         look_at: Vec3::new(278.0, 273.0, 0.0),
         up: Vec3::Y,
         fov_y_deg,
+        fov_axis: crate::scene::FovAxis::Vertical,
+        mirror_x: false,
         aperture_radius: 0.0,
         focus_distance: None,
     }

@@ -1,11 +1,25 @@
-//! Materials: a Lambertian diffuse term (optionally textured) plus one glossy
-//! lobe (normalised Phong, from OBJ `Ks`/`Ns`), and an emission that makes the
-//! triangles an area light.
+//! Materials: a Lambertian diffuse term (optionally textured), one glossy
+//! lobe (normalised Phong), a Lambertian diffuse transmission, and an
+//! emission that makes the triangles an area light; or, instead of all the
+//! scattering terms, a specular (delta) surface: a mirror or a dielectric.
 //!
-//! The BRDF is `f(ωo, ωi) = kd/π + ks·(n+2)/(2π)·max(0, r·ωi)^n`, with `r` the
-//! mirror reflection of `ωo` about the shading normal. What lightcuts needs of
-//! it, `M = f·cos θi`, is evaluated here; its upper bound over a box of
-//! directions lives in `cut::bound` (algorithms.md §3).
+//! The BSDF of a non-specular surface, with `n` the shading normal on the
+//! viewer's side, is
+//! `f(ωo, ωi) = kd/π + ks·(n+2)/(2π)·max(0, r·ωi)^n` for `ωi` above the
+//! surface and `f = kt/π` below it (diffuse transmission), with `r` the mirror
+//! reflection of `ωo`. What lightcuts needs of it, `M = f·|cos θi|`, is
+//! evaluated here; its upper bound over a box of directions lives in
+//! `cut::bound` (algorithms.md §3). Specular surfaces cannot be bounded:
+//! camera paths and particles follow them (see `gather::point` and
+//! `lights::particle`), and shadow rays pass through dielectrics.
+//!
+//! How production materials map onto this (pbrt-v4 and glTF loaders):
+//! diffuse → `kd`; coated diffuse → `kd` plus a glossy lobe with the coating's
+//! normal-incidence Fresnel reflectance; conductor → a glossy lobe with
+//! `ks` = its normal-incidence Fresnel reflectance (a mirror when perfectly
+//! smooth); dielectric → [`Specular::Dielectric`]; diffuse transmission →
+//! `kd` and `kt`. Roughness α becomes the Phong exponent `2/α² − 2`
+//! ([`phong_exponent_from_alpha`]).
 
 use crate::math::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -30,6 +44,14 @@ pub struct Material {
     pub diffuse_texture: Option<TextureId>,
     /// Glossy reflectance `ks`, linear RGB in [0, 1].
     pub specular: Vec3,
+    /// Texture multiplying `ks` (glTF metals take their colour from the base-colour texture).
+    pub specular_texture: Option<TextureId>,
+    /// Diffuse transmittance `kt`, linear RGB in [0, 1]: light passing through to the other side
+    /// (a thin translucent sheet such as a blind). Zero for opaque surfaces.
+    pub transmission: Vec3,
+    /// A specular (delta) surface; when not [`Specular::None`] it replaces the diffuse, glossy and
+    /// transmission terms.
+    pub specular_kind: Specular,
     /// Phong exponent `n` of the glossy lobe (`Ns`), ≥ 0.
     pub exponent: f32,
     /// Emitted radiance (`Ke`), W·sr⁻¹·m⁻² per channel; non-zero makes the triangle an area light.
@@ -45,11 +67,70 @@ impl Default for Material {
             diffuse: Vec3::splat(0.5),
             diffuse_texture: None,
             specular: Vec3::ZERO,
+            specular_texture: None,
+            transmission: Vec3::ZERO,
+            specular_kind: Specular::None,
             exponent: 0.0,
             emission: Vec3::ZERO,
             two_sided: false,
         }
     }
+}
+
+/// A specular surface: one that reflects (and refracts) in single directions,
+/// which lightcuts cannot bound, so paths are followed through it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Specular {
+    /// Not specular: the diffuse, glossy and transmission terms apply.
+    #[default]
+    None,
+    /// A perfect mirror with this reflectance (a smooth conductor).
+    Mirror {
+        /// Reflectance per channel.
+        reflectance: Vec3,
+    },
+    /// A smooth dielectric (glass, water): Fresnel-weighted specular reflection and refraction.
+    /// Shadow rays pass straight through it (see `accel`).
+    Dielectric {
+        /// Index of refraction of the inside relative to the outside (the side the normal points to).
+        eta: f32,
+        /// Colour multiplying transmitted light (1 for clear glass).
+        tint: Vec3,
+    },
+}
+
+/// Phong exponent `2/α² − 2` of a microfacet roughness α (Walter et al. 2007's
+/// Beckmann–Phong correspondence), at least 1 and at most 10,000.
+pub fn phong_exponent_from_alpha(alpha: f32) -> f32 {
+    let a = alpha.max(1e-3);
+    (2.0 / (a * a) - 2.0).clamp(1.0, 10_000.0)
+}
+
+/// Normal-incidence Fresnel reflectance of a conductor with complex index `eta + i·k`.
+pub fn conductor_f0(eta: Vec3, k: Vec3) -> Vec3 {
+    let one = Vec3::ONE;
+    (((eta - one) * (eta - one)) + k * k) / (((eta + one) * (eta + one)) + k * k)
+}
+
+/// Normal-incidence Fresnel reflectance of a dielectric interface of relative index `eta`.
+pub fn dielectric_f0(eta: f32) -> f32 {
+    let r = (eta - 1.0) / (eta + 1.0);
+    r * r
+}
+
+/// Unpolarised Fresnel reflectance of a dielectric interface: `cos_i` is the
+/// cosine of the incident direction with the normal on its side, `eta` the
+/// index of the far side relative to the near side. 1 under total internal reflection.
+pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
+    let cos_i = cos_i.clamp(0.0, 1.0);
+    let sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
+    if sin2_t >= 1.0 {
+        return 1.0;
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    let rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    let rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    0.5 * (rs * rs + rp * rp)
 }
 
 impl Material {
@@ -60,6 +141,14 @@ impl Material {
     /// True when it has a glossy lobe.
     pub fn is_glossy(&self) -> bool {
         self.specular.max_element() > 0.0
+    }
+    /// True for a specular (delta) surface, which paths are followed through.
+    pub fn is_specular(&self) -> bool {
+        self.specular_kind != Specular::None
+    }
+    /// True for a surface shadow rays pass through (a dielectric).
+    pub fn is_transparent_to_shadow_rays(&self) -> bool {
+        matches!(self.specular_kind, Specular::Dielectric { .. })
     }
 }
 
@@ -74,6 +163,8 @@ pub struct SurfaceBsdf {
     pub ks: Vec3,
     /// Phong exponent.
     pub exponent: f32,
+    /// Diffuse transmittance (light from below the surface).
+    pub kt: Vec3,
 }
 
 impl SurfaceBsdf {
@@ -82,13 +173,27 @@ impl SurfaceBsdf {
     pub fn lobe_norm(&self) -> f32 {
         (self.exponent + 2.0) * (0.5 / PI)
     }
-    /// `M = f(ωo, ωi) · max(0, n·ωi)` for shading normal `n`, unit view direction
+    /// A non-transmitting BSDF of diffuse reflectance `kd`, glossy reflectance `ks` and Phong exponent `exponent`.
+    pub fn reflective(kd: Vec3, ks: Vec3, exponent: f32) -> Self {
+        SurfaceBsdf {
+            kd,
+            ks,
+            exponent,
+            kt: Vec3::ZERO,
+        }
+    }
+    /// True when any term is non-zero.
+    #[inline]
+    pub fn scatters(&self) -> bool {
+        self.kd.max_element() > 0.0 || self.ks.max_element() > 0.0 || self.kt.max_element() > 0.0
+    }
+    /// `M = f(ωo, ωi) · |n·ωi|` for shading normal `n` (on the viewer's side), unit view direction
     /// `wo` (towards the viewer) and unit light direction `wi` (towards the light).
     #[inline]
     pub fn eval_m(&self, n: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
         let cos_i = n.dot(wi);
         if cos_i <= 0.0 {
-            return Vec3::ZERO;
+            return self.kt * (FRAC_1_PI * -cos_i);
         }
         let mut f = self.kd * FRAC_1_PI;
         if self.ks.max_element() > 0.0 {
@@ -143,14 +248,26 @@ mod tests {
 
     #[test]
     fn diffuse_m_is_albedo_over_pi_times_cosine() {
-        let b = SurfaceBsdf {
-            kd: Vec3::splat(0.5),
-            ks: Vec3::ZERO,
-            exponent: 0.0,
-        };
+        let b = SurfaceBsdf::reflective(Vec3::splat(0.5), Vec3::ZERO, 0.0);
         let wi = Vec3::new(0.6, 0.0, 0.8);
         let m = b.eval_m(Vec3::Z, Vec3::Z, wi);
         assert!((m.x - 0.5 / PI * 0.8).abs() < 1e-6);
         assert_eq!(b.eval_m(Vec3::Z, Vec3::Z, -wi), Vec3::ZERO);
+        let t = SurfaceBsdf {
+            kt: Vec3::splat(0.25),
+            ..b
+        };
+        assert!((t.eval_m(Vec3::Z, Vec3::Z, -wi).x - 0.25 / PI * 0.8).abs() < 1e-6);
+    }
+
+    #[test]
+    fn fresnel_limits() {
+        assert!((fresnel_dielectric(1.0, 1.5) - dielectric_f0(1.5)).abs() < 1e-6);
+        assert!((fresnel_dielectric(0.0, 1.5) - 1.0).abs() < 1e-6);
+        // Total internal reflection going from glass to air beyond the critical angle.
+        assert_eq!(fresnel_dielectric(0.5, 1.0 / 1.5), 1.0);
+        let f0 = conductor_f0(Vec3::splat(1.5), Vec3::ZERO);
+        assert!((f0.x - 0.04).abs() < 1e-6);
+        assert!(phong_exponent_from_alpha(1.0) >= 1.0 && phong_exponent_from_alpha(0.1) > 100.0);
     }
 }

@@ -9,11 +9,13 @@
 
 pub mod camera;
 pub mod cornell;
+pub mod environment;
 pub mod load;
 pub mod material;
 pub mod surface;
 
-pub use camera::Camera;
+pub use camera::{Camera, FovAxis};
+pub use environment::{EnvMapping, Environment};
 pub use material::{Material, MaterialId, Texture, TextureId};
 
 use crate::math::{Aabb, Vec2, Vec3};
@@ -172,6 +174,8 @@ pub struct Scene {
     pub textures: Vec<Texture>,
     /// Explicit lights.
     pub lights: Vec<SceneLight>,
+    /// Environment light, seen by rays that leave the scene.
+    pub environment: Option<Environment>,
     /// Render defaults from the file.
     pub render: RenderDefaults,
     /// Degenerate (zero-area) triangles that loading skipped.
@@ -199,6 +203,7 @@ impl Scene {
             materials,
             textures: Vec::new(),
             lights,
+            environment: None,
             render: RenderDefaults::default(),
             skipped_degenerate: 0,
             warnings: Vec::new(),
@@ -219,6 +224,7 @@ impl Scene {
     /// True if the scene has any light: an explicit one or an emissive triangle.
     pub fn has_light(&self) -> bool {
         !self.lights.is_empty()
+            || self.environment.is_some()
             || self
                 .mesh
                 .material

@@ -59,10 +59,15 @@ impl SurfacePoint {
         if let Some(tex) = m.diffuse_texture {
             kd *= scene.textures[tex.0 as usize].lookup(self.uv);
         }
+        let mut ks = m.specular;
+        if let Some(tex) = m.specular_texture {
+            ks *= scene.textures[tex.0 as usize].lookup(self.uv);
+        }
         SurfaceBsdf {
             kd,
-            ks: m.specular,
+            ks,
             exponent: m.exponent,
+            kt: m.transmission,
         }
     }
 

@@ -169,6 +169,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         materials: Vec::new(),
         textures: Vec::new(),
         lights: Vec::new(),
+        environment: None,
         render,
         skipped_degenerate: 0,
         warnings: Vec::new(),
@@ -312,6 +313,8 @@ fn build_camera(file: &SceneFile, err: &dyn Fn(std::ops::Range<usize>, String) -
         look_at,
         up,
         fov_y_deg: fov,
+        fov_axis: crate::scene::FovAxis::Vertical,
+        mirror_x: false,
         aperture_radius,
         focus_distance,
     })
@@ -341,6 +344,7 @@ fn override_material(m: &MaterialDesc, file: &Path) -> std::result::Result<Mater
         exponent,
         emission: rgb(m.ke, "ke", Vec3::ZERO)?,
         two_sided: m.two_sided.unwrap_or(false),
+        ..Material::default()
     })
 }
 

@@ -318,6 +318,7 @@ fn convert_material(
         exponent: m.shininess.unwrap_or(0.0),
         emission,
         two_sided: false,
+        ..Material::default()
     };
     let values = [mat.diffuse, mat.specular, mat.emission, Vec3::splat(mat.exponent)];
     if values.iter().any(|v| !v.is_finite() || v.min_element() < 0.0) {
