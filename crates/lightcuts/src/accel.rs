@@ -130,10 +130,25 @@ impl Default for AccelParams {
     }
 }
 
-/// An Embree device and committed scene over all triangles of a [`Scene`].
+/// An Embree device and committed scenes over all triangles of a [`Scene`].
+///
+/// Shadow rays pass through dielectric (glass) surfaces: a scene with any
+/// such triangle gets two bottom-level scenes, the opaque triangles and the
+/// transparent ones, and a top-level scene instancing both. Closest-hit rays
+/// trace the top level (they see everything); occlusion rays trace the opaque
+/// scene alone, with no instancing overhead. Without transparent triangles
+/// there is one scene for both.
 pub struct Accel {
     device: sys::RTCDevice,
+    /// What closest-hit rays trace.
     scene: sys::RTCScene,
+    /// What occlusion rays trace (equal to `scene` without transparent triangles).
+    shadow: sys::RTCScene,
+    /// Bottom-level scenes owned besides `scene` (released on drop).
+    owned: Vec<sys::RTCScene>,
+    /// With instancing: for each instance (0 = opaque, 1 = transparent), the
+    /// scene triangle of each of its primitives.
+    prim_map: Option<[Vec<u32>; 2]>,
     bounds: Aabb,
 }
 
@@ -144,12 +159,69 @@ unsafe impl Sync for Accel {}
 
 impl Drop for Accel {
     fn drop(&mut self) {
-        // SAFETY: both handles were created by `build` and are released once.
+        // SAFETY: all handles were created by `build` and are released once.
         unsafe {
             sys::rtcReleaseScene(self.scene);
+            for &s in &self.owned {
+                sys::rtcReleaseScene(s);
+            }
             sys::rtcReleaseDevice(self.device);
         }
     }
+}
+
+/// A committed scene of one triangle geometry made of triangles `tris` of `scene.mesh`.
+///
+/// # Safety
+/// `device` must be a valid Embree device.
+unsafe fn triangle_scene(
+    device: sys::RTCDevice,
+    scene: &Scene,
+    tris: &[u32],
+    q: sys::RTCBuildQuality,
+    robust: bool,
+) -> std::result::Result<sys::RTCScene, &'static str> {
+    let mesh = &scene.mesh;
+    let escene = sys::rtcNewScene(device);
+    sys::rtcSetSceneBuildQuality(escene, q);
+    // Watertight triangle tests: without ROBUST, rays through a shared
+    // edge or vertex of a closed mesh can slip between its triangles
+    // (tests/camera_and_rays.rs measures it).
+    if robust {
+        sys::rtcSetSceneFlags(escene, sys::RTCSceneFlags::ROBUST);
+    }
+    if !tris.is_empty() {
+        let geom = sys::rtcNewGeometry(device, sys::RTCGeometryType::TRIANGLE);
+        sys::rtcSetGeometryBuildQuality(geom, q);
+        let vb = sys::rtcSetNewGeometryBuffer(
+            geom,
+            sys::RTCBufferType::VERTEX,
+            0,
+            sys::RTCFormat::FLOAT3,
+            12,
+            mesh.positions.len(),
+        ) as *mut f32;
+        let ib = sys::rtcSetNewGeometryBuffer(geom, sys::RTCBufferType::INDEX, 0, sys::RTCFormat::UINT3, 12, tris.len())
+            as *mut u32;
+        if vb.is_null() || ib.is_null() {
+            sys::rtcReleaseGeometry(geom);
+            sys::rtcReleaseScene(escene);
+            return Err("could not allocate geometry buffers");
+        }
+        let verts = std::slice::from_raw_parts_mut(vb, mesh.positions.len() * 3);
+        for (dst, p) in verts.chunks_exact_mut(3).zip(&mesh.positions) {
+            dst.copy_from_slice(&p.to_array());
+        }
+        let idx = std::slice::from_raw_parts_mut(ib, tris.len() * 3);
+        for (dst, &t) in idx.chunks_exact_mut(3).zip(tris) {
+            dst.copy_from_slice(&mesh.indices[t as usize]);
+        }
+        sys::rtcCommitGeometry(geom);
+        sys::rtcAttachGeometry(escene, geom);
+        sys::rtcReleaseGeometry(geom);
+    }
+    sys::rtcCommitScene(escene);
+    Ok(escene)
 }
 
 impl Accel {
@@ -160,73 +232,83 @@ impl Accel {
 
     /// Build the BVH with chosen settings.
     pub fn build_with(scene: &Scene, params: &AccelParams) -> Result<Accel> {
-        let quality = params.quality;
         set_flush_denormals();
         let mesh = &scene.mesh;
+        let transparent: Vec<bool> = scene
+            .materials
+            .iter()
+            .map(|m| m.is_transparent_to_shadow_rays())
+            .collect();
+        let (mut opaque, mut clear) = (Vec::new(), Vec::new());
+        for (t, m) in mesh.material.iter().enumerate() {
+            if transparent.get(m.0 as usize).copied().unwrap_or(false) {
+                clear.push(t as u32);
+            } else {
+                opaque.push(t as u32);
+            }
+        }
+        let q = match params.quality {
+            BuildQuality::Medium => sys::RTCBuildQuality::MEDIUM,
+            BuildQuality::High => sys::RTCBuildQuality::HIGH,
+        };
         // SAFETY: plain FFI calls; buffers are written within the sizes Embree allocated.
         unsafe {
             let device = sys::rtcNewDevice(ptr::null());
             if device.is_null() {
                 return Err(Error::Accel("could not create an Embree device".into()));
             }
-            let escene = sys::rtcNewScene(device);
-            let accel = Accel {
+            let mut accel = Accel {
                 device,
-                scene: escene,
+                scene: ptr::null_mut(),
+                shadow: ptr::null_mut(),
+                owned: Vec::new(),
+                prim_map: None,
                 bounds: mesh.bounds(),
             };
-            let q = match quality {
-                BuildQuality::Medium => sys::RTCBuildQuality::MEDIUM,
-                BuildQuality::High => sys::RTCBuildQuality::HIGH,
-            };
-            sys::rtcSetSceneBuildQuality(escene, q);
-            // Watertight triangle tests: without ROBUST, rays through a shared
-            // edge or vertex of a closed mesh can slip between its triangles
-            // (tests/camera_and_rays.rs measures it).
-            if params.robust {
-                sys::rtcSetSceneFlags(escene, sys::RTCSceneFlags::ROBUST);
+            let fail = |accel: &Accel, what: &str| accel.device_error(what);
+            if clear.is_empty() {
+                let s = triangle_scene(device, scene, &opaque, q, params.robust).map_err(|w| fail(&accel, w))?;
+                accel.scene = s;
+                accel.shadow = s;
+            } else {
+                let so = triangle_scene(device, scene, &opaque, q, params.robust).map_err(|w| fail(&accel, w))?;
+                accel.owned.push(so);
+                let st = triangle_scene(device, scene, &clear, q, params.robust).map_err(|w| fail(&accel, w))?;
+                accel.owned.push(st);
+                let top = sys::rtcNewScene(device);
+                sys::rtcSetSceneBuildQuality(top, q);
+                if params.robust {
+                    sys::rtcSetSceneFlags(top, sys::RTCSceneFlags::ROBUST);
+                }
+                let identity: [f32; 12] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+                for (id, child) in [(0u32, so), (1u32, st)] {
+                    let inst = sys::rtcNewGeometry(device, sys::RTCGeometryType::INSTANCE);
+                    sys::rtcSetGeometryInstancedScene(inst, child);
+                    sys::rtcSetGeometryTransform(
+                        inst,
+                        0,
+                        sys::RTCFormat::FLOAT3X4_COLUMN_MAJOR,
+                        identity.as_ptr() as *const std::ffi::c_void,
+                    );
+                    sys::rtcCommitGeometry(inst);
+                    sys::rtcAttachGeometryByID(top, inst, id);
+                    sys::rtcReleaseGeometry(inst);
+                }
+                sys::rtcCommitScene(top);
+                accel.scene = top;
+                accel.shadow = so;
+                accel.prim_map = Some([opaque, clear]);
             }
-            if !mesh.is_empty() {
-                let geom = sys::rtcNewGeometry(device, sys::RTCGeometryType::TRIANGLE);
-                sys::rtcSetGeometryBuildQuality(geom, q);
-                let vb = sys::rtcSetNewGeometryBuffer(
-                    geom,
-                    sys::RTCBufferType::VERTEX,
-                    0,
-                    sys::RTCFormat::FLOAT3,
-                    12,
-                    mesh.positions.len(),
-                ) as *mut f32;
-                let ib = sys::rtcSetNewGeometryBuffer(
-                    geom,
-                    sys::RTCBufferType::INDEX,
-                    0,
-                    sys::RTCFormat::UINT3,
-                    12,
-                    mesh.indices.len(),
-                ) as *mut u32;
-                if vb.is_null() || ib.is_null() {
-                    sys::rtcReleaseGeometry(geom);
-                    return Err(accel.device_error("could not allocate geometry buffers"));
-                }
-                let verts = std::slice::from_raw_parts_mut(vb, mesh.positions.len() * 3);
-                for (dst, p) in verts.chunks_exact_mut(3).zip(&mesh.positions) {
-                    dst.copy_from_slice(&p.to_array());
-                }
-                let idx = std::slice::from_raw_parts_mut(ib, mesh.indices.len() * 3);
-                for (dst, t) in idx.chunks_exact_mut(3).zip(&mesh.indices) {
-                    dst.copy_from_slice(t);
-                }
-                sys::rtcCommitGeometry(geom);
-                sys::rtcAttachGeometry(escene, geom);
-                sys::rtcReleaseGeometry(geom);
-            }
-            sys::rtcCommitScene(escene);
             if sys::rtcGetDeviceError(device) != sys::RTCError::NONE {
                 return Err(accel.device_error("building the BVH failed"));
             }
             Ok(accel)
         }
+    }
+
+    /// True when some triangles are transparent to shadow rays (dielectrics).
+    pub fn has_transparent(&self) -> bool {
+        self.prim_map.is_some()
     }
 
     fn device_error(&self, what: &str) -> Error {
@@ -260,21 +342,29 @@ impl Accel {
         // SAFETY: the ray-hit is 16-byte aligned and lives for the call.
         unsafe { sys::rtcIntersect1(self.scene, &mut ctx, &mut rh.0) };
         let h = &rh.0.hit;
-        (h.geomID != u32::MAX).then_some(Hit {
+        if h.geomID == u32::MAX {
+            return None;
+        }
+        let prim = match &self.prim_map {
+            None => h.primID,
+            Some(maps) => *maps.get(h.instID[0] as usize)?.get(h.primID as usize)?,
+        };
+        Some(Hit {
             t: rh.0.ray.tfar,
-            prim: h.primID,
+            prim,
             u: h.u,
             v: h.v,
         })
     }
 
-    /// True if anything blocks the segment `origin + t·dir`, `t` in `(0, tfar)`.
+    /// True if anything opaque blocks the segment `origin + t·dir`, `t` in `(0, tfar)`
+    /// (dielectrics let shadow rays through).
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
         let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
         let mut ctx = context(false);
         // SAFETY: the ray is 16-byte aligned and lives for the call.
-        unsafe { sys::rtcOccluded1(self.scene, &mut ctx, &mut r.0) };
+        unsafe { sys::rtcOccluded1(self.shadow, &mut ctx, &mut r.0) };
         r.0.tfar < 0.0
     }
 
@@ -302,7 +392,7 @@ impl Accel {
             // size_of::<AlignedRay>() (48 bytes) and live for the call.
             unsafe {
                 sys::rtcOccluded1M(
-                    self.scene,
+                    self.shadow,
                     &mut ctx,
                     chunk.as_mut_ptr() as *mut sys::RTCRay,
                     chunk.len() as u32,

@@ -247,6 +247,7 @@ fn brute_force_matches_analytic_values() {
             height: 16,
             spp: 1,
             seed: p.seed,
+            specular_depth: p.specular_depth,
         };
         let mut pts = Vec::new();
         let (mut checked, mut lit, mut dark) = (0, 0, 0);

@@ -10,7 +10,10 @@
 //! * A cone of axes (normals, mirror directions, light normals) of half-angle β
 //!   widens that angle by β: `cos ≤ cos(max(0, θ_min − β))`.
 //! * Diffuse: `M ≤ kd_max/π · cos_ub(n)`. Glossy lobe (normalised Phong):
-//!   `M ≤ ks_max·(n_max+2)/(2π) · cos_ub(r)^{n_min} · cos_ub(n)`.
+//!   `M ≤ ks_max·(n_max+2)/(2π) · cos_ub(r)^{n_min} · cos_ub(n)`. Diffuse
+//!   transmission: `M ≤ kt_max/π · cos_ub(−n)`; a direction is either above or
+//!   below the surface, so the bound is the larger of the reflection and
+//!   transmission bounds, not their sum.
 //! * `G`: `1/d²_min` (omni; a spot factor is at most 1), `cos_ub(φ)/d²_min`
 //!   (oriented, φ at the light against the light-normal cone; for a cluster of
 //!   VPLs only, `d²_min` is raised to the clamp distance²), `1` (directional).
@@ -37,6 +40,8 @@ pub struct GatherBound {
     pub kd_max: Vec3,
     /// Per-channel largest glossy reflectance.
     pub ks_max: Vec3,
+    /// Per-channel largest diffuse transmittance.
+    pub kt_max: Vec3,
     /// Smallest Phong exponent among members with a glossy lobe.
     pub n_min: f32,
     /// Largest Phong exponent.
@@ -57,6 +62,7 @@ impl GatherBound {
             refl_cone,
             kd_max: bsdf.kd,
             ks_max: bsdf.ks,
+            kt_max: bsdf.kt,
             n_min: bsdf.exponent,
             n_max: bsdf.exponent,
             nframe: CosFrame::new(normal_cone.axis),
@@ -79,6 +85,7 @@ impl GatherBound {
             refl_cone,
             kd_max: self.kd_max.max(o.kd_max),
             ks_max: self.ks_max.max(o.ks_max),
+            kt_max: self.kt_max.max(o.kt_max),
             n_min,
             n_max,
             nframe: CosFrame::new(normal_cone.axis),
@@ -160,9 +167,19 @@ pub fn widen_by_cone(c: f32, cone: &Cone) -> f32 {
 /// Upper bound of `M` for lights in direction box `dirs` (vectors from gather points to lights).
 #[inline]
 pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
+    let back = if g.kt_max.max_element() > 0.0 {
+        let below = Aabb {
+            min: -dirs.max,
+            max: -dirs.min,
+        };
+        let cos_b = widen_by_cone(max_cos_in_frame(&g.nframe, &below), &g.normal_cone);
+        g.kt_max * (FRAC_1_PI * cos_b)
+    } else {
+        Vec3::ZERO
+    };
     let cos_n = widen_by_cone(max_cos_in_frame(&g.nframe, dirs), &g.normal_cone);
     if cos_n <= 0.0 {
-        return Vec3::ZERO;
+        return back;
     }
     let mut m = g.kd_max * (FRAC_1_PI * cos_n);
     if g.ks_max.max_element() > 0.0 {
@@ -172,7 +189,7 @@ pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
             m += g.ks_max * (lobe * cos_n);
         }
     }
-    m
+    m.max(back)
 }
 
 /// Upper bound of `M·G` (RGB, per unit light intensity) over all member pairs
@@ -229,6 +246,7 @@ mod tests {
         Diffuse,
         Glossy,
         Both,
+        Translucent,
     }
 
     fn rand_bsdf(rng: &mut Rng, m: Mat) -> SurfaceBsdf {
@@ -239,6 +257,10 @@ mod tests {
             Mat::Diffuse => SurfaceBsdf::reflective(kd, Vec3::ZERO, 0.0),
             Mat::Glossy => SurfaceBsdf::reflective(Vec3::ZERO, ks, n),
             Mat::Both => SurfaceBsdf::reflective(kd * 0.5, ks * 0.5, n),
+            Mat::Translucent => SurfaceBsdf {
+                kt: ks * 0.5,
+                ..SurfaceBsdf::reflective(kd * 0.5, Vec3::ZERO, 0.0)
+            },
         }
     }
 
@@ -351,7 +373,7 @@ mod tests {
     #[test]
     fn bound_is_conservative_for_random_lightcuts_points() {
         for kind in LightKind::ALL {
-            for mat in [Mat::Diffuse, Mat::Glossy, Mat::Both] {
+            for mat in [Mat::Diffuse, Mat::Glossy, Mat::Both, Mat::Translucent] {
                 check(kind, mat, 100_000, 11, 1);
             }
         }
@@ -360,7 +382,7 @@ mod tests {
     #[test]
     fn bound_is_conservative_for_random_gather_clusters() {
         for kind in LightKind::ALL {
-            for mat in [Mat::Diffuse, Mat::Glossy, Mat::Both] {
+            for mat in [Mat::Diffuse, Mat::Glossy, Mat::Both, Mat::Translucent] {
                 check(kind, mat, 100_000, 12, 4);
             }
         }

@@ -6,9 +6,19 @@
 //! radical inverse; lens: radical inverses in bases 3 and 5), Cranley–Patterson
 //! rotated by the pixel's own random offset, so every pixel is stratified and
 //! the sample set depends only on (seed, pixel).
+//!
+//! Specular surfaces (mirrors, glass; `scene::material::Specular`) cannot be
+//! bounded, so a camera path continues through them: at a mirror it reflects,
+//! at a dielectric it reflects or refracts with the Fresnel probability, up to
+//! `specular_depth` specular bounces; its throughput (the mirror's reflectance,
+//! the glass's tint) multiplies the BSDF of the surface where it ends, so the
+//! gather point and every bound see the attenuated reflectances. A path that
+//! leaves the scene sees the environment light, if any. A path still on a
+//! specular surface after `specular_depth` bounces is dropped (it adds nothing).
 
 use crate::accel::Accel;
 use crate::math::{radical_inverse, Rng, Vec2, Vec3};
+use crate::scene::material::Specular;
 use crate::scene::material::SurfaceBsdf;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::Scene;
@@ -41,8 +51,75 @@ pub struct GatherPoint {
 impl GatherPoint {
     /// True if the BSDF can reflect anything (points that cannot only add emission).
     pub fn reflects(&self) -> bool {
-        self.bsdf.kd.max_element() > 0.0 || self.bsdf.ks.max_element() > 0.0
+        self.bsdf.scatters()
     }
+    /// A sample that only adds `emitted` (a camera path that left the scene and saw the environment).
+    pub fn emission_only(emitted: Vec3, strength: f32) -> Self {
+        GatherPoint {
+            position: Vec3::ZERO,
+            ng: Vec3::Z,
+            ns: Vec3::Z,
+            wo: Vec3::Z,
+            refl: Vec3::Z,
+            bsdf: SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ZERO, 0.0),
+            strength,
+            emitted,
+        }
+    }
+}
+
+/// Where a path followed through specular surfaces ends.
+#[derive(Clone, Copy, Debug)]
+pub enum PathEnd {
+    /// On a surface that is not specular: `wo` points back along the path, `throughput` is the
+    /// product of the specular reflectances and tints on the way.
+    Surface {
+        /// The surface.
+        sp: SurfacePoint,
+        /// Unit direction back along the path.
+        wo: Vec3,
+        /// Attenuation on the way.
+        throughput: Vec3,
+    },
+    /// The path left the scene; `radiance` is the environment's, already attenuated.
+    Escaped {
+        /// Radiance arriving along the path.
+        radiance: Vec3,
+    },
+}
+
+/// Follow the ray `origin + t·dir` through at most `max_bounces` specular
+/// bounces (the first hit counts as bounce 0). `None` when the path dies: a
+/// specular surface after `max_bounces`, or zero throughput.
+pub fn follow_specular(
+    scene: &Scene,
+    accel: &Accel,
+    mut origin: Vec3,
+    mut dir: Vec3,
+    max_bounces: u32,
+    rng: &mut Rng,
+) -> Option<PathEnd> {
+    let mut throughput = Vec3::ONE;
+    for _ in 0..=max_bounces {
+        let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else {
+            let radiance = environment_radiance(scene, dir) * throughput;
+            return Some(PathEnd::Escaped { radiance });
+        };
+        let sp = SurfacePoint::from_hit(scene, &hit);
+        let wo = -dir;
+        let kind = scene.materials[sp.material as usize].specular_kind;
+        if kind == Specular::None {
+            return Some(PathEnd::Surface { sp, wo, throughput });
+        }
+        let b = sp.specular_bounce(kind, wo, rng.next_f32())?;
+        throughput *= b.weight;
+        origin = b.origin;
+        dir = b.dir;
+        if throughput.max_element() <= 0.0 {
+            return None;
+        }
+    }
+    None
 }
 
 /// How pixels are sampled.
@@ -56,6 +133,8 @@ pub struct PixelSampling {
     pub spp: u32,
     /// Random seed.
     pub seed: u64,
+    /// Most specular bounces a camera path follows before it must reach a surface that gathers.
+    pub specular_depth: u32,
 }
 
 /// The gather points of pixel `(x, y)`. Samples that miss the scene add
@@ -73,6 +152,7 @@ pub fn points_for_pixel(
         height,
         spp,
         seed,
+        ..
     } = *sampling;
     out.clear();
     let pixel = y as u64 * width as u64 + x as u64;
@@ -91,27 +171,46 @@ pub fn points_for_pixel(
         let ray = scene
             .camera
             .generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
-        let Some(hit) = accel.intersect(ray.origin, ray.dir, 0.0, f32::INFINITY) else {
+        let Some(end) = follow_specular(scene, accel, ray.origin, ray.dir, sampling.specular_depth, &mut rng) else {
             continue;
         };
-        let sp = SurfacePoint::from_hit(scene, &hit);
-        let wo = -ray.dir;
-        let emitted = sp.emitted(scene, wo);
+        let (sp, wo, throughput) = match end {
+            PathEnd::Surface { sp, wo, throughput } => (sp, wo, throughput),
+            PathEnd::Escaped { radiance } => {
+                if radiance.max_element() > 0.0 {
+                    out.push(GatherPoint::emission_only(radiance, strength));
+                }
+                continue;
+            }
+        };
+        let emitted = sp.emitted(scene, wo) * throughput;
         let (ng, ns) = if sp.ng.dot(wo) < 0.0 {
             (-sp.ng, -sp.ns)
         } else {
             (sp.ng, sp.ns)
         };
         let refl = (2.0 * ns.dot(wo) * ns - wo).normalize_or_zero();
+        let mut bsdf = sp.bsdf(scene);
+        if throughput != Vec3::ONE {
+            bsdf.kd *= throughput;
+            bsdf.ks *= throughput;
+            bsdf.kt *= throughput;
+        }
         out.push(GatherPoint {
             position: sp.position,
             ng,
             ns,
             wo,
             refl,
-            bsdf: sp.bsdf(scene),
+            bsdf,
             strength,
             emitted,
         });
     }
+}
+
+/// Radiance of the scene's environment light arriving from direction `dir` (zero without one).
+fn environment_radiance(scene: &Scene, dir: Vec3) -> Vec3 {
+    let _ = (scene, dir);
+    Vec3::ZERO // PENDING: Environment::radiance (being written)
 }

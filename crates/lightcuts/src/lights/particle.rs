@@ -8,10 +8,19 @@
 //!   unbiased estimate of the indirect light.
 //! * At a hit with diffuse reflectance `kd`, the VPL's intensity is `Φ·kd/π`
 //!   on the surface normal, facing the side the particle came from.
-//! * The path continues with probability `q = min(1, max(kd))`, its power
-//!   multiplied by `kd/q`, in a cosine-distributed direction. Only the diffuse
-//!   term scatters particles; glossy lobes still receive light from every VPL
+//! * At a surface with diffuse transmittance `kt` (a blind, a lamp shade) a
+//!   second VPL of intensity `Φ·kt/π` faces the far side: the light that
+//!   passes through.
+//! * The path continues with probability `q = min(1, max(kd + kt))`, through
+//!   the surface with probability `p_t = lum(kt)/lum(kd + kt)`, its power
+//!   multiplied by `kt/(q·p_t)` (or `kd/(q·(1 − p_t))` when reflected), in a
+//!   cosine-distributed direction on that side. Only the diffuse terms
+//!   scatter particles; glossy lobes still receive light from every VPL
 //!   (the energy they would reflect onward is not traced).
+//! * Specular surfaces (mirrors, glass) store no VPL: the particle reflects or
+//!   refracts (Fresnel-chosen) and goes on, its power multiplied by the
+//!   reflectance or tint (`SurfacePoint::specular_bounce`), so caustic light
+//!   through glass and off mirrors reaches the surfaces behind as VPLs.
 //! * Paths are traced in batches, in parallel, each from its own RNG seeded by
 //!   its index, and taken in index order until `indirect` VPLs exist: the VPL
 //!   set does not depend on the number of threads.
@@ -23,6 +32,7 @@ use crate::math::{
     luminance, sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_sphere, sample_uniform_triangle, Frame,
     Rng, Vec2, Vec3,
 };
+use crate::scene::material::Specular;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::{Scene, SceneLight};
 use rayon::prelude::*;
@@ -159,19 +169,50 @@ fn trace_path(
             break;
         };
         let sp = SurfacePoint::from_hit(scene, &hit);
+        if !power.is_finite() {
+            break;
+        }
+        let kind = scene.materials[sp.material as usize].specular_kind;
+        if kind != Specular::None {
+            let Some(b) = sp.specular_bounce(kind, -dir, rng.next_f32()) else {
+                break;
+            };
+            power *= b.weight;
+            if power.max_element() <= 0.0 {
+                break;
+            }
+            origin = b.origin;
+            dir = b.dir;
+            continue;
+        }
         // Face the side the particle arrived from.
         let flip = sp.ng.dot(dir) > 0.0;
-        let (ng, ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
-        let kd = sp.bsdf(scene).kd;
-        if kd.max_element() <= 0.0 || !power.is_finite() {
+        let (mut ng, mut ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+        let bsdf = sp.bsdf(scene);
+        let (kd, kt) = (bsdf.kd, bsdf.kt);
+        if kd.max_element() > 0.0 {
+            vpls.push(Light::oriented(sp.position, ns, power * kd * (1.0 / PI), true));
+        }
+        if kt.max_element() > 0.0 {
+            vpls.push(Light::oriented(sp.position, -ns, power * kt * (1.0 / PI), true));
+        }
+        let albedo = kd + kt;
+        let q = albedo.max_element().min(1.0);
+        if q <= 0.0 || rng.next_f32() >= q {
             break;
         }
-        vpls.push(Light::oriented(sp.position, ns, power * kd * (1.0 / PI), true));
-        let q = kd.max_element().min(1.0);
-        if rng.next_f32() >= q {
-            break;
+        let p_t = if kt.max_element() > 0.0 {
+            luminance(kt) / luminance(albedo).max(1e-12)
+        } else {
+            0.0
+        };
+        if rng.next_f32() < p_t {
+            power *= kt / (q * p_t);
+            ng = -ng;
+            ns = -ns;
+        } else {
+            power *= kd / (q * (1.0 - p_t));
         }
-        power *= kd / q;
         let local = sample_cosine_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
         dir = Frame::from_z(ns).to_world(local);
         if dir.dot(ng) <= 0.0 {

@@ -93,6 +93,9 @@ pub struct RenderParams {
     pub max_cut: u32,
     /// Random seed. Default 1.
     pub seed: u64,
+    /// Most specular bounces (mirrors, glass) a camera path follows before it
+    /// must reach a surface that can gather. Default 8.
+    pub specular_depth: u32,
 }
 
 impl Default for RenderParams {
@@ -105,6 +108,7 @@ impl Default for RenderParams {
             error: 0.02,
             max_cut: 1000,
             seed: 1,
+            specular_depth: 8,
         }
     }
 }
@@ -233,6 +237,7 @@ fn render_impl(
         height: h,
         spp: params.spp,
         seed: params.seed,
+        specular_depth: params.specular_depth,
     };
 
     let rows: Vec<Vec<PixelResult>> = (0..h)

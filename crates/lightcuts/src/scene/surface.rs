@@ -2,7 +2,8 @@
 //! normals, texture coordinates and the BSDF there (texture looked up). Used
 //! by the camera (gather points) and by the particle trace (VPLs).
 
-use super::material::SurfaceBsdf;
+use super::material::{fresnel_dielectric, Specular, SurfaceBsdf};
+use crate::accel::offset_ray_origin;
 use super::Scene;
 use crate::accel::Hit;
 use crate::math::{Vec2, Vec3};
@@ -78,6 +79,68 @@ impl SurfacePoint {
             Vec3::ZERO
         } else {
             m.emission
+        }
+    }
+}
+
+/// A bounce off a specular surface: the new ray and the weight it carries.
+#[derive(Clone, Copy, Debug)]
+pub struct SpecularBounce {
+    /// Origin of the continued ray (offset off the surface).
+    pub origin: Vec3,
+    /// Unit direction of the continued ray.
+    pub dir: Vec3,
+    /// Factor the path's throughput is multiplied by.
+    pub weight: Vec3,
+}
+
+impl SurfacePoint {
+    /// Continue a path that arrived from direction `wo` (unit, pointing back
+    /// along the path) at this specular surface of kind `kind`: a mirror
+    /// reflects; a dielectric reflects with the Fresnel probability (chosen
+    /// by `u` in [0, 1)) and otherwise refracts. `None` for a non-specular
+    /// kind, or when the new direction falls on the wrong side of the
+    /// geometric surface (shading-normal artefacts).
+    pub fn specular_bounce(&self, kind: Specular, wo: Vec3, u: f32) -> Option<SpecularBounce> {
+        match kind {
+            Specular::None => None,
+            Specular::Mirror { reflectance } => {
+                let ns = if self.ns.dot(wo) < 0.0 { -self.ns } else { self.ns };
+                let ng = if self.ng.dot(wo) < 0.0 { -self.ng } else { self.ng };
+                let dir = (2.0 * ns.dot(wo) * ns - wo).normalize();
+                (dir.dot(ng) > 0.0).then(|| SpecularBounce {
+                    origin: offset_ray_origin(self.position, ng),
+                    dir,
+                    weight: reflectance,
+                })
+            }
+            Specular::Dielectric { eta, tint } => {
+                // Entering when arriving on the front (the side the normal points to).
+                let entering = self.ng.dot(wo) > 0.0;
+                let (ns, ng, eta_rel) = if entering {
+                    (self.ns, self.ng, eta)
+                } else {
+                    (-self.ns, -self.ng, 1.0 / eta)
+                };
+                let cos_i = ns.dot(wo).clamp(0.0, 1.0);
+                if u < fresnel_dielectric(cos_i, eta_rel) {
+                    let dir = (2.0 * cos_i * ns - wo).normalize();
+                    (dir.dot(ng) > 0.0).then(|| SpecularBounce {
+                        origin: offset_ray_origin(self.position, ng),
+                        dir,
+                        weight: Vec3::ONE,
+                    })
+                } else {
+                    let sin2_t = (1.0 - cos_i * cos_i) / (eta_rel * eta_rel);
+                    let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
+                    let dir = (-wo / eta_rel + (cos_i / eta_rel - cos_t) * ns).normalize();
+                    (dir.dot(ng) < 0.0).then(|| SpecularBounce {
+                        origin: offset_ray_origin(self.position, -ng),
+                        dir,
+                        weight: tint,
+                    })
+                }
+            }
         }
     }
 }

@@ -1,0 +1,222 @@
+//! Production materials end to end: mirrors and glass (camera paths and
+//! particles follow them, shadow rays pass through glass), diffuse
+//! transmission (a blind lit from behind), each checked against an exact
+//! value and the cut methods against brute force on the same lights.
+
+mod common;
+
+use common::{push_quad, run, setup};
+use lightcuts::math::{luminance, Vec3};
+use lightcuts::render::{Method, RenderParams};
+use lightcuts::scene::material::Specular;
+use lightcuts::scene::{Camera, Film, FovAxis, Material, Scene, SceneLight, TriangleMesh};
+use std::f32::consts::PI;
+
+fn camera(position: Vec3, look_at: Vec3) -> Camera {
+    Camera {
+        position,
+        look_at,
+        up: Vec3::Y,
+        fov_y_deg: 40.0,
+        fov_axis: FovAxis::Vertical,
+        mirror_x: false,
+        aperture_radius: 0.0,
+        focus_distance: None,
+    }
+}
+
+fn diffuse(name: &str, kd: f32) -> Material {
+    Material {
+        name: name.into(),
+        diffuse: Vec3::splat(kd),
+        ..Material::default()
+    }
+}
+
+/// The floor y = 0 (x, z in [-1, 1]) under a point light, with a horizontal
+/// sheet of material `sheet` at y = 0.5 over x in [-1, 0] (the left half).
+fn sheet_scene(sheet: Material, light: SceneLight) -> Scene {
+    let v = Vec3::new;
+    let mut mesh = TriangleMesh::default();
+    push_quad(
+        &mut mesh,
+        [v(-1., 0., -1.), v(1., 0., -1.), v(1., 0., 1.), v(-1., 0., 1.)],
+        Vec3::Y,
+        0,
+    );
+    push_quad(
+        &mut mesh,
+        [v(-1., 0.5, -1.), v(0., 0.5, -1.), v(0., 0.5, 1.), v(-1., 0.5, 1.)],
+        Vec3::Y,
+        1,
+    );
+    Scene::new(
+        "sheet",
+        // Looking straight down from below the sheet's height is impossible, so
+        // look at the floor from the front, under the sheet.
+        camera(v(0.0, 0.4, -2.0), v(0.0, 0.0, 0.0)),
+        Film { width: 32, height: 16 },
+        mesh,
+        vec![diffuse("floor", 0.5), sheet],
+        vec![light],
+    )
+}
+
+fn glass() -> Material {
+    Material {
+        name: "glass".into(),
+        diffuse: Vec3::ZERO,
+        specular_kind: Specular::Dielectric {
+            eta: 1.5,
+            tint: Vec3::ONE,
+        },
+        ..Material::default()
+    }
+}
+
+#[test]
+fn shadow_rays_pass_through_glass_but_not_through_an_opaque_sheet() {
+    let light = SceneLight::Point {
+        position: Vec3::new(-0.5, 1.5, 0.0),
+        intensity: Vec3::splat(1.0),
+    };
+    let p = RenderParams {
+        method: Method::Brute,
+        width: 32,
+        height: 16,
+        spp: 1,
+        ..RenderParams::default()
+    };
+    let glass = run(&setup(sheet_scene(glass(), light), 0), &p);
+    let opaque = run(&setup(sheet_scene(diffuse("sheet", 0.5), light), 0), &p);
+    let mut bare = sheet_scene(diffuse("sheet", 0.5), light);
+    bare.mesh.indices.truncate(2);
+    bare.mesh.material.truncate(2);
+    let bare = run(&setup(bare, 0), &p);
+    // The camera is below the sheet and sees only the floor: with glass above,
+    // the floor is lit exactly as with no sheet at all.
+    let lit = under_sheet(&bare);
+    assert!(lit > 1e-3, "the floor under the light is dark: {lit}");
+    assert!((under_sheet(&glass) - lit).abs() < 1e-4 * lit, "glass: {} vs {lit}", under_sheet(&glass));
+    assert!(under_sheet(&opaque) < 1e-9 * lit, "the opaque sheet lets light through");
+}
+
+/// Summed luminance of the floor under the sheet (world x < 0 is the image's right half).
+fn under_sheet(img: &lightcuts::render::RenderOutput) -> f64 {
+    let mut sum = 0.0;
+    for y in 6..16 {
+        for x in 17..32 {
+            sum += luminance(img.image.pixels[y * 32 + x]) as f64;
+        }
+    }
+    sum
+}
+
+#[test]
+fn a_blind_passes_light_only_as_transmission_vpls_and_cut_methods_agree() {
+    let blind = Material {
+        name: "blind".into(),
+        diffuse: Vec3::splat(0.3),
+        transmission: Vec3::new(0.3, 0.25, 0.2),
+        ..Material::default()
+    };
+    let light = SceneLight::Point {
+        position: Vec3::new(-0.5, 1.5, 0.0),
+        intensity: Vec3::splat(1.0),
+    };
+    let p = RenderParams {
+        width: 32,
+        height: 16,
+        spp: 2,
+        ..RenderParams::default()
+    };
+    let brute_p = RenderParams {
+        method: Method::Brute,
+        ..p.clone()
+    };
+    // Direct light only: the floor under the blind is dark.
+    let direct = setup(sheet_scene(blind.clone(), light), 0);
+    let d = run(&direct, &brute_p);
+    let s = setup(sheet_scene(blind, light), 4000);
+    let b = run(&s, &brute_p);
+    let left = under_sheet;
+    assert!(left(&d) < 1e-9, "direct light reached the floor under the blind");
+    assert!(left(&b) > 1e-3, "no light came through the blind");
+    for method in [Method::Lightcuts, Method::Mdlc] {
+        let img = run(&s, &RenderParams { method, ..p.clone() });
+        let (a, r) = (left(&img), left(&b));
+        println!("blind, {method}: floor under the blind {a:.5} vs brute {r:.5}");
+        assert!((a - r).abs() < 0.03 * r, "{method}: {a} vs brute {r}");
+    }
+    // The blind's underside is lit through it (gather points see kt from the light above).
+    assert!(s.lights.vpl_count > 0);
+}
+
+/// A mirror wall behind a lit floor: the camera sees the floor reflected, as
+/// bright as the floor itself times the mirror's reflectance.
+#[test]
+fn camera_paths_follow_mirrors_and_glass() {
+    let v = Vec3::new;
+    let mut mesh = TriangleMesh::default();
+    push_quad(
+        &mut mesh,
+        [v(-4., 0., -4.), v(4., 0., -4.), v(4., 0., 4.), v(-4., 0., 4.)],
+        Vec3::Y,
+        0,
+    );
+    // A vertical mirror at z = 1 facing -z (towards the camera).
+    push_quad(
+        &mut mesh,
+        [v(-4., 0., 1.), v(4., 0., 1.), v(4., 4., 1.), v(-4., 4., 1.)],
+        -Vec3::Z,
+        1,
+    );
+    let sun = SceneLight::Directional {
+        direction: Vec3::new(0.0, -1.0, 0.0),
+        irradiance: Vec3::splat(1.0),
+    };
+    let mirror = Material {
+        name: "mirror".into(),
+        diffuse: Vec3::ZERO,
+        specular_kind: Specular::Mirror {
+            reflectance: Vec3::splat(0.8),
+        },
+        ..Material::default()
+    };
+    let scene = Scene::new(
+        "mirror",
+        camera(v(0.0, 1.0, -1.0), v(0.0, 1.0, 1.0)),
+        Film { width: 16, height: 16 },
+        mesh,
+        vec![diffuse("floor", 0.5), mirror],
+        vec![sun],
+    );
+    let s = setup(scene, 0);
+    let p = RenderParams {
+        method: Method::Brute,
+        width: 16,
+        height: 16,
+        spp: 1,
+        ..RenderParams::default()
+    };
+    let img = run(&s, &p);
+    // Bottom rows look at the mirror below the horizon: they see the floor
+    // (radiance kd/π · E = 0.5/π) times 0.8. The sun is straight above, so the
+    // floor is unshadowed everywhere except... nowhere: the mirror is vertical.
+    let exact = 0.8 * 0.5 / PI;
+    let px = luminance(img.image.pixels[14 * 16 + 8]);
+    assert!((px - exact).abs() < 1e-3 * exact.max(1.0), "mirror pixel {px}, exact {exact}");
+    // Top rows see the reflected sky: black without an environment.
+    assert_eq!(luminance(img.image.pixels[8]), 0.0);
+
+    // The same with glass: a glass slab does not hide the floor behind it much.
+    let mut scene2 = s.scene.clone();
+    scene2.materials[1] = glass();
+    let s2 = setup(scene2, 0);
+    let img2 = run(&s2, &RenderParams { spp: 16, ..p.clone() });
+    let px2 = luminance(img2.image.pixels[14 * 16 + 8]);
+    // Behind the (single-sided) glass sheet is the floor beyond z = 1, lit by
+    // the sun through nothing: 0.5/π, seen through one interface (transmitted
+    // fraction about 0.96 at these angles, reflected part sees the front floor).
+    assert!(px2 > 0.8 * 0.5 / PI && px2 < 1.05 * 0.5 / PI, "through glass: {px2}");
+}
