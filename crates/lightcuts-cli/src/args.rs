@@ -34,6 +34,8 @@ pub enum Command {
     Render(RenderArgs),
     /// Benchmark the renderer on the built-in Cornell box (the README's performance figures).
     Bench(crate::bench::BenchArgs),
+    /// Compare a render with a reference image (mean radiance ratio, relative RMSE, ...).
+    Compare(crate::compare::CompareArgs),
 }
 
 const RENDER_AFTER_HELP: &str = "\
@@ -148,6 +150,16 @@ pub struct RenderArgs {
     #[arg(long = "area-samples", value_name = "N", value_parser = parse_positive)]
     pub area_samples: Option<u32>,
 
+    /// Directional lights an environment map (pbrt `infinite` light) is importance-sampled
+    /// into, >= 1 [default: 1024].
+    #[arg(long = "env-lights", value_name = "N", value_parser = parse_positive)]
+    pub env_lights: Option<u32>,
+
+    /// Most specular bounces (mirrors, glass) a camera path follows before it must reach a
+    /// surface that gathers light [default: 8].
+    #[arg(long = "specular-depth", value_name = "N", value_parser = parse_u32)]
+    pub specular_depth: Option<u32>,
+
     /// VPL clamping distance as a fraction of the scene's bounding-box diagonal: indirect
     /// geometric terms use max(d, F * diagonal); 0 turns clamping off [default: 0.05].
     #[arg(long, value_name = "F", value_parser = parse_non_negative)]
@@ -239,6 +251,10 @@ pub struct Config {
     pub area_samples: u32,
     /// VPL clamp, fraction of the scene diagonal.
     pub clamp: f32,
+    /// Directional lights for an environment map.
+    pub env_lights: u32,
+    /// Specular bounces of camera paths.
+    pub specular_depth: u32,
 }
 
 impl Config {
@@ -270,6 +286,10 @@ impl Config {
             seed: args.seed.or(r.seed).unwrap_or(1),
             area_samples: args.area_samples.unwrap_or(light_defaults.area_samples),
             clamp: args.clamp.unwrap_or(light_defaults.clamp_distance),
+            env_lights: args.env_lights.unwrap_or(light_defaults.environment_lights),
+            specular_depth: args
+                .specular_depth
+                .unwrap_or(lightcuts::render::RenderParams::default().specular_depth),
         };
 
         // The flags were checked by clap; what is still out of range came from the scene file.
@@ -307,6 +327,7 @@ impl Config {
             error: self.error,
             max_cut: self.max_cut,
             seed: self.seed,
+            specular_depth: self.specular_depth,
             ..Default::default()
         }
     }
@@ -317,6 +338,7 @@ impl Config {
             indirect: self.indirect,
             area_samples: self.area_samples,
             clamp_distance: self.clamp,
+            environment_lights: self.env_lights,
             seed: self.seed,
             ..Default::default()
         }
@@ -341,7 +363,7 @@ mod tests {
         v.extend_from_slice(args);
         Cli::try_parse_from(v).map(|c| match c.command {
             Command::Render(r) => r,
-            Command::Bench(_) => unreachable!("parsed `render`"),
+            _ => unreachable!("parsed `render`"),
         })
     }
 

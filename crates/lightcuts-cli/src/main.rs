@@ -15,6 +15,7 @@
 
 mod args;
 mod bench;
+mod compare;
 mod stats;
 
 use anyhow::{bail, Context, Result};
@@ -127,6 +128,7 @@ fn run(cli: Cli, start: Instant) -> Result<()> {
             let pool = lightcuts::accel::thread_pool(b.threads).context("cannot start the worker threads")?;
             return pool.install(|| bench::run(&b));
         }
+        Command::Compare(c) => return compare::run(&c),
     };
     check_outputs(&args)?;
     let pool = lightcuts::accel::thread_pool(args.threads).context("cannot start the worker threads")?;
@@ -258,6 +260,9 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             indirect: config.indirect,
             area_samples: config.area_samples,
             clamp: config.clamp,
+            env_lights: config.env_lights,
+            specular_depth: config.specular_depth,
+            triangles: scene.mesh.len(),
             threads,
             lights: stats::LightCounts::of(&lights),
             time_s: times.clone(),
@@ -280,7 +285,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     if !args.quiet {
         eprintln!(
             "lightcuts: {}x{} {}, {} spp: {} lights ({} VPLs), mean cut {:.1} (max {}), {:.3e} shadow rays; \
-             render {:.2} s, total {:.2} s -> {}",
+             load {:.2} s, bvh {:.2} s, lights {:.2} s, tree {:.2} s, render {:.2} s, total {:.2} s, \
+             peak memory {} -> {}",
             config.width,
             config.height,
             config.method.name(),
@@ -290,8 +296,13 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             rs.cut_mean,
             rs.cut_max,
             rs.shadow_rays as f64,
+            times.load,
+            times.bvh,
+            times.lights,
+            times.tree,
             times.render,
             times.total,
+            stats::peak_rss_bytes().map_or("unknown".to_string(), |b| format!("{:.0} MiB", b as f64 / 1048576.0)),
             args.output.display()
         );
     }

@@ -3,7 +3,8 @@
 //!
 //! | key | meaning |
 //! |---|---|
-//! | `method`, `width`, `height`, `spp`, `error`, `max_cut`, `seed`, `indirect`, `area_samples`, `clamp` | the resolved settings |
+//! | `method`, `width`, `height`, `spp`, `error`, `max_cut`, `seed`, `indirect`, `area_samples`, `clamp`, `env_lights`, `specular_depth` | the resolved settings |
+//! | `triangles` | triangles of the loaded scene |
 //! | `threads` | worker threads actually used |
 //! | `lights` | `omni`, `oriented`, `directional`, `total`, `vpl`, `particle_paths` |
 //! | `time_s` | seconds: `load`, `bvh`, `lights`, `tree`, `render`, `write` (images), `total` (whole run) |
@@ -102,6 +103,12 @@ pub struct Stats {
     pub area_samples: u32,
     /// VPL clamp, fraction of the scene diagonal.
     pub clamp: f32,
+    /// Directional lights an environment map was sampled into.
+    pub env_lights: u32,
+    /// Specular bounces of camera paths.
+    pub specular_depth: u32,
+    /// Triangles in the scene.
+    pub triangles: usize,
     /// Worker threads used.
     pub threads: usize,
     /// Light counts.

@@ -220,3 +220,54 @@ fn camera_paths_follow_mirrors_and_glass() {
     // fraction about 0.96 at these angles, reflected part sees the front floor).
     assert!(px2 > 0.8 * 0.5 / PI && px2 < 1.05 * 0.5 / PI, "through glass: {px2}");
 }
+
+/// A floor under a constant white sky (an environment light with no image):
+/// the sky is seen directly where camera rays leave the scene, and the floor's
+/// radiance is `kd · L` (irradiance `π·L`), from the environment's directional
+/// lights; the cut methods agree with brute force on those lights.
+#[test]
+fn a_constant_environment_lights_the_floor_and_is_seen_by_escaping_rays() {
+    let v = Vec3::new;
+    let mut mesh = TriangleMesh::default();
+    push_quad(
+        &mut mesh,
+        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
+        Vec3::Y,
+        0,
+    );
+    let mut scene = Scene::new(
+        "sky",
+        camera(v(0.0, 1.0, -2.0), v(0.0, 0.8, 0.0)),
+        Film { width: 16, height: 16 },
+        mesh,
+        vec![diffuse("floor", 0.5)],
+        vec![],
+    );
+    scene.environment = Some(lightcuts::scene::Environment {
+        texture: None,
+        mapping: lightcuts::scene::EnvMapping::Equirectangular,
+        env_from_world: glam::Mat3::IDENTITY,
+        scale: Vec3::splat(1.0),
+    });
+    let s = setup(scene, 0);
+    assert!(s.lights.directional.len() >= 512, "{} directional lights", s.lights.directional.len());
+    let p = RenderParams {
+        method: Method::Brute,
+        width: 16,
+        height: 16,
+        spp: 1,
+        ..RenderParams::default()
+    };
+    let brute = run(&s, &p);
+    let sky = luminance(brute.image.pixels[8]);
+    assert!((sky - 1.0).abs() < 1e-5, "sky pixel {sky}");
+    let floor = luminance(brute.image.pixels[15 * 16 + 8]);
+    assert!((floor - 0.5).abs() < 0.03 * 0.5, "floor pixel {floor}, exact 0.5");
+    for method in [Method::Lightcuts, Method::Mdlc] {
+        let img = run(&s, &RenderParams { method, ..p.clone() });
+        let f = luminance(img.image.pixels[15 * 16 + 8]);
+        println!("sky: {method} floor {f} vs brute {floor}");
+        // ε = 2% bounds each cluster's error against the pixel's total, so a pixel may be off by a bit more.
+        assert!((f - floor).abs() < 0.03 * floor, "{method}: floor {f} vs brute {floor}");
+    }
+}

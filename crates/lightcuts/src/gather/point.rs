@@ -211,6 +211,8 @@ pub fn points_for_pixel(
 
 /// Radiance of the scene's environment light arriving from direction `dir` (zero without one).
 fn environment_radiance(scene: &Scene, dir: Vec3) -> Vec3 {
-    let _ = (scene, dir);
-    Vec3::ZERO // PENDING: Environment::radiance (being written)
+    scene
+        .environment
+        .as_ref()
+        .map_or(Vec3::ZERO, |e| e.radiance(&scene.textures, dir))
 }

@@ -1,6 +1,10 @@
 //! Direct lights (algorithms.md §1): emissive triangles are stratified into
 //! oriented point lights, each carrying its share of the emitted power;
-//! point and spot lights become omni lights, directional lights stay directional.
+//! point and spot lights become omni lights, directional lights stay directional,
+//! and an environment light is importance-sampled into
+//! `LightParams::environment_lights` directional lights
+//! (`Environment::sample_directions`), as the Lightcuts paper does with its
+//! HDR environment maps.
 //!
 //! Allocation: `LightParams::area_samples` lights are split over the emissive
 //! triangles in proportion to their power (luminance of π·L·A per emitting
@@ -94,6 +98,11 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
         }
     }
 
+    // The environment.
+    for (towards, irradiance) in environment_directions(scene, params) {
+        set.directional.push(Light::directional(towards, irradiance));
+    }
+
     // Explicit lights.
     for l in &scene.lights {
         match *l {
@@ -113,4 +122,12 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
         }
     }
     set
+}
+
+/// The directional lights `(towards_light, irradiance)` standing in for the
+/// scene's environment light (none without one).
+pub fn environment_directions(scene: &Scene, params: &LightParams) -> Vec<(Vec3, Vec3)> {
+    scene.environment.as_ref().map_or_else(Vec::new, |e| {
+        e.sample_directions(&scene.textures, params.environment_lights, params.seed)
+    })
 }

@@ -110,7 +110,7 @@ impl Source {
     }
 }
 
-fn sources(scene: &Scene) -> Vec<Source> {
+fn sources(scene: &Scene, params: &LightParams) -> Vec<Source> {
     let mut out: Vec<Source> = emitter_faces(scene)
         .iter()
         .map(|f| Source::Face {
@@ -121,6 +121,14 @@ fn sources(scene: &Scene) -> Vec<Source> {
         .collect();
     let bounds = scene.mesh.bounds();
     let (center, radius) = (bounds.center(), 0.5 * bounds.diagonal().max(1e-6));
+    for (towards, irradiance) in super::direct::environment_directions(scene, params) {
+        out.push(Source::Directional {
+            towards,
+            irradiance,
+            center,
+            radius,
+        });
+    }
     for l in &scene.lights {
         out.push(match *l {
             SceneLight::Point { position, intensity } => Source::Point { position, intensity },
@@ -226,7 +234,7 @@ fn trace_path(
 /// Trace particle paths until at least `params.indirect` VPLs exist. Returns
 /// the VPLs (intensities already divided by the number of paths) and that number.
 pub fn trace(scene: &Scene, accel: &Accel, params: &LightParams) -> (Vec<Light>, u64) {
-    let srcs = sources(scene);
+    let srcs = sources(scene, params);
     let mut cdf = Vec::with_capacity(srcs.len());
     let mut acc = 0.0f32;
     for s in &srcs {
