@@ -36,6 +36,8 @@ pub struct LightParams {
     pub clamp_distance: f32,
     /// Maximum particle path length in bounces. Default 32.
     pub max_depth: u32,
+    /// Directional lights an environment light is importance-sampled into. Default 1,024.
+    pub environment_lights: u32,
     /// Random seed. Default 1.
     pub seed: u64,
 }
@@ -47,6 +49,7 @@ impl Default for LightParams {
             area_samples: 1024,
             clamp_distance: 0.05,
             max_depth: 32,
+            environment_lights: 1024,
             seed: 1,
         }
     }
