@@ -7,7 +7,7 @@
 CARGO ?= cargo
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo test bench lint
+.PHONY: setup demo test bench lint compare
 
 setup:
 	@if ! ldconfig -p 2>/dev/null | grep -q libembree3.so || [ ! -e /usr/include/embree3/rtcore.h ]; then \
@@ -23,6 +23,12 @@ test: setup
 
 bench: setup
 	$(CARGO) run --release -p lightcuts-cli -- bench
+
+# Render the Bitterli interiors and compare them with their path-traced references
+# (slow: not part of `make test`). E.g. make compare COMPARE_ARGS="--downsample 4 -- --indirect 50000"
+compare: setup
+	$(CARGO) build --release -p lightcuts-cli
+	scripts/compare-references $(COMPARE_ARGS)
 
 lint:
 	$(CARGO) fmt --all --check

@@ -58,6 +58,18 @@ impl Default for CutParams {
     }
 }
 
+/// What the bound of an oriented light node needs besides the node: the
+/// frame about its normal cone's axis and its clamp (`clamp2` if every light
+/// below is a VPL, else 0), in one cache line.
+#[repr(C, align(64))]
+#[derive(Clone, Copy, Debug)]
+pub struct OrientedExtra {
+    /// Frame about the node's normal-cone axis.
+    pub frame: CosFrame,
+    /// Squared clamp distance for the node.
+    pub clamp2: f32,
+}
+
 /// The lights and trees a cut is refined over, with per-node clamp data.
 pub struct CutContext<'a> {
     /// Ray queries.
@@ -68,10 +80,8 @@ pub struct CutContext<'a> {
     pub trees: &'a LightTrees,
     /// Squared VPL clamp distance.
     pub clamp2: f32,
-    /// Per node of the oriented tree: `clamp2` if every light below is a VPL, else 0.
-    pub oriented_clamp2: Vec<f32>,
-    /// Per node of the oriented tree: the frame about its normal cone's axis.
-    pub oriented_frames: Vec<CosFrame>,
+    /// Per node of the oriented tree: its bound data beyond the node (one cache line).
+    pub oriented_extra: Vec<OrientedExtra>,
     /// When set, every shadow segment traced is also appended here (for benchmarks).
     pub record: Option<&'a Mutex<Vec<Segment>>>,
 }
@@ -90,15 +100,20 @@ impl<'a> CutContext<'a> {
                 all_vpl[i + 1] && all_vpl[n.right as usize]
             };
         }
-        let oriented_clamp2 = all_vpl.iter().map(|&v| if v { clamp2 } else { 0.0 }).collect();
-        let oriented_frames = nodes.iter().map(|n| CosFrame::new(n.cone.axis)).collect();
+        let oriented_extra = nodes
+            .iter()
+            .zip(&all_vpl)
+            .map(|(n, &v)| OrientedExtra {
+                frame: CosFrame::new(n.cone.axis),
+                clamp2: if v { clamp2 } else { 0.0 },
+            })
+            .collect();
         CutContext {
             accel,
             lights,
             trees,
             clamp2,
-            oriented_clamp2,
-            oriented_frames,
+            oriented_extra,
             record: None,
         }
     }
@@ -226,10 +241,8 @@ pub fn refine(
         res.radiance_unclamped += e.mgv_u * scale;
         if !(gn.is_leaf() && ln.is_leaf()) {
             let (clamp2, frame) = if e.kind == LightKind::Oriented {
-                (
-                    ctx.oriented_clamp2[e.light as usize],
-                    &ctx.oriented_frames[e.light as usize],
-                )
+                let x = &ctx.oriented_extra[e.light as usize];
+                (x.clamp2, &x.frame)
             } else {
                 (0.0, &gn.bound.nframe)
             };
@@ -304,9 +317,14 @@ pub fn refine(
             })
         } else {
             let (l, r) = tree.children(NodeId(e.light));
-            // The right child is far from its parent in memory: fetch it while
-            // the new representative's shadow ray is traced.
+            // The right child is far from its parent in memory: fetch it (and
+            // the children's bound data) while the new representative's shadow
+            // ray is traced.
             prefetch(tree.node(r));
+            if e.kind == LightKind::Oriented {
+                prefetch(&ctx.oriented_extra[l.0 as usize]);
+                prefetch(&ctx.oriented_extra[r.0 as usize]);
+            }
             [l, r].map(|child| {
                 let rep = tree.node(child).representative;
                 if rep == ln.representative {

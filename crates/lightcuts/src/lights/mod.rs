@@ -15,6 +15,7 @@
 //! | `seed` | random seed | 1 |
 
 pub mod direct;
+pub mod env;
 mod light;
 pub mod particle;
 

@@ -19,24 +19,52 @@
 //! So in an equal-area image the centre is `+z`, the middle of the right edge
 //! `+x`, the middle of the bottom edge `+y` and the four corners `−z`.
 //!
-//! **Sampling** ([`Environment::sample_directions`]): stratified importance
-//! sampling with one sample per stratum, the strata being a k-d partition of
-//! the texel grid into regions of (nearly) equal power (luminance × solid
-//! angle), in the spirit of structured importance sampling (Agarwal et al.
-//! 2003). A region with `n` lights allotted is trimmed to the bounding box of
-//! its non-zero texels and split across its angularly longer side where the
-//! power divides as `⌊n/2⌋ : ⌈n/2⌉`; the lights are then shared out in
-//! proportion to the power each side got. A region with one light, or a single
-//! texel (lights falling in the same texel are merged), becomes one
-//! directional light: a direction drawn in the region with density ∝ power
-//! (texel ∝ power, then uniform in solid angle within the texel), carrying
-//! `L(ω)/pdf(ω)` where `pdf` is relative to the region. Each light thus holds
-//! exactly its region's luminance power, the lights' luminance sum equals the
-//! map's `∫ L dω` exactly, and every estimate `Σᵢ f(ωᵢ)·Eᵢ` of `∫ f(ω) L(ω) dω`
-//! is unbiased. Fewer than `count` lights result when texels hold several
-//! samples' power. A constant environment gives a randomly rotated spherical
+//! **Sampling** ([`Environment::sample_directions`]): a deterministic,
+//! stratified quadrature of the map by `count` directional lights, each holding
+//! exactly the power (`∫ L dω` over its region, per channel) of one region of a
+//! k-d partition of the texel grid, in the spirit of structured importance
+//! sampling (Agarwal et al. 2003) and of Lloyd-relaxed point sets (Kollig &
+//! Keller 2003):
+//!
+//! 1. A region with `n` lights allotted is trimmed to the bounding box of its
+//!    lit texels and cut across its angularly longer side where the sides'
+//!    *costs* `(P·√Ω)^⅔` (power `P`, lit solid angle `Ω`) divide as
+//!    `⌊n/2⌋ : ⌈n/2⌉`; the lights are shared out in proportion to the costs.
+//!    The cost gives every light about the same power × angular radius, which
+//!    is the error a light makes on a plane whose horizon crosses it: bright
+//!    compact regions (the sun) get more lights than their area and fewer than
+//!    their power would, dark regions none.
+//! 2. A region left with one light gets it at the power-weighted mean of its
+//!    texels' directions.
+//! 3. A single texel left with `n > 1` lights gets `n` equal shares at a
+//!    Cranley–Patterson-rotated Hammersley set within the texel (the only use
+//!    of the seed besides the constant case).
+//!
+//! So the lights' sum is the map's `∫ L dω` exactly (per channel), a plane
+//! sees `Σᵢ max(0, n·ωᵢ)·Eᵢ` within about a percent of `∫ L max(0, n·ω) dω` at
+//! 1,024 lights (the error comes from the regions its horizon crosses and
+//! shrinks as `count` grows), and exactly `count` lights come out of any map
+//! with light. A constant environment gives a randomly rotated spherical
 //! Fibonacci set with equal shares `L·4π/count`. The result depends only on
-//! the map, `count` and the seed (random stream [`STREAM_ENV`]).
+//! the map, `count` and the seed (random stream [`STREAM_ENV`]), never on threads.
+//!
+//! ```
+//! use lightcuts::scene::{EnvMapping, Environment, Texture, TextureId};
+//! use glam::{Mat3, Vec3};
+//! let sky = Texture { path: "sky".into(), width: 2, height: 1, texels: vec![Vec3::ONE, Vec3::ZERO] };
+//! let env = Environment {
+//!     texture: Some(TextureId(0)),
+//!     mapping: EnvMapping::Equirectangular,
+//!     env_from_world: Mat3::IDENTITY,
+//!     scale: Vec3::splat(2.0),
+//! };
+//! let textures = [sky];
+//! assert_eq!(env.radiance(&textures, Vec3::Y), Vec3::splat(2.0)); // φ = 90°: the lit half
+//! let lights = env.sample_directions(&textures, 64, 1);
+//! assert_eq!(lights.len(), 64);
+//! let sum: Vec3 = lights.iter().map(|l| l.1).sum();
+//! assert!((sum - env.radiance_integral(&textures)).length() < 1e-3); // 2·2π per channel
+//! ```
 
 use super::{Texture, TextureId};
 use crate::math::{luminance, radical_inverse, Rng, Vec2, Vec3};
@@ -88,8 +116,7 @@ impl Environment {
     }
 
     /// `∫ L(ω) dω` over the whole sphere (W/m² per channel): the sum of the
-    /// irradiances of all the directional lights that stand in for the map
-    /// (exact in luminance, in expectation per channel).
+    /// irradiances of the directional lights that stand in for the map.
     pub fn radiance_integral(&self, textures: &[Texture]) -> Vec3 {
         let Some(map) = self.map(textures) else {
             return clean(self.scale) * (4.0 * PI);
@@ -106,11 +133,12 @@ impl Environment {
         sum.as_vec3()
     }
 
-    /// At most `count` directional lights `(towards_light_world, irradiance)`
-    /// standing in for the environment (see the module documentation):
+    /// `count` directional lights `(towards_light_world, irradiance)` standing
+    /// in for the environment (see the module documentation):
     /// `towards_light_world` is a unit world direction, `irradiance` (W/m² per
-    /// channel) what the light delivers to a surface facing it. Empty when
-    /// `count` is 0 or the environment is black. Deterministic for a seed.
+    /// channel) what the light delivers to a surface facing it; together they
+    /// carry [`Environment::radiance_integral`]. Empty when `count` is 0 or the
+    /// environment is black. Deterministic for a seed.
     pub fn sample_directions(&self, textures: &[Texture], count: u32, seed: u64) -> Vec<(Vec3, Vec3)> {
         if count == 0 {
             return Vec::new();
@@ -380,16 +408,14 @@ impl TexelMap<'_> {
             };
             let (rows, cols) = (rows.slice(ry0, ry1), cols.slice(cx0, cx1));
             let (total, lit) = (rows.0.iter().sum::<f64>(), rows.2.iter().sum::<u32>());
-            let mut rng = || Rng::new(seed, STREAM_ENV, out.len() as u64);
             if n == 1 {
-                let light = self.leaf(&weight, rect, total, &mut rng());
-                out.push(light);
+                out.push(self.leaf(&weight, rect));
                 continue;
             }
             if lit == 1 {
                 // One texel: `n` stratified directions within it, equal shares.
                 let (x, y) = (rect.x0, rect.y0);
-                let mut rng = rng();
+                let mut rng = Rng::new(seed, STREAM_ENV, out.len() as u64);
                 let shift = Vec2::new(rng.next_f32(), rng.next_f32());
                 let e = self.radiance(self.index(x, y)) * (self.solid_angle(y) / n as f64) as f32;
                 for k in 0..n {
@@ -441,42 +467,21 @@ impl TexelMap<'_> {
         out
     }
 
-    /// One light for region `r` of power `total` (> 0): a texel drawn ∝ power,
-    /// a direction uniform within it, irradiance `L/pdf` with the pdf relative to the region.
-    fn leaf(&self, weight: &[f64], r: Rect, total: f64, rng: &mut Rng) -> (Vec3, Vec3) {
-        if std::env::var("CENTROID").is_ok() {
-            let (mut m, mut e) = (DVec3::ZERO, DVec3::ZERO);
-            for y in r.y0..r.y1 {
-                for x in r.x0..r.x1 {
-                    let i = self.index(x, y);
-                    if weight[i] > 0.0 {
-                        m += self.direction(x, y, Vec2::splat(0.5)).as_dvec3() * weight[i];
-                        e += self.radiance(i).as_dvec3() * self.solid_angle(y);
-                    }
-                }
-            }
-            return (m.normalize().as_vec3(), e.as_vec3());
-        }
-        let target = rng.next_f32() as f64 * total;
-        let mut acc = 0.0;
-        let mut pick = (r.x0, r.y0);
-        'find: for y in r.y0..r.y1 {
+    /// One light for region `r`: its RGB power, at the power-weighted mean of
+    /// its texels' directions.
+    fn leaf(&self, weight: &[f64], r: Rect) -> (Vec3, Vec3) {
+        let (mut mean, mut power) = (DVec3::ZERO, DVec3::ZERO);
+        for y in r.y0..r.y1 {
+            let omega = self.solid_angle(y);
             for x in r.x0..r.x1 {
-                let wt = weight[self.index(x, y)];
-                if wt > 0.0 {
-                    acc += wt;
-                    pick = (x, y);
-                    if acc > target {
-                        break 'find;
-                    }
+                let i = self.index(x, y);
+                if weight[i] > 0.0 {
+                    mean += self.direction(x, y, Vec2::splat(0.5)).as_dvec3() * weight[i];
+                    power += self.radiance(i).as_dvec3() * omega;
                 }
             }
         }
-        let (x, y) = pick;
-        let i = self.index(x, y);
-        let u = Vec2::new(rng.next_f32(), rng.next_f32());
-        let e = self.radiance(i) * (self.solid_angle(y) * total / weight[i]) as f32;
-        (self.direction(x, y, u), e)
+        (mean.normalize_or_zero().as_vec3(), power.as_vec3())
     }
 }
 
@@ -677,14 +682,18 @@ mod tests {
                 let world = m.inverse() * centre;
                 assert_eq!(e.radiance(&textures, world), bright, "{mapping:?} {m}");
                 assert_eq!(e.radiance(&textures, -world), Vec3::ZERO);
-                // One texel lit: every sample merges into one light there, holding its power.
+                // One texel lit: all the lights lie in it and share its power.
                 let lights = e.sample_directions(&textures, 256, 7);
-                assert_eq!(lights.len(), 1, "{mapping:?}");
-                let (d, irr) = lights[0];
-                assert!(d.dot(world) > 0.99, "{mapping:?}: light at {d}, texel at {world}");
-                assert_eq!(e.radiance(&textures, d), bright);
+                assert_eq!(lights.len(), 256, "{mapping:?}");
                 let power = e.radiance_integral(&textures);
-                assert!((irr - power).abs().max_element() < 1e-4 * power.max_element(), "{irr} vs {power}");
+                let sum: Vec3 = lights.iter().map(|l| l.1).sum();
+                assert!((sum - power).abs().max_element() < 1e-4 * power.max_element(), "{sum} vs {power}");
+                let mut mean = Vec3::ZERO;
+                for &(d, _) in &lights {
+                    assert_eq!(e.radiance(&textures, d), bright, "{mapping:?}: light at {d} outside the texel");
+                    mean += d;
+                }
+                assert!(mean.normalize().dot(world) > 0.999, "{mapping:?}: lights around {mean}, texel at {world}");
             }
             // World +z sees map +y through `rot`.
             if towards == Vec3::Y {
@@ -704,13 +713,11 @@ mod tests {
             assert!(rel(integral, total) < 2e-3, "{mapping:?}: texel sum {integral} vs quadrature {total}");
 
             let lights = e.sample_directions(&textures, 1024, 1);
-            // The sun holds most of the power: its texels' samples merge.
-            assert!(lights.len() <= 1024 && lights.len() > 100, "{} lights", lights.len());
+            assert_eq!(lights.len(), 1024);
             assert!(lights.iter().all(|(d, _)| (d.length() - 1.0).abs() < 1e-5));
-            let sum = lights.iter().fold(Vec3::ZERO, |s, l| s + l.1);
-            // Luminance power is exact by construction; colour in expectation.
-            assert!((luminance(sum) / luminance(integral) - 1.0).abs() < 1e-4, "{sum} vs {integral}");
-            assert!(rel(sum, integral) < 0.01, "{mapping:?}: lights {sum} vs map {integral}");
+            // The lights carry the map's power exactly, per channel.
+            let sum: Vec3 = lights.iter().map(|l| l.1).sum();
+            assert!(rel(sum, integral) < 1e-4, "{mapping:?}: lights {sum} vs map {integral}");
 
             let mut worst = 0.0f32;
             for n in test_normals() {
@@ -718,30 +725,32 @@ mod tests {
                 let est = irradiance(&lights, n);
                 let err = rel(est, exact);
                 worst = worst.max(err);
-                eprintln!("{mapping:?} n = {n}: lights {est} vs exact {exact} err {err}");
+                assert!(err < 0.03, "{mapping:?} n = {n}: lights {est} vs exact {exact}");
             }
-            eprintln!("{mapping:?}: {} lights, worst plane irradiance error {:.3}%", lights.len(), 100.0 * worst);
+            eprintln!("{mapping:?}: worst plane irradiance error {:.3}% of 20 planes", 100.0 * worst);
         }
     }
 
     #[test]
-    fn estimates_are_unbiased_over_seeds() {
-        // Few lights, many seeds: the mean plane irradiance agrees with the exact
-        // value within the standard error (a z-test on luminance).
+    fn plane_error_shrinks_with_more_lights() {
         let textures = [sky_texture(EnvMapping::EqualAreaOctahedral)];
         let e = env(EnvMapping::EqualAreaOctahedral, rotation());
-        for n in [Vec3::new(0.2, 0.9, -0.3).normalize(), Vec3::new(-0.6, 0.1, 0.5).normalize()] {
-            let exact = luminance(quadrature(&e, &textures, |d| n.dot(d).max(0.0))) as f64;
-            let seeds = 2000u64;
-            let est: Vec<f64> = (0..seeds)
-                .map(|seed| luminance(irradiance(&e.sample_directions(&textures, 16, seed), n)) as f64)
-                .collect();
-            let mean = est.iter().sum::<f64>() / seeds as f64;
-            let var = est.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (seeds - 1) as f64;
-            let se = (var / seeds as f64).sqrt();
-            assert!(se < 0.02 * exact, "standard error {se} too large to test");
-            assert!((mean - exact).abs() < 4.0 * se, "n = {n}: mean {mean} ± {se} vs exact {exact}");
-        }
+        let normals = test_normals();
+        let exact: Vec<Vec3> = normals
+            .iter()
+            .map(|&n| quadrature(&e, &textures, |d| n.dot(d).max(0.0)))
+            .collect();
+        let worst = |count: u32| {
+            let lights = e.sample_directions(&textures, count, 1);
+            normals
+                .iter()
+                .zip(&exact)
+                .map(|(&n, &x)| ((irradiance(&lights, n) - x).abs() / x).max_element())
+                .fold(0.0f32, f32::max)
+        };
+        let errs: Vec<f32> = [64, 256, 1024, 4096].into_iter().map(worst).collect();
+        eprintln!("worst plane error at 64, 256, 1024, 4096 lights: {errs:?}");
+        assert!(errs[3] < 0.01 && errs[3] < errs[0] / 4.0 && errs[2] < errs[0] / 2.0, "{errs:?}");
     }
 
     #[test]
@@ -786,5 +795,85 @@ mod tests {
             ..e.clone()
         };
         assert!(none.sample_directions(&[], 64, 1).is_empty());
+    }
+
+    /// The breakfast room's sky (pbrt-v4 equal-area `Skydome.pfm`): under the
+    /// scene's light transform its brightest texels and most of its power lie
+    /// above the horizon (+y is up in that scene).
+    #[test]
+    fn breakfast_room_skydome_is_above_the_horizon() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/scenes/breakfast-room/pbrt");
+        if !dir.join("textures/Skydome.pfm").is_file() {
+            eprintln!("skipping: {} is absent", dir.display());
+            return;
+        }
+        let scene = crate::scene::load::load(&dir.join("scene-v4.pbrt")).expect("the breakfast room loads");
+        let loaded = scene.environment.clone().expect("the scene has an infinite light");
+        let id = loaded.texture.expect("Skydome.pfm was read");
+        let t = &scene.textures[id.0 as usize];
+        assert_eq!((t.width, t.height, loaded.mapping), (512, 512, EnvMapping::EqualAreaOctahedral));
+        // `Rotate -7 0 0 1` then `ConcatTransform [...]` (pbrt's numbers are column-major).
+        let concat = Mat3::from_cols(
+            Vec3::new(-1.0, 0.0, 8.74228e-8),
+            Vec3::new(-8.74228e-8, 0.0, -1.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        );
+        let world_from_light = Mat3::from_rotation_z((-7.0f32).to_radians()) * concat;
+        let e = Environment {
+            env_from_world: world_from_light.inverse(),
+            ..loaded.clone()
+        };
+        let diff = (e.env_from_world - loaded.env_from_world).to_cols_array();
+        assert!(diff.iter().all(|d| d.abs() < 1e-5), "loader's env_from_world {}", loaded.env_from_world);
+
+        let textures = &scene.textures;
+        let map = e.map(textures).expect("a usable image");
+        let mut texels: Vec<(f32, Vec3)> = (0..512u32 * 512)
+            .map(|i| {
+                let d = map.direction(i % 512, i / 512, Vec2::splat(0.5));
+                (luminance(map.radiance(i as usize)), world_from_light * d)
+            })
+            .collect();
+        texels.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let top = &texels[..262];
+        let up = top.iter().filter(|t| t.1.y > 0.0).count();
+        let power: f32 = texels.iter().map(|t| t.0).sum();
+        let above: f32 = texels.iter().filter(|t| t.1.y > 0.0).map(|t| t.0).sum();
+        let mean = texels.iter().map(|t| t.1 * t.0).sum::<Vec3>() / power;
+        eprintln!(
+            "Skydome: brightest texel L = {} towards {}; the brightest 0.1%: {up}/262 above the horizon; \
+             {:.1}% of the power above the horizon, power-weighted mean direction {mean}; luminance of ∫L dω = {}",
+            texels[0].0,
+            texels[0].1,
+            100.0 * above / power,
+            luminance(e.radiance_integral(textures))
+        );
+        let start = std::time::Instant::now();
+        let lights = e.sample_directions(textures, 1024, 1);
+        let elapsed = start.elapsed();
+        let sum: f32 = lights.iter().map(|l| luminance(l.1)).sum();
+        let lit_up: f32 = lights.iter().filter(|l| l.0.y > 0.0).map(|l| luminance(l.1)).sum();
+        eprintln!(
+            "1024 lights ({:.1} ms): {:.1}% of their power above the horizon; irradiance of an upward plane {}",
+            elapsed.as_secs_f64() * 1e3,
+            100.0 * lit_up / sum,
+            irradiance(&lights, Vec3::Y)
+        );
+        for n in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
+            let exact = quadrature(&e, textures, |d| n.dot(d).max(0.0));
+            let est = irradiance(&lights, n);
+            let err = ((est - exact).abs() / exact.max(Vec3::splat(1e-3))).max_element();
+            eprintln!("  plane {n}: lights {est}, exact {exact} ({:.2}%)", 100.0 * err);
+            // 2%, or 0.2% of all the sky's light for the plane facing down (a sliver of sky).
+            let tol = exact * 0.02 + e.radiance_integral(textures) * 0.002;
+            assert!((est - exact).abs().cmple(tol).all(), "plane {n}: lights {est} vs exact {exact}");
+        }
+        for count in [4096, 20_000, 100_000] {
+            let t = std::time::Instant::now();
+            let l = e.sample_directions(textures, count, 1);
+            eprintln!("TIMING {count}: {} lights {:?}", l.len(), t.elapsed());
+        }
+        assert!(texels[0].1.y > 0.0 && up == top.len(), "the brightest texels lie below the horizon");
+        assert!(above > 0.85 * power && lit_up > 0.85 * sum && mean.y > 0.3, "{mean}");
     }
 }

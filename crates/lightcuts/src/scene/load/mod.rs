@@ -1,8 +1,9 @@
 //! Scene files: the TOML scene format, which names OBJ+MTL and PLY meshes,
 //! explicit lights, the camera, the film and render defaults.
 //!
-//! [`load`] reads a `.toml` file (any other extension is an error) and returns
-//! a [`Scene`] whose triangles are all in one world-space mesh. The format
+//! [`load`] reads a `.toml` file (or a glTF or pbrt-v4 file, see below; any
+//! other extension is an error) and returns a [`Scene`] whose triangles are
+//! all in one world-space mesh. The format
 //! (version 1) is below and in `docs/scene-format.md`; every table rejects
 //! keys it does not know, naming the key and its line.
 //!
@@ -39,7 +40,7 @@
 //! | `[camera]` `aperture_radius` | thin-lens radius, scene units (0 = pinhole) | `0` |
 //! | `[camera]` `focus_distance` | distance of the plane in focus (> 0) | distance to `look_at` |
 //! | `[film]` `width`, `height` | image size in pixels, positive integers | `512`, `512` (when `[film]` is absent) |
-//! | `[[mesh]]` `file` | OBJ (with its MTL files) or PLY, relative to the scene file | required |
+//! | `[[mesh]]` `file` | OBJ (with its MTL files), PLY or glTF 2.0 (`.gltf`, `.glb`), relative to the scene file | required |
 //! | `[[mesh]]` `transform` | `translate = [x,y,z]`, `rotate = { axis = [..], degrees = .. }`, `scale` (number or `[x,y,z]`), or `matrix` (16 numbers, row-major 4×4, last row `0 0 0 1`); applied scale, then rotate, then translate | identity |
 //! | `[[mesh]]` `material` | overrides the material of all the mesh's triangles: `kd`, `ks`, `ns`, `ke` (number or `[r,g,b]`), `two_sided` | the file's (PLY: diffuse 0.5 grey) |
 //! | `[[light]]` `type` | `"point"`, `"spot"` or `"directional"` | required |
@@ -58,8 +59,27 @@
 //! emissive triangle) is [`Error::InvalidScene`]. Problems recovered from
 //! (missing textures or MTL files) are listed in [`Scene::warnings`].
 //! `[render] method` is not checked here: the front end parses it.
+//!
+//! **glTF 2.0** (`.gltf` with `.bin`/`data:` buffers, `.glb`; the `gltf`
+//! submodule documents the mapping): [`load`] reads one as a whole scene (its
+//! first perspective camera or a default one framing the model, its
+//! `KHR_lights_punctual` lights, or a constant white environment when it has
+//! no light at all). A `[[mesh]]` may name one too: its triangles and
+//! materials join the scene under the `[[mesh]]` transform, its punctual
+//! lights are kept (moved by the same transform), its cameras are ignored
+//! with a warning.
+//!
+//! **pbrt-v4** (`.pbrt`; the `pbrt` submodule lists the supported subset):
+//! [`load`] reads one as a whole scene: its camera and film, shapes (PLY and
+//! inline meshes, tessellated disks and spheres), materials and textures,
+//! area, point, spot and distant lights, and its `infinite` light as
+//! [`Scene::environment`]. A `[[mesh]]` may name one too: its triangles and
+//! materials join the scene under the `[[mesh]]` transform (area lights stay
+//! emissive); its camera and other lights are ignored, with a warning.
 
+mod gltf;
 mod obj;
+mod pbrt;
 mod ply;
 mod scene_file;
 mod texture;
@@ -89,18 +109,25 @@ pub(crate) struct MeshData {
     pub skipped_degenerate: usize,
 }
 
-/// Load a scene file. Only the TOML scene format (`.toml`) is supported; OBJ
-/// and PLY meshes are named from a scene file.
+/// Load a scene file: a TOML scene (`.toml`), a glTF 2.0 file (`.gltf`,
+/// `.glb`) or a pbrt-v4 file (`.pbrt`); OBJ and PLY meshes are named from a
+/// scene file.
 pub fn load(path: &Path) -> Result<Scene> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if matches!(ext.as_deref(), Some("gltf" | "glb")) {
+        return gltf::load(path);
+    }
+    if ext.as_deref() == Some("pbrt") {
+        return pbrt::load(path);
+    }
     if ext.as_deref() != Some("toml") {
         let got = ext.map_or("no extension".to_string(), |e| format!("extension `.{e}`"));
         return Err(Error::parse(
             path,
             None,
             format!(
-                "unsupported scene file ({got}): scenes are TOML files (.toml, see docs/scene-format.md); \
-                 OBJ and PLY meshes are loaded through a scene file's [[mesh]] table"
+                "unsupported scene file ({got}): scenes are TOML files (.toml, see docs/scene-format.md) \
+                 pbrt-v4 files (.pbrt) or glTF 2.0 files (.gltf, .glb); OBJ and PLY meshes are loaded through a scene file's [[mesh]] table"
             ),
         ));
     }
@@ -185,8 +212,15 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase);
+        let mut gltf_lights = Vec::new();
         let mut data = match kind.as_deref() {
             Some("obj") => obj::load(&file_path, m.material.is_none())?,
+            Some("pbrt") => pbrt::load_mesh(&file_path)?,
+            Some("gltf" | "glb") => {
+                let (d, lights) = gltf::load_mesh(&file_path)?;
+                gltf_lights = lights;
+                d
+            }
             Some("ply") => {
                 let d = ply::load(&file_path)?;
                 if m.material.is_none() {
@@ -201,7 +235,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
                 return Err(err(
                     m.file.span(),
                     format!(
-                        "mesh file {}: unsupported format (use .obj or .ply)",
+                        "mesh file {}: unsupported format (use .obj, .ply, .gltf, .glb or .pbrt)",
                         file_path.display()
                     ),
                 ))
@@ -218,6 +252,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
             let matrix =
                 transform_matrix(t.get_ref()).map_err(|msg| err(t.span(), format!("[[mesh]] transform: {msg}")))?;
             apply_transform(&mut data, matrix);
+            gltf::transform_lights(&mut gltf_lights, matrix);
         }
         merge(&mut scene, data, &file_path).map_err(|e| match e {
             Error::Parse { path, line: None, msg } if path == file_path => Error::parse(
@@ -230,6 +265,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
             ),
             e => e,
         })?;
+        scene.lights.extend(gltf_lights);
     }
 
     // Lights.
@@ -416,6 +452,7 @@ fn merge(scene: &mut Scene, data: MeshData, file: &Path) -> Result<()> {
     let tex_base = scene.textures.len() as u32;
     for mut m in data.materials {
         m.diffuse_texture = m.diffuse_texture.map(|t| TextureId(t.0 + tex_base));
+        m.specular_texture = m.specular_texture.map(|t| TextureId(t.0 + tex_base));
         scene.materials.push(m);
     }
     scene.textures.extend(data.textures);
