@@ -271,3 +271,72 @@ fn a_constant_environment_lights_the_floor_and_is_seen_by_escaping_rays() {
         assert!((f - floor).abs() < 0.03 * floor, "{method}: floor {f} vs brute {floor}");
     }
 }
+
+/// A sharp glossy floor (Phong exponent 300, followed by camera paths rather
+/// than gathered) seen straight down under a constant sky of radiance 1: its
+/// radiance is `ks` (a normalised lobe about the normal reflects all of it),
+/// plus `kd` for the diffuse term; the same floor gathered (every lobe
+/// gathered) gives the same mean.
+#[test]
+fn sharp_glossy_lobes_are_followed_and_unbiased() {
+    let v = Vec3::new;
+    for (kd, ks) in [(0.0, 0.5), (0.3, 0.4)] {
+        let mut mesh = TriangleMesh::default();
+        push_quad(
+            &mut mesh,
+            [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
+            Vec3::Y,
+            0,
+        );
+        let mut scene = Scene::new(
+            "glossy",
+            Camera {
+                up: Vec3::Z,
+                fov_y_deg: 2.0,
+                ..camera(v(0.0, 1.0, 0.0), v(0.0, 0.0, 0.0))
+            },
+            Film { width: 8, height: 8 },
+            mesh,
+            vec![Material {
+                name: "glossy".into(),
+                diffuse: Vec3::splat(kd),
+                specular: Vec3::splat(ks),
+                exponent: 300.0,
+                ..Material::default()
+            }],
+            vec![],
+        );
+        scene.environment = Some(lightcuts::scene::Environment {
+            texture: None,
+            mapping: lightcuts::scene::EnvMapping::Equirectangular,
+            env_from_world: glam::Mat3::IDENTITY,
+            scale: Vec3::ONE,
+        });
+        let s = setup(scene, 0);
+        let p = RenderParams {
+            method: Method::Brute,
+            width: 8,
+            height: 8,
+            spp: 64,
+            ..RenderParams::default()
+        };
+        let mean = |img: &lightcuts::render::RenderOutput| {
+            img.image.pixels.iter().map(|&c| luminance(c) as f64).sum::<f64>() / 64.0
+        };
+        let followed = mean(&run(&s, &p));
+        // (n+2)/(n+1)·E[cos θ] under lobe sampling about the normal ≈ 1 for n = 300: radiance kd + ks.
+        let exact = (kd + ks) as f64;
+        assert!((followed - exact).abs() < 0.02 * exact, "kd {kd} ks {ks}: followed {followed}, exact {exact}");
+        let gathered = mean(&run(
+            &s,
+            &RenderParams {
+                glossy_follow: f32::INFINITY,
+                spp: 4,
+                ..p.clone()
+            },
+        ));
+        // 1,024 directional lights cannot resolve a lobe this sharp well; the mean still matches.
+        assert!((gathered - exact).abs() < 0.1 * exact, "kd {kd} ks {ks}: gathered {gathered}, exact {exact}");
+        println!("glossy kd {kd} ks {ks}: followed {followed:.4}, gathered {gathered:.4}, exact {exact}");
+    }
+}

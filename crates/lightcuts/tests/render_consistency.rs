@@ -248,6 +248,7 @@ fn brute_force_matches_analytic_values() {
             spp: 1,
             seed: p.seed,
             specular_depth: p.specular_depth,
+            glossy_follow: p.glossy_follow,
         };
         let mut pts = Vec::new();
         let (mut checked, mut lit, mut dark) = (0, 0, 0);

@@ -16,8 +16,8 @@
 //! leaves the scene sees the environment light, if any. A path still on a
 //! specular surface after `specular_depth` bounces is dropped (it adds nothing).
 
-use crate::accel::Accel;
-use crate::math::{radical_inverse, Rng, Vec2, Vec3};
+use crate::accel::{offset_ray_origin, Accel};
+use crate::math::{luminance, radical_inverse, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::Specular;
 use crate::scene::material::SurfaceBsdf;
 use crate::scene::surface::SurfacePoint;
@@ -71,59 +71,130 @@ impl GatherPoint {
 /// Where a path followed through specular surfaces ends.
 #[derive(Clone, Copy, Debug)]
 pub enum PathEnd {
-    /// On a surface that is not specular: `wo` points back along the path, `throughput` is the
-    /// product of the specular reflectances and tints on the way.
+    /// On a surface that gathers light: `wo` points back along the path;
+    /// `bsdf` is the BSDF there with the path's throughput folded in (and
+    /// without a sharp glossy lobe the path may have been continued through
+    /// instead); `emitted` is the emission seen on the way, weighted.
     Surface {
         /// The surface.
         sp: SurfacePoint,
         /// Unit direction back along the path.
         wo: Vec3,
-        /// Attenuation on the way.
-        throughput: Vec3,
+        /// The BSDF to gather with.
+        bsdf: SurfaceBsdf,
+        /// Emission seen along the path, this surface's included.
+        emitted: Vec3,
     },
-    /// The path left the scene; `radiance` is the environment's, already attenuated.
+    /// The path left the scene; `radiance` is the environment's, already
+    /// attenuated, plus any emission seen on the way.
     Escaped {
         /// Radiance arriving along the path.
         radiance: Vec3,
     },
 }
 
+/// Glossy lobes at least this sharp (Phong exponent) are not gathered but
+/// followed by the camera path (see [`follow_specular`]). Their peaks are too
+/// narrow for the bounds: a lobe of exponent `n` peaks at `(n+2)/(2π)`, so a
+/// cluster whose mirror-direction cone is wider than the lobe must be refined
+/// down to single lights, and VPLs reflected in it show as spots.
+pub const GLOSSY_FOLLOW_EXPONENT: f32 = 100.0;
+
 /// Follow the ray `origin + t·dir` through at most `max_bounces` specular
-/// bounces (the first hit counts as bounce 0). `None` when the path dies: a
-/// specular surface after `max_bounces`, or zero throughput.
+/// bounces (the first hit counts as bounce 0). Mirrors and dielectrics are
+/// followed always; a glossy lobe of exponent ≥ `glossy_follow` is followed
+/// by sampling it, with probability `p_g = lum(ks)/lum(kd + ks + kt)` (at
+/// least 0.1 when the surface also has a diffuse term), and otherwise the
+/// path ends there and gathers with the other terms divided by `1 − p_g`:
+/// together an unbiased estimate of the whole BSDF. `None` when the path
+/// dies: a specular surface after `max_bounces`, a sampled direction below
+/// the surface, or zero throughput.
 pub fn follow_specular(
     scene: &Scene,
     accel: &Accel,
     mut origin: Vec3,
     mut dir: Vec3,
     max_bounces: u32,
+    glossy_follow: f32,
     rng: &mut Rng,
 ) -> Option<PathEnd> {
     let mut throughput = Vec3::ONE;
+    let mut emitted = Vec3::ZERO;
     for _ in 0..=max_bounces {
         let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else {
-            let radiance = environment_radiance(scene, dir) * throughput;
+            let radiance = emitted + environment_radiance(scene, dir) * throughput;
             return Some(PathEnd::Escaped { radiance });
         };
         let sp = SurfacePoint::from_hit(scene, &hit);
         let wo = -dir;
         let kind = scene.materials[sp.material as usize].specular_kind;
-        if kind == Specular::None {
-            return Some(PathEnd::Surface { sp, wo, throughput });
+        if kind != Specular::None {
+            let b = sp.specular_bounce(kind, wo, rng.next_f32())?;
+            throughput *= b.weight;
+            origin = b.origin;
+            dir = b.dir;
+        } else {
+            emitted += sp.emitted(scene, wo) * throughput;
+            let mut bsdf = sp.bsdf(scene);
+            let sharp = bsdf.ks.max_element() > 0.0 && bsdf.exponent >= glossy_follow;
+            let p_g = if !sharp {
+                0.0
+            } else {
+                let rest = luminance(bsdf.kd) + luminance(bsdf.kt);
+                if rest <= 0.0 {
+                    1.0
+                } else {
+                    (luminance(bsdf.ks) / (rest + luminance(bsdf.ks))).clamp(0.1, 0.9)
+                }
+            };
+            if p_g > 0.0 && rng.next_f32() < p_g {
+                // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
+                // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
+                let (ns, ng) = if sp.ng.dot(wo) < 0.0 { (-sp.ns, -sp.ng) } else { (sp.ns, sp.ng) };
+                let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+                let (u1, u2) = (rng.next_f32(), rng.next_f32());
+                let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
+                let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+                let phi = 2.0 * std::f32::consts::PI * u2;
+                let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
+                let cos_i = ns.dot(wi);
+                if cos_i <= 0.0 || wi.dot(ng) <= 0.0 {
+                    return if emitted.max_element() > 0.0 {
+                        Some(PathEnd::Escaped { radiance: emitted })
+                    } else {
+                        None
+                    };
+                }
+                throughput *= bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i / p_g);
+                origin = offset_ray_origin(sp.position, ng);
+                dir = wi;
+            } else {
+                if p_g > 0.0 {
+                    let w = 1.0 / (1.0 - p_g);
+                    bsdf.ks = Vec3::ZERO;
+                    bsdf.kd *= w;
+                    bsdf.kt *= w;
+                }
+                bsdf.kd *= throughput;
+                bsdf.ks *= throughput;
+                bsdf.kt *= throughput;
+                return Some(PathEnd::Surface {
+                    sp,
+                    wo,
+                    bsdf,
+                    emitted,
+                });
+            }
         }
-        let b = sp.specular_bounce(kind, wo, rng.next_f32())?;
-        throughput *= b.weight;
-        origin = b.origin;
-        dir = b.dir;
         if throughput.max_element() <= 0.0 {
-            return None;
+            return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
         }
     }
-    None
+    (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted })
 }
 
 /// How pixels are sampled.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PixelSampling {
     /// Image width in pixels.
     pub width: u32,
@@ -135,6 +206,8 @@ pub struct PixelSampling {
     pub seed: u64,
     /// Most specular bounces a camera path follows before it must reach a surface that gathers.
     pub specular_depth: u32,
+    /// Glossy lobes at least this sharp are followed, not gathered ([`GLOSSY_FOLLOW_EXPONENT`]).
+    pub glossy_follow: f32,
 }
 
 /// The gather points of pixel `(x, y)`. Samples that miss the scene add
@@ -171,11 +244,19 @@ pub fn points_for_pixel(
         let ray = scene
             .camera
             .generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
-        let Some(end) = follow_specular(scene, accel, ray.origin, ray.dir, sampling.specular_depth, &mut rng) else {
+        let Some(end) = follow_specular(
+            scene,
+            accel,
+            ray.origin,
+            ray.dir,
+            sampling.specular_depth,
+            sampling.glossy_follow,
+            &mut rng,
+        ) else {
             continue;
         };
-        let (sp, wo, throughput) = match end {
-            PathEnd::Surface { sp, wo, throughput } => (sp, wo, throughput),
+        let (sp, wo, bsdf, emitted) = match end {
+            PathEnd::Surface { sp, wo, bsdf, emitted } => (sp, wo, bsdf, emitted),
             PathEnd::Escaped { radiance } => {
                 if radiance.max_element() > 0.0 {
                     out.push(GatherPoint::emission_only(radiance, strength));
@@ -183,19 +264,12 @@ pub fn points_for_pixel(
                 continue;
             }
         };
-        let emitted = sp.emitted(scene, wo) * throughput;
         let (ng, ns) = if sp.ng.dot(wo) < 0.0 {
             (-sp.ng, -sp.ns)
         } else {
             (sp.ng, sp.ns)
         };
         let refl = (2.0 * ns.dot(wo) * ns - wo).normalize_or_zero();
-        let mut bsdf = sp.bsdf(scene);
-        if throughput != Vec3::ONE {
-            bsdf.kd *= throughput;
-            bsdf.ks *= throughput;
-            bsdf.kt *= throughput;
-        }
         out.push(GatherPoint {
             position: sp.position,
             ng,

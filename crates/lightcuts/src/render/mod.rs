@@ -96,6 +96,10 @@ pub struct RenderParams {
     /// Most specular bounces (mirrors, glass) a camera path follows before it
     /// must reach a surface that can gather. Default 8.
     pub specular_depth: u32,
+    /// Glossy lobes with a Phong exponent at least this large are followed by
+    /// camera paths instead of gathered (`gather::point::GLOSSY_FOLLOW_EXPONENT`,
+    /// 100); `f32::INFINITY` gathers every lobe.
+    pub glossy_follow: f32,
 }
 
 impl Default for RenderParams {
@@ -109,6 +113,7 @@ impl Default for RenderParams {
             max_cut: 1000,
             seed: 1,
             specular_depth: 8,
+            glossy_follow: crate::gather::point::GLOSSY_FOLLOW_EXPONENT,
         }
     }
 }
@@ -238,6 +243,7 @@ fn render_impl(
         spp: params.spp,
         seed: params.seed,
         specular_depth: params.specular_depth,
+        glossy_follow: params.glossy_follow,
     };
 
     let rows: Vec<Vec<PixelResult>> = (0..h)
