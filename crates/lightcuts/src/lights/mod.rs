@@ -15,7 +15,6 @@
 //! | `seed` | random seed | 1 |
 
 pub mod direct;
-pub mod env;
 mod light;
 pub mod particle;
 

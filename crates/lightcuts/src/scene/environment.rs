@@ -1,7 +1,7 @@
 //! Environment light (pbrt-v4 `LightSource "infinite"`): radiance arriving
 //! from infinitely far away, from an image or a constant, seen by camera rays
 //! that leave the scene and importance-sampled into directional lights
-//! (`lights::env`, following the original Lightcuts paper's treatment of
+//! (`lights::direct`, following the original Lightcuts paper's treatment of
 //! environment maps, Walter et al. 2005 §4).
 //!
 //! **Look-up** ([`Environment::radiance`]): a world direction is rotated into
@@ -278,7 +278,10 @@ impl Marginal {
     }
     /// `[first, last + 1)` of the lines holding a lit texel.
     fn lit_range(&self) -> Option<(usize, usize)> {
-        Some((self.lit.iter().position(|&c| c > 0)?, self.lit.iter().rposition(|&c| c > 0)? + 1))
+        Some((
+            self.lit.iter().position(|&c| c > 0)?,
+            self.lit.iter().rposition(|&c| c > 0)? + 1,
+        ))
     }
     fn slice(&self, a: usize, b: usize) -> (&[f64], &[f64], &[u32]) {
         (&self.power[a..b], &self.omega[a..b], &self.lit[a..b])
@@ -468,20 +471,25 @@ impl TexelMap<'_> {
     }
 
     /// One light for region `r`: its RGB power, at the power-weighted mean of
-    /// its texels' directions.
+    /// its texels' directions (at its brightest texel should they cancel out).
     fn leaf(&self, weight: &[f64], r: Rect) -> (Vec3, Vec3) {
-        let (mut mean, mut power) = (DVec3::ZERO, DVec3::ZERO);
+        let (mut mean, mut power, mut brightest) = (DVec3::ZERO, DVec3::ZERO, (0.0, Vec3::Z));
         for y in r.y0..r.y1 {
             let omega = self.solid_angle(y);
             for x in r.x0..r.x1 {
                 let i = self.index(x, y);
                 if weight[i] > 0.0 {
-                    mean += self.direction(x, y, Vec2::splat(0.5)).as_dvec3() * weight[i];
+                    let d = self.direction(x, y, Vec2::splat(0.5));
+                    mean += d.as_dvec3() * weight[i];
                     power += self.radiance(i).as_dvec3() * omega;
+                    if weight[i] > brightest.0 {
+                        brightest = (weight[i], d);
+                    }
                 }
             }
         }
-        (mean.normalize_or_zero().as_vec3(), power.as_vec3())
+        let d = mean.normalize_or_zero().as_vec3();
+        (if d == Vec3::ZERO { brightest.1 } else { d }, power.as_vec3())
     }
 }
 
@@ -520,7 +528,10 @@ mod tests {
             path: "synthetic".into(),
             width: w,
             height: h,
-            texels: (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| f(x, y)).collect(),
+            texels: (0..h)
+                .flat_map(|y| (0..w).map(move |x| (x, y)))
+                .map(|(x, y)| f(x, y))
+                .collect(),
         }
     }
 
@@ -674,9 +685,16 @@ mod tests {
             (EnvMapping::Equirectangular, (64, 32), (32, 16), -Vec3::X),
         ];
         for (mapping, (w, h), (bx, by), towards) in cases {
-            let textures = [texture(w, h, |x, y| if (x, y) == (bx, by) { bright } else { Vec3::ZERO })];
+            let textures = [texture(
+                w,
+                h,
+                |x, y| if (x, y) == (bx, by) { bright } else { Vec3::ZERO },
+            )];
             let centre = texel_centre(mapping, w, h, bx, by);
-            assert!(centre.dot(towards) > 0.98, "{mapping:?} texel {bx},{by} centre {centre}");
+            assert!(
+                centre.dot(towards) > 0.98,
+                "{mapping:?} texel {bx},{by} centre {centre}"
+            );
             for m in [Mat3::IDENTITY, rot] {
                 let e = env(mapping, m);
                 let world = m.inverse() * centre;
@@ -687,13 +705,23 @@ mod tests {
                 assert_eq!(lights.len(), 256, "{mapping:?}");
                 let power = e.radiance_integral(&textures);
                 let sum: Vec3 = lights.iter().map(|l| l.1).sum();
-                assert!((sum - power).abs().max_element() < 1e-4 * power.max_element(), "{sum} vs {power}");
+                assert!(
+                    (sum - power).abs().max_element() < 1e-4 * power.max_element(),
+                    "{sum} vs {power}"
+                );
                 let mut mean = Vec3::ZERO;
                 for &(d, _) in &lights {
-                    assert_eq!(e.radiance(&textures, d), bright, "{mapping:?}: light at {d} outside the texel");
+                    assert_eq!(
+                        e.radiance(&textures, d),
+                        bright,
+                        "{mapping:?}: light at {d} outside the texel"
+                    );
                     mean += d;
                 }
-                assert!(mean.normalize().dot(world) > 0.999, "{mapping:?}: lights around {mean}, texel at {world}");
+                assert!(
+                    mean.normalize().dot(world) > 0.999,
+                    "{mapping:?}: lights around {mean}, texel at {world}"
+                );
             }
             // World +z sees map +y through `rot`.
             if towards == Vec3::Y {
@@ -710,7 +738,10 @@ mod tests {
             let total = quadrature(&e, &textures, |_| 1.0);
             let integral = e.radiance_integral(&textures);
             let rel = |a: Vec3, b: Vec3| ((a - b).abs() / b.max(Vec3::splat(1e-6))).max_element();
-            assert!(rel(integral, total) < 2e-3, "{mapping:?}: texel sum {integral} vs quadrature {total}");
+            assert!(
+                rel(integral, total) < 2e-3,
+                "{mapping:?}: texel sum {integral} vs quadrature {total}"
+            );
 
             let lights = e.sample_directions(&textures, 1024, 1);
             assert_eq!(lights.len(), 1024);
@@ -727,7 +758,10 @@ mod tests {
                 worst = worst.max(err);
                 assert!(err < 0.03, "{mapping:?} n = {n}: lights {est} vs exact {exact}");
             }
-            eprintln!("{mapping:?}: worst plane irradiance error {:.3}% of 20 planes", 100.0 * worst);
+            eprintln!(
+                "{mapping:?}: worst plane irradiance error {:.3}% of 20 planes",
+                100.0 * worst
+            );
         }
     }
 
@@ -750,7 +784,10 @@ mod tests {
         };
         let errs: Vec<f32> = [64, 256, 1024, 4096].into_iter().map(worst).collect();
         eprintln!("worst plane error at 64, 256, 1024, 4096 lights: {errs:?}");
-        assert!(errs[3] < 0.01 && errs[3] < errs[0] / 4.0 && errs[2] < errs[0] / 2.0, "{errs:?}");
+        assert!(
+            errs[3] < 0.01 && errs[3] < errs[0] / 4.0 && errs[2] < errs[0] / 2.0,
+            "{errs:?}"
+        );
     }
 
     #[test]
@@ -770,7 +807,11 @@ mod tests {
         assert!((sum - 4.0 * PI * l).length() < 1e-3 * (4.0 * PI * l).length());
         for n in test_normals() {
             let est = irradiance(&lights, n);
-            assert!(((est - PI * l).abs() / (PI * l)).max_element() < 0.005, "n = {n}: {est} vs {}", PI * l);
+            assert!(
+                ((est - PI * l).abs() / (PI * l)).max_element() < 0.005,
+                "n = {n}: {est} vs {}",
+                PI * l
+            );
         }
     }
 
@@ -783,9 +824,17 @@ mod tests {
         assert_ne!(a, e.sample_directions(&textures, 300, 12));
         assert!(e.sample_directions(&textures, 0, 11).is_empty());
         let black = [texture(16, 16, |_, _| Vec3::ZERO)];
-        assert!(env(EnvMapping::EqualAreaOctahedral, Mat3::IDENTITY).sample_directions(&black, 64, 1).is_empty());
+        assert!(env(EnvMapping::EqualAreaOctahedral, Mat3::IDENTITY)
+            .sample_directions(&black, 64, 1)
+            .is_empty());
         // Negative and non-finite texels count as black.
-        let bad = [texture(8, 8, |x, _| if x == 0 { Vec3::splat(-1.0) } else { Vec3::splat(f32::NAN) })];
+        let bad = [texture(8, 8, |x, _| {
+            if x == 0 {
+                Vec3::splat(-1.0)
+            } else {
+                Vec3::splat(f32::NAN)
+            }
+        })];
         let eb = env(EnvMapping::EqualAreaOctahedral, Mat3::IDENTITY);
         assert!(eb.sample_directions(&bad, 64, 1).is_empty());
         assert_eq!(eb.radiance(&bad, Vec3::Z), Vec3::ZERO);
@@ -795,6 +844,11 @@ mod tests {
             ..e.clone()
         };
         assert!(none.sample_directions(&[], 64, 1).is_empty());
+        // One light for a whole uniform map still carries all of it.
+        let grey = [texture(8, 8, |_, _| Vec3::ONE)];
+        let one = eb.sample_directions(&grey, 1, 1);
+        assert_eq!(one.len(), 1);
+        assert!((one[0].0.length() - 1.0).abs() < 1e-5 && (one[0].1 - Vec3::splat(4.0 * PI)).length() < 1e-4);
     }
 
     /// The breakfast room's sky (pbrt-v4 equal-area `Skydome.pfm`): under the
@@ -811,7 +865,10 @@ mod tests {
         let loaded = scene.environment.clone().expect("the scene has an infinite light");
         let id = loaded.texture.expect("Skydome.pfm was read");
         let t = &scene.textures[id.0 as usize];
-        assert_eq!((t.width, t.height, loaded.mapping), (512, 512, EnvMapping::EqualAreaOctahedral));
+        assert_eq!(
+            (t.width, t.height, loaded.mapping),
+            (512, 512, EnvMapping::EqualAreaOctahedral)
+        );
         // `Rotate -7 0 0 1` then `ConcatTransform [...]` (pbrt's numbers are column-major).
         let concat = Mat3::from_cols(
             Vec3::new(-1.0, 0.0, 8.74228e-8),
@@ -824,7 +881,11 @@ mod tests {
             ..loaded.clone()
         };
         let diff = (e.env_from_world - loaded.env_from_world).to_cols_array();
-        assert!(diff.iter().all(|d| d.abs() < 1e-5), "loader's env_from_world {}", loaded.env_from_world);
+        assert!(
+            diff.iter().all(|d| d.abs() < 1e-5),
+            "loader's env_from_world {}",
+            loaded.env_from_world
+        );
 
         let textures = &scene.textures;
         let map = e.map(textures).expect("a usable image");
@@ -866,14 +927,15 @@ mod tests {
             eprintln!("  plane {n}: lights {est}, exact {exact} ({:.2}%)", 100.0 * err);
             // 2%, or 0.2% of all the sky's light for the plane facing down (a sliver of sky).
             let tol = exact * 0.02 + e.radiance_integral(textures) * 0.002;
-            assert!((est - exact).abs().cmple(tol).all(), "plane {n}: lights {est} vs exact {exact}");
+            assert!(
+                (est - exact).abs().cmple(tol).all(),
+                "plane {n}: lights {est} vs exact {exact}"
+            );
         }
-        for count in [4096, 20_000, 100_000] {
-            let t = std::time::Instant::now();
-            let l = e.sample_directions(textures, count, 1);
-            eprintln!("TIMING {count}: {} lights {:?}", l.len(), t.elapsed());
-        }
-        assert!(texels[0].1.y > 0.0 && up == top.len(), "the brightest texels lie below the horizon");
+        assert!(
+            texels[0].1.y > 0.0 && up == top.len(),
+            "the brightest texels lie below the horizon"
+        );
         assert!(above > 0.85 * power && lit_up > 0.85 * sum && mean.y > 0.3, "{mean}");
     }
 }

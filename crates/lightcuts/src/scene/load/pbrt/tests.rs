@@ -290,6 +290,31 @@ fn disks_and_spheres_are_tessellated_facing_outwards() {
 }
 
 #[test]
+fn bilinear_patches_become_two_triangles_facing_pbrts_normal() {
+    let dir = tempfile::tempdir().unwrap();
+    // Patch (p00, p10, p01, p11); pbrt's normal is ∂p/∂u × ∂p/∂v = +z here.
+    let patch = "Shape \"bilinearmesh\" \"point3 P\" [0 0 0  2 0 0  0 1 0  2 1 0] \"point2 uv\" [0 0 1 0 0 1 1 1]";
+    let p = scene(
+        dir.path(),
+        &format!("AttributeBegin\nAreaLightSource \"diffuse\"\n{patch}\nAttributeEnd\nReverseOrientation\n{patch}\n"),
+    );
+    let s = load_ok(&p);
+    assert_eq!(s.mesh.len(), 4);
+    assert_eq!(emitters(&s), vec![0, 1]);
+    let area: f32 = (0..2).map(|t| s.mesh.area(t)).sum();
+    assert!((area - 2.0).abs() < 1e-6);
+    assert!((0..2).all(|t| s.mesh.cross(t).z > 0.0) && (2..4).all(|t| s.mesh.cross(t).z < 0.0));
+    let msg = load_err(&scene(
+        dir.path(),
+        "Shape \"bilinearmesh\" \"point3 P\" [0 0 0  2 0 0  0 1 0]\n",
+    ));
+    assert!(
+        msg.contains("scene.pbrt:6:") && msg.contains("needs \"integer indices\""),
+        "{msg}"
+    );
+}
+
+#[test]
 fn materials_map_as_documented() {
     let dir = tempfile::tempdir().unwrap();
     let defs = [
@@ -869,6 +894,13 @@ fn shared_scenes_load_with_their_documented_counts() {
         assert_eq!(emitters(&s).len(), emissive, "{name}");
         assert_eq!(s.lights.len(), lights, "{name}");
         assert_eq!(s.environment.is_some(), env, "{name}");
+        if let Some(e) = &s.environment {
+            // The breakfast room's sky is a 512² PFM (octahedral); the teapot's envmap is missing.
+            assert_eq!(e.texture.is_some(), name == "breakfast-room", "{name}");
+            if name == "breakfast-room" {
+                assert_eq!(e.mapping, EnvMapping::EqualAreaOctahedral);
+            }
+        }
         assert_eq!((s.film.width, s.film.height), film, "{name}");
         assert_eq!(
             (s.camera.fov_y_deg, s.camera.fov_axis),
@@ -916,25 +948,4 @@ fn shared_kitchen_uses_the_wood_substitute() {
     assert_eq!((tex.width, tex.height), (2048, 910));
     let blinds = material(&s, "Blinds");
     assert!(close(blinds.transmission, Vec3::new(0.3, 0.25, 0.2), 1e-6));
-}
-
-#[test]
-fn zz_timing_breakdown() {
-    let Some(dir) = crate::scene::load::shared_scenes() else { return };
-    let p = dir.join("country-kitchen/pbrt/scene-v4.pbrt");
-    let paths: Vec<PathBuf> = (0..295).map(|i| dir.join(format!("country-kitchen/pbrt/models/Mesh{i:03}.ply"))).collect();
-    for _ in 0..2 {
-        let t = std::time::Instant::now();
-        let r = crate::scene::load::ply::load_many(&paths);
-        let t_ply = t.elapsed().as_secs_f64();
-        drop(r);
-        let t = std::time::Instant::now();
-        let out = build::build(&p, build::Mode::Scene).unwrap();
-        let t_build = t.elapsed().as_secs_f64();
-        let t = std::time::Instant::now();
-        let s = load(&p).unwrap();
-        let t_load = t.elapsed().as_secs_f64();
-        eprintln!("ply only {t_ply:.3}s, build (ply+tex+assemble) {t_build:.3}s, full load (+merge) {t_load:.3}s, {} tris", s.mesh.len());
-        drop(out);
-    }
 }
