@@ -243,6 +243,13 @@ fn parse(path: &Path, bytes: &[u8]) -> Result<MeshData> {
     let Some(vdef) = header.elements.get("vertex") else {
         return Err(Error::parse(path, None, "no `vertex` element"));
     };
+    if vdef.count > u32::MAX as usize {
+        return Err(Error::parse(
+            path,
+            None,
+            format!("{} vertices: more than 2^32 cannot be indexed", vdef.count),
+        ));
+    }
     let has = |k: &str| matches!(vdef.properties.get(k), Some(p) if matches!(p.data_type, PropertyType::Scalar(_)));
     if vdef.count > 0 {
         if let Some(k) = ["x", "y", "z"].into_iter().find(|k| !has(k)) {
@@ -620,6 +627,14 @@ mod tests {
     }
 
     #[test]
+    fn slot_names_and_slot_of_agree() {
+        for (i, name) in SLOT_NAMES.iter().enumerate() {
+            assert_eq!(slot_of(name), Some(i), "{name}");
+        }
+        assert_eq!(slot_of("w"), None);
+    }
+
+    #[test]
     fn mixed_types_in_both_byte_orders() {
         for be in [false, true] {
             let d = parse_ok("m.ply", &mixed(be));
@@ -809,12 +824,19 @@ mod tests {
         );
         assert_eq!(parse_ok("empty.ply", &empty).indices.len(), 1);
         let huge = binary(
-            &format!("{}{face}", xyz.replace(" 3\n", " 4000000000000\n")),
+            &format!("{}{face}", xyz.replace(" 3\n", " 4000000000\n")),
             &tri(0.0),
             true,
         );
         let msg = parse_err("huge.ply", &huge);
-        assert!(msg.contains("ends after 4 of the 4000000000000 `vertex`"), "{msg}");
+        assert!(msg.contains("ends after 4 of the 4000000000 `vertex`"), "{msg}");
+        let over = binary(
+            &format!("{}{face}", xyz.replace(" 3\n", " 4294967297\n")),
+            &tri(0.0),
+            true,
+        );
+        let msg = parse_err("over.ply", &over);
+        assert!(msg.contains("more than 2^32"), "{msg}");
 
         // Trailing bytes after a binary file's last element: a warning.
         let mut padded = good.clone();

@@ -145,7 +145,8 @@ pub(crate) fn load(path: &Path) -> Result<Texture, String> {
 /// Width, height and texels (row 0 at the top).
 type Decoded = (u32, u32, Vec<Vec3>);
 
-/// An 8- or 16-bit image through the `image` crate, sRGB-decoded. The format
+/// An 8- or 16-bit image through the `image` crate, sRGB-decoded (a float one,
+/// which the enabled formats do not produce, as it is). The format
 /// is told by the content, or by `path`'s extension where the content has no
 /// signature (TGA).
 fn srgb_image(bytes: &[u8], path: &Path) -> Result<Decoded, String> {
@@ -159,8 +160,14 @@ fn srgb_image(bytes: &[u8], path: &Path) -> Result<Decoded, String> {
     }
     let img = reader.decode().map_err(|e| e.to_string())?;
     let (width, height) = (img.width(), img.height());
-    let eight_bit = img.color().bytes_per_pixel() == img.color().channel_count();
-    let texels = if eight_bit {
+    let color = img.color();
+    let texels = if matches!(color, image::ColorType::Rgb32F | image::ColorType::Rgba32F) {
+        // Float data is linear already.
+        img.into_rgb32f()
+            .pixels()
+            .map(|p| Vec3::new(p[0], p[1], p[2]).max(Vec3::ZERO))
+            .collect()
+    } else if color.bytes_per_pixel() == color.channel_count() {
         let table = srgb_table();
         img.into_rgb8()
             .pixels()
