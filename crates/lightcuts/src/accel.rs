@@ -201,8 +201,14 @@ unsafe fn triangle_scene(
             12,
             mesh.positions.len(),
         ) as *mut f32;
-        let ib = sys::rtcSetNewGeometryBuffer(geom, sys::RTCBufferType::INDEX, 0, sys::RTCFormat::UINT3, 12, tris.len())
-            as *mut u32;
+        let ib = sys::rtcSetNewGeometryBuffer(
+            geom,
+            sys::RTCBufferType::INDEX,
+            0,
+            sys::RTCFormat::UINT3,
+            12,
+            tris.len(),
+        ) as *mut u32;
         if vb.is_null() || ib.is_null() {
             sys::rtcReleaseGeometry(geom);
             sys::rtcReleaseScene(escene);

@@ -97,7 +97,11 @@ fn shadow_rays_pass_through_glass_but_not_through_an_opaque_sheet() {
     // the floor is lit exactly as with no sheet at all.
     let lit = under_sheet(&bare);
     assert!(lit > 1e-3, "the floor under the light is dark: {lit}");
-    assert!((under_sheet(&glass) - lit).abs() < 1e-4 * lit, "glass: {} vs {lit}", under_sheet(&glass));
+    assert!(
+        (under_sheet(&glass) - lit).abs() < 1e-4 * lit,
+        "glass: {} vs {lit}",
+        under_sheet(&glass)
+    );
     assert!(under_sheet(&opaque) < 1e-9 * lit, "the opaque sheet lets light through");
 }
 
@@ -205,7 +209,10 @@ fn camera_paths_follow_mirrors_and_glass() {
     // floor is unshadowed everywhere except... nowhere: the mirror is vertical.
     let exact = 0.8 * 0.5 / PI;
     let px = luminance(img.image.pixels[14 * 16 + 8]);
-    assert!((px - exact).abs() < 1e-3 * exact.max(1.0), "mirror pixel {px}, exact {exact}");
+    assert!(
+        (px - exact).abs() < 1e-3 * exact.max(1.0),
+        "mirror pixel {px}, exact {exact}"
+    );
     // Top rows see the reflected sky: black without an environment.
     assert_eq!(luminance(img.image.pixels[8]), 0.0);
 
@@ -250,7 +257,11 @@ fn a_constant_environment_lights_the_floor_and_is_seen_by_escaping_rays() {
         scale: Vec3::splat(1.0),
     });
     let s = setup(scene, 0);
-    assert!(s.lights.directional.len() >= 512, "{} directional lights", s.lights.directional.len());
+    assert!(
+        s.lights.directional.len() >= 512,
+        "{} directional lights",
+        s.lights.directional.len()
+    );
     let p = RenderParams {
         method: Method::Brute,
         width: 16,
@@ -326,7 +337,10 @@ fn sharp_glossy_lobes_are_followed_and_unbiased() {
         let followed = mean(&run(&s, &p));
         // (n+2)/(n+1)·E[cos θ] under lobe sampling about the normal ≈ 1 for n = 300: radiance kd + ks.
         let exact = (kd + ks) as f64;
-        assert!((followed - exact).abs() < 0.02 * exact, "kd {kd} ks {ks}: followed {followed}, exact {exact}");
+        assert!(
+            (followed - exact).abs() < 0.02 * exact,
+            "kd {kd} ks {ks}: followed {followed}, exact {exact}"
+        );
         let gathered = mean(&run(
             &s,
             &RenderParams {
@@ -336,7 +350,10 @@ fn sharp_glossy_lobes_are_followed_and_unbiased() {
             },
         ));
         // 1,024 directional lights cannot resolve a lobe this sharp well; the mean still matches.
-        assert!((gathered - exact).abs() < 0.1 * exact, "kd {kd} ks {ks}: gathered {gathered}, exact {exact}");
+        assert!(
+            (gathered - exact).abs() < 0.1 * exact,
+            "kd {kd} ks {ks}: gathered {gathered}, exact {exact}"
+        );
         println!("glossy kd {kd} ks {ks}: followed {followed:.4}, gathered {gathered:.4}, exact {exact}");
     }
 }

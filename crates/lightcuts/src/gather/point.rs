@@ -150,7 +150,11 @@ pub fn follow_specular(
             if p_g > 0.0 && rng.next_f32() < p_g {
                 // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
                 // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
-                let (ns, ng) = if sp.ng.dot(wo) < 0.0 { (-sp.ns, -sp.ng) } else { (sp.ns, sp.ng) };
+                let (ns, ng) = if sp.ng.dot(wo) < 0.0 {
+                    (-sp.ns, -sp.ng)
+                } else {
+                    (sp.ns, sp.ng)
+                };
                 let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
                 let (u1, u2) = (rng.next_f32(), rng.next_f32());
                 let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
@@ -178,12 +182,7 @@ pub fn follow_specular(
                 bsdf.kd *= throughput;
                 bsdf.ks *= throughput;
                 bsdf.kt *= throughput;
-                return Some(PathEnd::Surface {
-                    sp,
-                    wo,
-                    bsdf,
-                    emitted,
-                });
+                return Some(PathEnd::Surface { sp, wo, bsdf, emitted });
             }
         }
         if throughput.max_element() <= 0.0 {

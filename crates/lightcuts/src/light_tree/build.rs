@@ -498,7 +498,7 @@ fn median_split<const O: bool>(prims: &mut [Prim], agg: &Agg, c: f32) -> (usize,
     let extents = [pe.x, pe.y, pe.z, ne.x, ne.y, ne.z];
     let mut axis = None;
     for (a, &e) in extents.iter().enumerate() {
-        if e > 0.0 && axis.map_or(true, |b: usize| e > extents[b]) {
+        if e > 0.0 && axis.is_none_or(|b: usize| e > extents[b]) {
             axis = Some(a);
         }
     }

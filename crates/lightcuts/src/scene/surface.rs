@@ -3,8 +3,8 @@
 //! by the camera (gather points) and by the particle trace (VPLs).
 
 use super::material::{fresnel_dielectric, Specular, SurfaceBsdf};
-use crate::accel::offset_ray_origin;
 use super::Scene;
+use crate::accel::offset_ray_origin;
 use crate::accel::Hit;
 use crate::math::{Vec2, Vec3};
 

@@ -166,7 +166,7 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
     // Convert the materials, each with the MTL file it came from.
     let mut lib_of = Vec::with_capacity(materials.len());
     for (p, n) in &st.libs {
-        lib_of.extend(std::iter::repeat(p.clone()).take(*n));
+        lib_of.extend(std::iter::repeat_n(p.clone(), *n));
     }
     let mut cache: HashMap<PathBuf, Option<TextureId>> = HashMap::new();
     for (i, m) in materials.iter().enumerate() {

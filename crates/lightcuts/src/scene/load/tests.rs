@@ -420,14 +420,20 @@ fn ply_counts_that_disagree_with_the_data_are_errors() {
     write(&dir, "f.ply", PLY_ASCII.replace("element face 2", "element face 3"));
     let e = load(&scene_with(&dir, "[[mesh]]\nfile = \"f.ply\"\n")).unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("f.ply") && msg.contains("ends after 2 of the 3 `face`"), "{msg}");
+    assert!(
+        msg.contains("f.ply") && msg.contains("ends after 2 of the 3 `face`"),
+        "{msg}"
+    );
     // Binary: the same.
     let mut bin = ply_binary(true);
     let at = bin.windows(14).position(|w| w == b"element face 2").unwrap();
     bin[at + 13] = b'3';
     write(&dir, "fb.ply", bin);
     let msg = load_err(&scene_with(&dir, "[[mesh]]\nfile = \"fb.ply\"\n"));
-    assert!(msg.contains("fb.ply") && msg.contains("ends after 2 of the 3 `face`"), "{msg}");
+    assert!(
+        msg.contains("fb.ply") && msg.contains("ends after 2 of the 3 `face`"),
+        "{msg}"
+    );
     // ASCII: fewer faces declared than present.
     write(&dir, "g.ply", PLY_ASCII.replace("element face 2", "element face 1"));
     let e = load(&scene_with(&dir, "[[mesh]]\nfile = \"g.ply\"\n")).unwrap_err();

@@ -673,7 +673,7 @@ impl Reader<'_> {
             && position.is_finite()
             && forward != Vec3::ZERO
             && forward.cross(up).length() > 1e-6 * up.length()
-            && aspect.map_or(true, |a| a.is_finite() && a > 0.0);
+            && aspect.is_none_or(|a| a.is_finite() && a > 0.0);
         if !usable {
             let msg = format!(
                 "{}: camera {} (node {node}) has a degenerate transform, yfov or aspect ratio; skipped",
@@ -827,11 +827,11 @@ impl Reader<'_> {
                     .out
                     .normals
                     .extend(ns.iter().map(|&v| (normal_matrix * Vec3::from(v)).normalize_or_zero())),
-                None => self.out.normals.extend(std::iter::repeat(Vec3::ZERO).take(n)),
+                None => self.out.normals.extend(std::iter::repeat_n(Vec3::ZERO, n)),
             }
             match uvs {
                 Some(uv) => self.out.uvs.extend(uv.iter().map(|&[u, v]| Vec2::new(u, 1.0 - v))),
-                None => self.out.uvs.extend(std::iter::repeat(Vec2::ZERO).take(n)),
+                None => self.out.uvs.extend(std::iter::repeat_n(Vec2::ZERO, n)),
             }
             for t in triangles {
                 let [a, b, c] = t.map(|i| i + base);
@@ -895,7 +895,7 @@ impl Reader<'_> {
                         .checked_mul(count - 1)
                         .and_then(|x| x.checked_add(elem))
                         .and_then(|x| x.checked_add(acc.offset()));
-                    if needed.map_or(true, |x| x > bytes.len()) {
+                    if needed.is_none_or(|x| x > bytes.len()) {
                         return Err(beyond(view.index()));
                     }
                 }

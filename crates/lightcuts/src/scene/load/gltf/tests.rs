@@ -21,7 +21,7 @@ struct Bin {
 impl Bin {
     /// A view over `data` (4-byte aligned) and an accessor of `count` elements of `ty`.
     fn push(&mut self, data: &[u8], component: u32, ty: &str, count: usize, extra: Value) -> usize {
-        while self.bytes.len() % 4 != 0 {
+        while !self.bytes.len().is_multiple_of(4) {
             self.bytes.push(0);
         }
         self.views
@@ -98,11 +98,11 @@ impl Bin {
 /// A GLB container of `json` and `bin`.
 fn glb(json: &[u8], bin: &[u8]) -> Vec<u8> {
     let mut j = json.to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();
