@@ -47,7 +47,12 @@ fn assert_fails(dir: &Dir, args: &[&str], needles: &[&str]) -> String {
     let before = dir.files();
     let out = dir.run(args);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(2), "lightcuts {args:?}: {:?}: {stderr}", out.status);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "lightcuts {args:?}: {:?}: {stderr}",
+        out.status
+    );
     let msg = stderr
         .lines()
         .filter(|l| !l.starts_with("lightcuts: warning"))
@@ -70,7 +75,12 @@ fn floor_ply() -> Vec<u8> {
     let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
 property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
         .to_vec();
-    for v in [[-1.0f32, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]] {
+    for v in [
+        [-1.0f32, 0.0, -1.0],
+        [1.0, 0.0, -1.0],
+        [1.0, 0.0, 1.0],
+        [-1.0, 0.0, 1.0],
+    ] {
         v.iter().for_each(|c| b.extend_from_slice(&c.to_le_bytes()));
     }
     for f in [[0i32, 2, 1], [0, 3, 2]] {
@@ -145,7 +155,10 @@ fn overriding_the_size_keeps_the_shorter_axis_field_of_view() {
         } else {
             (0..iw).filter(|&x| img.pixels[(ih / 2) * iw + x].x > 1e-4).count()
         };
-        assert!(lit_short > 4, "{w}x{h}: only {lit_short} lit pixels across the shorter axis");
+        assert!(
+            lit_short > 4,
+            "{w}x{h}: only {lit_short} lit pixels across the shorter axis"
+        );
         std::fs::remove_file(d.path("o.exr")).unwrap();
     }
 }
@@ -176,7 +189,11 @@ fn unknown_shape_is_an_error_naming_file_and_line() {
     let d = Dir::new();
     d.write("floor.ply", floor_ply());
     d.write("scene.pbrt", pbrt_scene("Shape \"teacup\" \"float radius\" 1"));
-    let msg = assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "teacup"]);
+    let msg = assert_fails(
+        &d,
+        &["render", "scene.pbrt", "-o", "out.exr"],
+        &["scene.pbrt", "teacup"],
+    );
     assert!(msg.contains(":19") || msg.contains("line 19"), "{msg}");
 }
 
@@ -186,9 +203,15 @@ fn unknown_material_is_an_error() {
     d.write("floor.ply", floor_ply());
     d.write(
         "scene.pbrt",
-        pbrt_scene("Material \"velvetish\" \"rgb reflectance\" [ 1 1 1 ]\nShape \"plymesh\" \"string filename\" \"floor.ply\""),
+        pbrt_scene(
+            "Material \"velvetish\" \"rgb reflectance\" [ 1 1 1 ]\nShape \"plymesh\" \"string filename\" \"floor.ply\"",
+        ),
     );
-    assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "velvetish"]);
+    assert_fails(
+        &d,
+        &["render", "scene.pbrt", "-o", "out.exr"],
+        &["scene.pbrt", "velvetish"],
+    );
 }
 
 #[test]
@@ -196,7 +219,11 @@ fn unterminated_attribute_begin_is_an_error() {
     let d = Dir::new();
     d.write("floor.ply", floor_ply());
     d.write("scene.pbrt", pbrt_scene("AttributeBegin\n  Translate 0 1 0\n"));
-    assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "AttributeBegin"]);
+    assert_fails(
+        &d,
+        &["render", "scene.pbrt", "-o", "out.exr"],
+        &["scene.pbrt", "AttributeBegin"],
+    );
 }
 
 #[test]
