@@ -38,6 +38,7 @@ const RELATIVE_FLOOR: f64 = 0.01;
 
 /// `lightcuts compare` flags.
 #[derive(Debug, Args)]
+#[command(after_help = COMPARE_AFTER_HELP)]
 pub struct CompareArgs {
     /// Reference image (OpenEXR, linear RGB), e.g. a scene's path-traced TungstenRender.exr.
     #[arg(value_name = "REFERENCE")]
@@ -72,6 +73,13 @@ pub struct CompareArgs {
     #[arg(long = "reference-out", value_name = "FILE")]
     pub reference_out: Option<PathBuf>,
 }
+
+const COMPARE_AFTER_HELP: &str = "\
+Luminance is Rec. 709: Y = 0.2126 R + 0.7152 G + 0.0722 B. Mean radiance ratio = mean Y of TEST / \
+mean Y of REFERENCE; relative RMSE = RMS of the per-pixel Y difference / mean Y of REFERENCE; \
+\"within 10%\" counts pixels with |Y_test - Y_ref| <= 0.1 * max(Y_ref, 1% of REFERENCE's mean Y). \
+Pixels not finite in either image are left out. HDR-FLIP is not computed here: \
+scripts/compare-references runs NVIDIA's flip-evaluator on the pair (with --reference-out).";
 
 fn parse_downsample(s: &str) -> Result<u32, String> {
     match s.trim().parse::<u32>() {
