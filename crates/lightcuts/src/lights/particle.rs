@@ -11,12 +11,14 @@
 //! * At a surface with diffuse transmittance `kt` (a blind, a lamp shade) a
 //!   second VPL of intensity `Φ·kt/π` faces the far side: the light that
 //!   passes through.
-//! * The path continues with probability `q = min(1, max(kd + kt))`, through
-//!   the surface with probability `p_t = lum(kt)/lum(kd + kt)`, its power
-//!   multiplied by `kt/(q·p_t)` (or `kd/(q·(1 − p_t))` when reflected), in a
-//!   cosine-distributed direction on that side. Only the diffuse terms
-//!   scatter particles; glossy lobes still receive light from every VPL
-//!   (the energy they would reflect onward is not traced).
+//! * The path continues with probability `q = min(1, max(kd + kt + ks))` by
+//!   one of the three terms, chosen in proportion to luminance (`p_x =
+//!   lum(x)/lum(kd + kt + ks)`), its power multiplied by `x/(q·p_x)`: diffuse
+//!   reflection and transmission in a cosine-distributed direction on their
+//!   side; the glossy lobe by sampling it about the mirror direction (weight
+//!   `ks·(n+2)/(n+1)·cos θ/(q·p_s)`), so light reflected by metals reaches the
+//!   diffuse surfaces it lands on as VPLs. VPLs themselves are stored for the
+//!   diffuse terms only (a VPL emits diffusely).
 //! * Specular surfaces (mirrors, glass) store no VPL: the particle reflects or
 //!   refracts (Fresnel-chosen) and goes on, its power multiplied by the
 //!   reflectance or tint (`SurfacePoint::specular_bounce`), so caustic light
@@ -204,22 +206,42 @@ fn trace_path(
         if kt.max_element() > 0.0 {
             vpls.push(Light::oriented(sp.position, -ns, power * kt * (1.0 / PI), true));
         }
-        let albedo = kd + kt;
+        let ks = bsdf.ks;
+        let albedo = kd + kt + ks;
         let q = albedo.max_element().min(1.0);
         if q <= 0.0 || rng.next_f32() >= q {
             break;
         }
-        let p_t = if kt.max_element() > 0.0 {
-            luminance(kt) / luminance(albedo).max(1e-12)
-        } else {
-            0.0
-        };
-        if rng.next_f32() < p_t {
-            power *= kt / (q * p_t);
+        // Choose the term to scatter by, in proportion to luminance.
+        let (ld, lt, ls) = (luminance(kd), luminance(kt), luminance(ks));
+        let total = (ld + lt + ls).max(1e-12);
+        let u = rng.next_f32() * total;
+        if u >= ld + lt && ls > 0.0 {
+            // Glossy reflection: sample the normalised Phong lobe about the
+            // mirror direction; weight f·cos/pdf = ks·(n+2)/(n+1)·cos θ.
+            let p_s = ls / total;
+            let wo = -dir;
+            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+            let (u1, u2) = (rng.next_f32(), rng.next_f32());
+            let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
+            let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+            let phi = 2.0 * PI * u2;
+            let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
+            let cos_i = ns.dot(wi);
+            if cos_i <= 0.0 || wi.dot(ng) <= 0.0 {
+                break;
+            }
+            power *= ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i / (q * p_s));
+            dir = wi;
+            origin = offset_ray_origin(sp.position, ng);
+            continue;
+        }
+        if u >= ld && lt > 0.0 {
+            power *= kt / (q * lt / total);
             ng = -ng;
             ns = -ns;
         } else {
-            power *= kd / (q * (1.0 - p_t));
+            power *= kd / (q * ld / total);
         }
         let local = sample_cosine_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
         dir = Frame::from_z(ns).to_world(local);

@@ -14,7 +14,8 @@
 //! `lights::particle`), and shadow rays pass through dielectrics.
 //!
 //! How production materials map onto this (pbrt-v4 and glTF loaders):
-//! diffuse → `kd`; coated diffuse → `kd` plus a glossy lobe with the coating's
+//! diffuse → `kd`; coated diffuse → `kd` darkened by the coat
+//! ([`coated_diffuse_factor`]) plus a glossy lobe with the coating's
 //! normal-incidence Fresnel reflectance; conductor → a glossy lobe with
 //! `ks` = its normal-incidence Fresnel reflectance (a mirror when perfectly
 //! smooth); dielectric → [`Specular::Dielectric`]; diffuse transmission →
@@ -116,6 +117,33 @@ pub fn conductor_f0(eta: Vec3, k: Vec3) -> Vec3 {
 pub fn dielectric_f0(eta: f32) -> f32 {
     let r = (eta - 1.0) / (eta + 1.0);
     r * r
+}
+
+/// Hemispherical (cosine-weighted) average of the Fresnel reflectance of an
+/// interface of relative index `eta`, seen from the near side: `F_dr` of the
+/// smooth-plastic model (0.092 from outside and 0.596 from inside glass of η 1.5).
+pub fn diffuse_fresnel_reflectance(eta: f32) -> f32 {
+    // ∫ F(cos θ) 2 cos θ sin θ dθ = ∫₀¹ F(μ) 2μ dμ, midpoint rule.
+    let n = 512;
+    (0..n)
+        .map(|i| {
+            let mu = (i as f32 + 0.5) / n as f32;
+            fresnel_dielectric(mu, eta) * 2.0 * mu
+        })
+        .sum::<f32>()
+        / n as f32
+}
+
+/// The factor a smooth dielectric coat of index `eta` scales the albedo `rho` of
+/// the diffuse base under it by: `(1 − F0)² / (η² (1 − ρ·F_dr,int))` (the
+/// smooth-plastic model of Weidlich & Wilkie / Mitsuba's `plastic`, at normal
+/// incidence): light is refracted in, reflected diffusely, partly reflected
+/// back down at the coat from inside, and refracted out, with the η² of the
+/// radiance change. For η 1.5 and ρ 0.58 it is 0.62.
+pub fn coated_diffuse_factor(eta: f32, rho: f32) -> f32 {
+    let f0 = dielectric_f0(eta);
+    let fdr_int = diffuse_fresnel_reflectance(1.0 / eta);
+    (1.0 - f0) * (1.0 - f0) / (eta * eta * (1.0 - rho.clamp(0.0, 1.0) * fdr_int))
 }
 
 /// Unpolarised Fresnel reflectance of a dielectric interface: `cos_i` is the
@@ -269,5 +297,9 @@ mod tests {
         let f0 = conductor_f0(Vec3::splat(1.5), Vec3::ZERO);
         assert!((f0.x - 0.04).abs() < 1e-6);
         assert!(phong_exponent_from_alpha(1.0) >= 1.0 && phong_exponent_from_alpha(0.1) > 100.0);
+        // Known values of the diffuse Fresnel reflectance of glass (η 1.5).
+        assert!((diffuse_fresnel_reflectance(1.5) - 0.092).abs() < 0.003);
+        assert!((diffuse_fresnel_reflectance(1.0 / 1.5) - 0.596).abs() < 0.005);
+        assert!((coated_diffuse_factor(1.5, 0.578596) - 0.62).abs() < 0.01);
     }
 }

@@ -13,7 +13,7 @@ use super::spectrum;
 use crate::error::Result;
 use crate::math::{Vec2, Vec3};
 use crate::scene::load::texture::{self, Resolved};
-use crate::scene::material::{conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
+use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
 use crate::scene::{Material, Texture, TextureId};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -464,7 +464,14 @@ impl Materials {
                 let eta = self.eta(p, loc, warnings)?;
                 let a = self.roughness(p, "", loc, warnings)?;
                 let f0 = dielectric_f0(eta);
-                set_diffuse(&mut m, &mut map, &r, 1.0 - f0);
+                // The coat darkens the base (smooth-plastic model); a textured
+                // base is taken at albedo 0.5 for the inter-reflection term.
+                let rho = if r.texture.is_some() {
+                    0.5
+                } else {
+                    crate::math::luminance(r.value)
+                };
+                set_diffuse(&mut m, &mut map, &r, coated_diffuse_factor(eta, rho));
                 m.specular = Vec3::splat(f0);
                 m.exponent = phong_exponent_from_alpha(a);
             }

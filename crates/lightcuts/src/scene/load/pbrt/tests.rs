@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::math::{Vec2, Vec3};
-use crate::scene::material::{conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
+use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
 use crate::scene::{EnvMapping, FovAxis, Material, SceneLight};
 use std::path::PathBuf;
 
@@ -359,13 +359,22 @@ fn materials_map_as_documented() {
     assert_eq!(material(&s, "d").diffuse, Vec3::new(0.2, 0.4, 0.6));
     let f0 = dielectric_f0(1.5);
     let cd = material(&s, "cd");
-    assert!(close(cd.diffuse, Vec3::splat(0.8 * (1.0 - f0)), 1e-6));
+    assert!(close(
+        cd.diffuse,
+        Vec3::splat(0.8 * coated_diffuse_factor(1.5, 0.8)),
+        1e-6
+    ));
+    assert!(cd.diffuse.x < 0.8 * (1.0 - f0), "the coat darkens the base");
     assert_eq!(
         (cd.specular, cd.exponent),
         (Vec3::splat(f0), phong_exponent_from_alpha(0.1))
     );
     let cd2 = material(&s, "cd2");
-    assert!(close(cd2.diffuse, Vec3::splat(0.5 * (1.0 - dielectric_f0(1.33))), 1e-6));
+    assert!(close(
+        cd2.diffuse,
+        Vec3::splat(0.5 * coated_diffuse_factor(1.33, 0.5)),
+        1e-6
+    ));
     assert!(
         (cd2.exponent - phong_exponent_from_alpha(0.3)).abs() < 1e-2,
         "α = (√0.04 + √0.16) / 2"
