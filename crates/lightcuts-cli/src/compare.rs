@@ -247,7 +247,7 @@ pub fn downsample(image: &Image, n: u32) -> Result<Image> {
     if n == 1 {
         return Ok(image.clone());
     }
-    if n == 0 || image.width % n != 0 || image.height % n != 0 {
+    if n == 0 || !image.width.is_multiple_of(n) || !image.height.is_multiple_of(n) {
         bail!("{}x{} is not divisible into {n}x{n} blocks", image.width, image.height);
     }
     let (w, h) = (image.width / n, image.height / n);
