@@ -15,6 +15,8 @@
 //! gather point and every bound see the attenuated reflectances. A path that
 //! leaves the scene sees the environment light, if any. A path still on a
 //! specular surface after `specular_depth` bounces is dropped (it adds nothing).
+//! Glossy lobes at least as sharp as [`GLOSSY_FOLLOW_EXPONENT`] are followed
+//! too, stochastically: see [`follow_specular`].
 
 use crate::accel::{offset_ray_origin, Accel};
 use crate::math::{luminance, radical_inverse, Frame, Rng, Vec2, Vec3};
