@@ -174,6 +174,19 @@ pub struct RenderArgs {
     /// No progress bar and no summary on stderr (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
+
+    /// Fill the scene's socket NAME with its variant VARIANT (repeatable); a socket
+    /// not named gets its `empty` variant [default: all empty]
+    #[arg(long = "socket", value_name = "NAME=VARIANT", value_parser = parse_socket)]
+    pub sockets: Vec<(String, String)>,
+}
+
+/// `NAME=VARIANT` of `--socket`.
+fn parse_socket(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((n, v)) if !n.trim().is_empty() && !v.trim().is_empty() => Ok((n.trim().into(), v.trim().into())),
+        _ => Err(format!("`{s}` is not NAME=VARIANT")),
+    }
 }
 
 fn parse_u32(s: &str) -> Result<u32, String> {

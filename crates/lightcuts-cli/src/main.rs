@@ -189,6 +189,9 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         Some(path) => lightcuts::scene::load::load(path).context("cannot load the scene")?,
         None => lightcuts::scene::cornell::cornell_box(),
     };
+    if !scene.sockets.is_empty() || !args.sockets.is_empty() {
+        scene = scene.with_variants(&args.sockets).context("--socket")?;
+    }
     times.load = seconds(t);
     if !args.quiet {
         for w in &scene.warnings {
@@ -274,6 +277,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             peak_rss_bytes: stats::peak_rss_bytes(),
             skipped_degenerate_triangles: scene.skipped_degenerate,
             warnings: scene.warnings.clone(),
+            sockets: stats::socket_choice(&scene),
             render_stats: rs.clone(),
         };
         let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;

@@ -13,6 +13,7 @@
 //! | `peak_rss_bytes` | peak resident memory (VmHWM of /proc/self/status), `null` where unknown |
 //! | `skipped_degenerate_triangles` | zero-area triangles the loader dropped |
 //! | `warnings` | problems the loader recovered from (missing textures or MTL files) |
+//! | `sockets` | the variant each socket of the scene was filled with, `{name: variant}` |
 //! | `render_stats` | the renderer's whole `RenderStats` |
 
 use lightcuts::lights::LightSet;
@@ -125,8 +126,22 @@ pub struct Stats {
     pub skipped_degenerate_triangles: usize,
     /// Problems the loader recovered from (missing textures or MTL files).
     pub warnings: Vec<String>,
+    /// The variant each socket was filled with, by socket name.
+    pub sockets: std::collections::BTreeMap<String, String>,
     /// The renderer's own counters.
     pub render_stats: RenderStats,
+}
+
+/// Socket name → the name of the variant it is filled with (`empty` when unfilled).
+pub fn socket_choice(scene: &lightcuts::scene::Scene) -> std::collections::BTreeMap<String, String> {
+    scene
+        .sockets
+        .iter()
+        .map(|s| {
+            let v = s.fill.as_ref().map_or(0, |f| f.variant);
+            (s.name.clone(), s.variants[v].name.clone())
+        })
+        .collect()
 }
 
 /// Peak resident set size of this process in bytes (`VmHWM` of

@@ -12,11 +12,13 @@ pub mod cornell;
 pub mod environment;
 pub mod load;
 pub mod material;
+pub mod socket;
 pub mod surface;
 
 pub use camera::{Camera, FovAxis};
 pub use environment::{EnvMapping, Environment};
 pub use material::{Material, MaterialId, Texture, TextureId};
+pub use socket::{Socket, SocketFill, Variant};
 
 use crate::math::{Aabb, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -182,6 +184,8 @@ pub struct Scene {
     pub skipped_degenerate: usize,
     /// Problems loading recovered from (e.g. a missing texture), for the front end to print.
     pub warnings: Vec<String>,
+    /// Sockets (boxes whose content is chosen later, see [`socket`]); filled by [`Scene::with_variants`].
+    pub sockets: Vec<Socket>,
 }
 
 impl Scene {
@@ -207,6 +211,7 @@ impl Scene {
             render: RenderDefaults::default(),
             skipped_degenerate: 0,
             warnings: Vec::new(),
+            sockets: Vec::new(),
         }
     }
 

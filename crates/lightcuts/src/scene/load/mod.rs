@@ -49,6 +49,9 @@
 //! | directional | `direction` (the way the light travels), `irradiance` (W/m², number or RGB) | required |
 //! | `[[light]]` `scale` | multiplies `intensity` / `irradiance` | `1` |
 //! | `[render]` | `method`, `spp`, `indirect`, `error`, `max_cut`, `seed` ([`RenderDefaults`]) | unset |
+//! | `[[socket]]` `name`, `min`, `max` | a socket: unique non-empty name, finite box with min < max ([`super::socket`]) | required |
+//! | `[[socket.variant]]` `name` | a variant of the socket, unique in it; `"empty"` is reserved (always there, the default) | required |
+//! | `[[socket.variant.mesh]]` | the variant's meshes, with exactly the keys of `[[mesh]]` | none |
 //!
 //! Normals are transformed with the inverse transpose of the transform; a
 //! transform with negative determinant (a mirror) reverses each triangle's
@@ -59,6 +62,16 @@
 //! emissive triangle) is [`Error::InvalidScene`]. Problems recovered from
 //! (missing textures or MTL files) are listed in [`Scene::warnings`].
 //! `[render] method` is not checked here: the front end parses it.
+//!
+//! **Sockets** ([`Scene::sockets`], see [`super::socket`]): each variant is
+//! loaded like `[[mesh]]` tables (glTF lights kept) into the socket, not into
+//! the scene's mesh. Errors ([`Error::Parse`] with the line): a variant
+//! vertex or point/spot light outside its box by more than 1e-4 × the box
+//! diagonal (naming the socket, variant and mesh file); a static triangle
+//! crossing a box's interior (touching its boundary is allowed; naming the
+//! socket and mesh file); overlapping boxes; duplicate or empty names, a
+//! variant named `empty`, a box with min ≥ max or non-finite corners. A scene
+//! whose only light is inside a variant loads.
 //!
 //! **glTF 2.0** (`.gltf` with `.bin`/`data:` buffers, `.glb`; the `gltf`
 //! submodule documents the mapping): [`load`] reads one as a whole scene (its
@@ -84,8 +97,11 @@ mod ply;
 mod scene_file;
 mod texture;
 
-use self::scene_file::{line_of, toml_error, LightDesc, MaterialDesc, SceneFile, TransformDesc};
-use super::{Camera, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, Texture, TextureId, TriangleMesh};
+use self::scene_file::{line_of, toml_error, LightDesc, MaterialDesc, MeshDesc, SceneFile, SocketDesc, TransformDesc};
+use super::{
+    Camera, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, Socket, Texture, TextureId, TriangleMesh,
+    Variant,
+};
 use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
 use glam::{Mat3, Mat4, Quat};
@@ -200,72 +216,20 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         render,
         skipped_degenerate: 0,
         warnings: Vec::new(),
+        sockets: Vec::new(),
     };
 
     // Meshes.
     let base = path.parent().unwrap_or(Path::new(""));
+    let mut static_meshes = Vec::new();
     for m in &file.meshes {
-        let span = m.span();
-        let m = m.get_ref();
-        let file_path = base.join(m.file.get_ref());
-        let kind = file_path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        let mut gltf_lights = Vec::new();
-        let mut data = match kind.as_deref() {
-            Some("obj") => obj::load(&file_path, m.material.is_none())?,
-            Some("pbrt") => pbrt::load_mesh(&file_path)?,
-            Some("gltf" | "glb") => {
-                let (d, lights) = gltf::load_mesh(&file_path)?;
-                gltf_lights = lights;
-                d
-            }
-            Some("ply") => {
-                let d = ply::load(&file_path)?;
-                if m.material.is_none() {
-                    scene.warnings.push(format!(
-                        "{}: a PLY file has no material and the [[mesh]] gives none; using diffuse 0.5 grey",
-                        file_path.display()
-                    ));
-                }
-                d
-            }
-            _ => {
-                return Err(err(
-                    m.file.span(),
-                    format!(
-                        "mesh file {}: unsupported format (use .obj, .ply, .gltf, .glb or .pbrt)",
-                        file_path.display()
-                    ),
-                ))
-            }
-        };
-        if let Some(mat) = &m.material {
-            let material = override_material(mat.get_ref(), &file_path)
-                .map_err(|msg| err(mat.span(), format!("[[mesh]] material: {msg}")))?;
-            data.materials = vec![material];
-            data.textures.clear();
-            data.material.iter_mut().for_each(|x| *x = 0);
-        }
-        if let Some(t) = &m.transform {
-            let matrix =
-                transform_matrix(t.get_ref()).map_err(|msg| err(t.span(), format!("[[mesh]] transform: {msg}")))?;
-            apply_transform(&mut data, matrix);
-            gltf::transform_lights(&mut gltf_lights, matrix);
-        }
-        merge(&mut scene, data, &file_path).map_err(|e| match e {
-            Error::Parse { path, line: None, msg } if path == file_path => Error::parse(
-                path,
-                None,
-                format!(
-                    "{msg} (after the transform of the [[mesh]] at line {})",
-                    line_of(src, span.start)
-                ),
-            ),
-            e => e,
-        })?;
-        scene.lights.extend(gltf_lights);
+        let first = scene.mesh.len();
+        load_mesh_entry(&mut scene, m, base, path, src, "[[mesh]]")?;
+        static_meshes.push((
+            base.join(m.get_ref().file.get_ref()),
+            first..scene.mesh.len(),
+            line_of(src, m.span().start),
+        ));
     }
 
     // Lights.
@@ -274,20 +238,243 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         scene.lights.push(light);
     }
 
+    // Sockets.
+    for desc in &file.sockets {
+        load_socket(&mut scene, desc, base, path, src)?;
+    }
+    check_sockets(&scene, &file.sockets, &static_meshes, path, src)?;
+    let socket_light = scene.sockets.iter().any(|s| s.variants.iter().any(Variant::has_light));
+    let socket_content = scene.sockets.iter().any(|s| s.variants.len() > 1);
+
     // A scene must be able to show something.
-    if scene.mesh.is_empty() && scene.lights.is_empty() {
+    if scene.mesh.is_empty() && scene.lights.is_empty() && !socket_content {
         return Err(Error::InvalidScene {
             path: path.into(),
             msg: "the scene has no triangles and no light".into(),
         });
     }
-    if !scene.has_light() {
+    if !scene.has_light() && !socket_light {
         return Err(Error::InvalidScene {
             path: path.into(),
             msg: "the scene has no light (add a [[light]] or give a material an emission `Ke`/`ke`)".into(),
         });
     }
     Ok(scene)
+}
+
+/// Load one `[[mesh]]`-style table (`table` names it in messages) and merge
+/// it into `scene`, with its glTF lights; `path` and `src` are the scene file.
+fn load_mesh_entry(
+    scene: &mut Scene,
+    entry: &Spanned<MeshDesc>,
+    base: &Path,
+    path: &Path,
+    src: &str,
+    table: &str,
+) -> Result<()> {
+    let err = |span: std::ops::Range<usize>, msg: String| Error::parse(path, Some(line_of(src, span.start)), msg);
+    let span = entry.span();
+    let m = entry.get_ref();
+    let file_path = base.join(m.file.get_ref());
+    let kind = file_path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let mut gltf_lights = Vec::new();
+    let mut data = match kind.as_deref() {
+        Some("obj") => obj::load(&file_path, m.material.is_none())?,
+        Some("pbrt") => pbrt::load_mesh(&file_path)?,
+        Some("gltf" | "glb") => {
+            let (d, lights) = gltf::load_mesh(&file_path)?;
+            gltf_lights = lights;
+            d
+        }
+        Some("ply") => {
+            let d = ply::load(&file_path)?;
+            if m.material.is_none() {
+                scene.warnings.push(format!(
+                    "{}: a PLY file has no material and the {table} gives none; using diffuse 0.5 grey",
+                    file_path.display()
+                ));
+            }
+            d
+        }
+        _ => {
+            return Err(err(
+                m.file.span(),
+                format!(
+                    "mesh file {}: unsupported format (use .obj, .ply, .gltf, .glb or .pbrt)",
+                    file_path.display()
+                ),
+            ))
+        }
+    };
+    if let Some(mat) = &m.material {
+        let material = override_material(mat.get_ref(), &file_path)
+            .map_err(|msg| err(mat.span(), format!("{table} material: {msg}")))?;
+        data.materials = vec![material];
+        data.textures.clear();
+        data.material.iter_mut().for_each(|x| *x = 0);
+    }
+    if let Some(t) = &m.transform {
+        let matrix = transform_matrix(t.get_ref()).map_err(|msg| err(t.span(), format!("{table} transform: {msg}")))?;
+        apply_transform(&mut data, matrix);
+        gltf::transform_lights(&mut gltf_lights, matrix);
+    }
+    merge(scene, data, &file_path).map_err(|e| match e {
+        Error::Parse { path, line: None, msg } if path == file_path => Error::parse(
+            path,
+            None,
+            format!(
+                "{msg} (after the transform of the {table} at line {})",
+                line_of(src, span.start)
+            ),
+        ),
+        e => e,
+    })?;
+    scene.lights.extend(gltf_lights);
+    Ok(())
+}
+
+/// One `[[socket]]`: its box checked, each variant's meshes loaded (in world
+/// space) and checked to lie inside the box.
+fn load_socket(scene: &mut Scene, entry: &Spanned<SocketDesc>, base: &Path, path: &Path, src: &str) -> Result<()> {
+    let err = |span: std::ops::Range<usize>, msg: String| Error::parse(path, Some(line_of(src, span.start)), msg);
+    let d = entry.get_ref();
+    let name = d.name.get_ref().clone();
+    if name.is_empty() {
+        return Err(err(d.name.span(), "[[socket]] `name` must not be empty".into()));
+    }
+    if let Some(other) = scene.sockets.iter().find(|s| s.name == name) {
+        return Err(err(
+            d.name.span(),
+            format!(
+                "[[socket]] `{}`: the name is already used by another socket",
+                other.name
+            ),
+        ));
+    }
+    let (min, max) = (Vec3::from(*d.min.get_ref()), Vec3::from(*d.max.get_ref()));
+    if !min.is_finite() || !max.is_finite() {
+        return Err(err(
+            d.min.span(),
+            format!("[[socket]] `{name}`: `min` and `max` must be finite"),
+        ));
+    }
+    if !min.cmplt(max).all() {
+        return Err(err(
+            d.max.span(),
+            format!("[[socket]] `{name}`: `min` must be less than `max` on every axis (min {min}, max {max})"),
+        ));
+    }
+    let mut socket = Socket::new(name.clone(), crate::math::Aabb { min, max });
+    for ventry in &d.variants {
+        let v = ventry.get_ref();
+        let vname = v.name.get_ref().clone();
+        if vname.is_empty() {
+            return Err(err(
+                v.name.span(),
+                format!("[[socket.variant]] of socket `{name}`: `name` must not be empty"),
+            ));
+        }
+        if socket.variant(&vname).is_some() {
+            let why = if vname == super::socket::EMPTY_VARIANT {
+                "`empty` is reserved (the empty variant always exists)"
+            } else {
+                "the name is already used in this socket"
+            };
+            return Err(err(v.name.span(), format!("socket `{name}` variant `{vname}`: {why}")));
+        }
+        // Load into a scratch scene, then keep its content.
+        let mut part = Scene::new(
+            scene.name.clone(),
+            scene.camera,
+            scene.film,
+            TriangleMesh::default(),
+            Vec::new(),
+            Vec::new(),
+        );
+        for m in &v.meshes {
+            let (first_vertex, first_light) = (part.mesh.positions.len(), part.lights.len());
+            load_mesh_entry(&mut part, m, base, path, src, "[[socket.variant.mesh]]")?;
+            let file_path = base.join(m.get_ref().file.get_ref());
+            let outside_vertex = part.mesh.positions[first_vertex..]
+                .iter()
+                .find(|&&p| !socket.contains(p))
+                .copied();
+            let outside_light = part.lights[first_light..].iter().find_map(|l| match *l {
+                SceneLight::Point { position, .. } | SceneLight::Spot { position, .. }
+                    if !socket.contains(position) =>
+                {
+                    Some(position)
+                }
+                _ => None,
+            });
+            if let Some((what, p)) = outside_vertex
+                .map(|p| ("a vertex", p))
+                .or(outside_light.map(|p| ("a light", p)))
+            {
+                return Err(err(
+                    m.span(),
+                    format!(
+                        "socket `{name}` variant `{vname}`: mesh {} has {what} at {p} outside the socket's box \
+                         (min {min}, max {max})",
+                        file_path.display()
+                    ),
+                ));
+            }
+        }
+        for w in part.warnings {
+            if !scene.warnings.contains(&w) {
+                scene.warnings.push(w);
+            }
+        }
+        scene.skipped_degenerate += part.skipped_degenerate;
+        socket.variants.push(Variant {
+            name: vname,
+            mesh: part.mesh,
+            materials: part.materials,
+            textures: part.textures,
+            lights: part.lights,
+        });
+    }
+    scene.sockets.push(socket);
+    Ok(())
+}
+
+/// Socket boxes must not overlap, and no static triangle may cross a box's interior.
+fn check_sockets(
+    scene: &Scene,
+    descs: &[Spanned<SocketDesc>],
+    static_meshes: &[(std::path::PathBuf, std::ops::Range<usize>, usize)],
+    path: &Path,
+    src: &str,
+) -> Result<()> {
+    for (i, (a, da)) in scene.sockets.iter().zip(descs).enumerate() {
+        let line = Some(line_of(src, da.span().start));
+        if let Some(b) = scene.sockets[..i].iter().find(|b| b.overlaps(a)) {
+            return Err(Error::parse(
+                path,
+                line,
+                format!("socket `{}`: its box overlaps the box of socket `{}`", a.name, b.name),
+            ));
+        }
+        for (file, range, mesh_line) in static_meshes {
+            if let Some(t) = range.clone().find(|&t| a.triangle_enters(scene.mesh.corners(t))) {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!(
+                        "socket `{}`: static geometry enters its box: triangle {} of mesh {} ([[mesh]] at line {mesh_line})",
+                        a.name,
+                        t - range.start,
+                        file.display()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `[camera]` as a [`Camera`], checked.

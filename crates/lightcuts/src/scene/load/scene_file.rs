@@ -30,6 +30,31 @@ pub(crate) struct SceneFile {
     pub lights: Vec<Spanned<LightDesc>>,
     /// `[render]`.
     pub render: Option<RenderDesc>,
+    /// `[[socket]]`.
+    #[serde(default, rename = "socket")]
+    pub sockets: Vec<Spanned<SocketDesc>>,
+}
+
+/// One `[[socket]]`: a named box and its variants.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SocketDesc {
+    pub name: Spanned<String>,
+    pub min: Spanned<[f32; 3]>,
+    pub max: Spanned<[f32; 3]>,
+    /// `[[socket.variant]]`.
+    #[serde(default, rename = "variant")]
+    pub variants: Vec<Spanned<VariantDesc>>,
+}
+
+/// One `[[socket.variant]]`: a name and its meshes.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct VariantDesc {
+    pub name: Spanned<String>,
+    /// `[[socket.variant.mesh]]`, with the keys of `[[mesh]]`.
+    #[serde(default, rename = "mesh")]
+    pub meshes: Vec<Spanned<MeshDesc>>,
 }
 
 /// `[camera]`.

@@ -108,6 +108,7 @@ pub(crate) fn load(path: &Path) -> Result<Scene> {
         render: RenderDefaults::default(),
         skipped_degenerate: 0,
         warnings: Vec::new(),
+        sockets: Vec::new(),
     };
     merge(&mut scene, data.mesh, path)?;
     if scene.mesh.is_empty() && scene.lights.is_empty() {

@@ -52,6 +52,7 @@ pub(crate) fn load(path: &Path) -> Result<Scene> {
         render: RenderDefaults::default(),
         skipped_degenerate: 0,
         warnings: Vec::new(),
+        sockets: Vec::new(),
     };
     super::merge(&mut scene, out.data, path)?;
     if let Some(env) = out.environment {
