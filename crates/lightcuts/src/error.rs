@@ -42,6 +42,15 @@ pub enum Error {
     /// The ray tracer (Embree) failed.
     #[error("embree: {0}")]
     Accel(String),
+    /// A precomputation cache is missing, corrupt, truncated, or was made for
+    /// other inputs (scene, camera, settings, format version).
+    #[error("{path}: {msg}")]
+    Cache {
+        /// The cache file.
+        path: PathBuf,
+        /// What was wrong, naming the part that differs.
+        msg: String,
+    },
     /// An image could not be encoded or written.
     #[error("{path}: {msg}")]
     Image {

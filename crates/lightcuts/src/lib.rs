@@ -29,6 +29,7 @@ pub mod image;
 pub mod light_tree;
 pub mod lights;
 pub mod math;
+pub mod precomputed;
 pub mod render;
 pub mod scene;
 pub mod shade;

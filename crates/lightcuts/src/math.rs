@@ -223,7 +223,9 @@ pub fn luminance(c: Vec3) -> f32 {
 
 /// The renderer's random number generator: PCG32, seeded per pixel / per path
 /// from `(seed, stream, index)` so results never depend on thread scheduling.
-#[derive(Clone, Debug)]
+/// Its whole state can be cloned or serialized, so a random sequence can be
+/// saved and continued later (the precomputed particle trace does).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rng(rand_pcg::Pcg32);
 
 impl Rng {

@@ -29,7 +29,7 @@
 
 use super::direct::emitter_faces;
 use super::{Light, LightParams};
-use crate::accel::{offset_ray_origin, Accel};
+use crate::accel::{offset_ray_origin, Accel, Hit};
 use crate::math::{
     luminance, sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_sphere, sample_uniform_triangle, Frame,
     Rng, Vec2, Vec3,
@@ -154,101 +154,159 @@ fn sources(scene: &Scene, params: &LightParams) -> Vec<Source> {
     out
 }
 
-/// Trace one particle path; VPL intensities are not yet divided by the path count.
-fn trace_path(
-    scene: &Scene,
-    accel: &Accel,
-    srcs: &[Source],
-    cdf: &[f32],
-    params: &LightParams,
-    index: u64,
-) -> Vec<Light> {
-    let mut rng = Rng::new(params.seed, STREAM_PARTICLE, index);
-    let mut vpls = Vec::new();
-    // Choose a source.
-    let u = rng.next_f32() * cdf[cdf.len() - 1];
-    let s = cdf.partition_point(|&c| c <= u).min(srcs.len() - 1);
-    let p_s = (cdf[s] - if s == 0 { 0.0 } else { cdf[s - 1] }) / cdf[cdf.len() - 1];
-    if p_s <= 0.0 {
-        return vpls;
+/// The particle sources of a scene and their selection CDF (∝ luminance of power).
+pub(crate) struct Emitters {
+    srcs: Vec<Source>,
+    cdf: Vec<f32>,
+}
+
+impl Emitters {
+    /// The scene's sources; `None` if it has none with positive power.
+    pub(crate) fn new(scene: &Scene, params: &LightParams) -> Option<Emitters> {
+        let srcs = sources(scene, params);
+        let mut cdf = Vec::with_capacity(srcs.len());
+        let mut acc = 0.0f32;
+        for s in &srcs {
+            acc += luminance(s.power()).max(0.0);
+            cdf.push(acc);
+        }
+        (!srcs.is_empty() && acc > 0.0).then_some(Emitters { srcs, cdf })
     }
-    let (mut origin, mut dir, power) = srcs[s].emit(&mut rng);
-    let mut power = power / p_s;
-    for _depth in 0..params.max_depth {
-        let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else {
+
+    /// The particle of path `index` as it leaves its source (depth 0), or
+    /// `None` if the chosen source has zero probability.
+    pub(crate) fn start(&self, params: &LightParams, index: u64) -> Option<Particle> {
+        let (srcs, cdf) = (&self.srcs, &self.cdf);
+        let mut rng = Rng::new(params.seed, STREAM_PARTICLE, index);
+        // Choose a source.
+        let u = rng.next_f32() * cdf[cdf.len() - 1];
+        let s = cdf.partition_point(|&c| c <= u).min(srcs.len() - 1);
+        let p_s = (cdf[s] - if s == 0 { 0.0 } else { cdf[s - 1] }) / cdf[cdf.len() - 1];
+        if p_s <= 0.0 {
+            return None;
+        }
+        let (origin, dir, power) = srcs[s].emit(&mut rng);
+        Some(Particle {
+            origin,
+            dir,
+            power: power / p_s,
+            depth: 0,
+            rng,
+        })
+    }
+}
+
+/// A particle in flight: the ray it is about to trace (from `origin` with
+/// tnear 0), its power, the number of ray segments traced so far, and its
+/// random-number state. Everything the rest of its path depends on.
+#[derive(Clone, Debug)]
+pub(crate) struct Particle {
+    pub origin: Vec3,
+    pub dir: Vec3,
+    pub power: Vec3,
+    pub depth: u32,
+    pub rng: Rng,
+}
+
+/// One bounce: the particle has hit `hit`; deposit its VPLs into `vpls` and
+/// set up its next ray. Returns false when the path ends. (The caller counts
+/// `depth`.)
+pub(crate) fn scatter(scene: &Scene, hit: &Hit, p: &mut Particle, vpls: &mut Vec<Light>) -> bool {
+    let Particle {
+        origin,
+        dir,
+        power,
+        rng,
+        ..
+    } = p;
+    let sp = SurfacePoint::from_hit(scene, hit);
+    if !power.is_finite() {
+        return false;
+    }
+    let kind = scene.materials[sp.material as usize].specular_kind;
+    if kind != Specular::None {
+        let Some(b) = sp.specular_bounce(kind, -*dir, rng.next_f32()) else {
+            return false;
+        };
+        *power *= b.weight;
+        if power.max_element() <= 0.0 {
+            return false;
+        }
+        *origin = b.origin;
+        *dir = b.dir;
+        return true;
+    }
+    // Face the side the particle arrived from.
+    let flip = sp.ng.dot(*dir) > 0.0;
+    let (mut ng, mut ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+    let bsdf = sp.bsdf(scene);
+    let (kd, kt) = (bsdf.kd, bsdf.kt);
+    if kd.max_element() > 0.0 {
+        vpls.push(Light::oriented(sp.position, ns, *power * kd * (1.0 / PI), true));
+    }
+    if kt.max_element() > 0.0 {
+        vpls.push(Light::oriented(sp.position, -ns, *power * kt * (1.0 / PI), true));
+    }
+    let ks = bsdf.ks;
+    let albedo = kd + kt + ks;
+    let q = albedo.max_element().min(1.0);
+    if q <= 0.0 || rng.next_f32() >= q {
+        return false;
+    }
+    // Choose the term to scatter by, in proportion to luminance.
+    let (ld, lt, ls) = (luminance(kd), luminance(kt), luminance(ks));
+    let total = (ld + lt + ls).max(1e-12);
+    let u = rng.next_f32() * total;
+    if u >= ld + lt && ls > 0.0 {
+        // Glossy reflection: sample the normalised Phong lobe about the
+        // mirror direction; weight f·cos/pdf = ks·(n+2)/(n+1)·cos θ.
+        let p_s = ls / total;
+        let wo = -*dir;
+        let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+        let (u1, u2) = (rng.next_f32(), rng.next_f32());
+        let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
+        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+        let phi = 2.0 * PI * u2;
+        let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
+        let cos_i = ns.dot(wi);
+        if cos_i <= 0.0 || wi.dot(ng) <= 0.0 {
+            return false;
+        }
+        *power *= ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i / (q * p_s));
+        *dir = wi;
+        *origin = offset_ray_origin(sp.position, ng);
+        return true;
+    }
+    if u >= ld && lt > 0.0 {
+        *power *= kt / (q * lt / total);
+        ng = -ng;
+        ns = -ns;
+    } else {
+        *power *= kd / (q * ld / total);
+    }
+    let local = sample_cosine_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+    *dir = Frame::from_z(ns).to_world(local);
+    if dir.dot(ng) <= 0.0 {
+        return false;
+    }
+    *origin = offset_ray_origin(sp.position, ng);
+    true
+}
+
+/// Trace one particle path; VPL intensities are not yet divided by the path count.
+fn trace_path(scene: &Scene, accel: &Accel, em: &Emitters, params: &LightParams, index: u64) -> Vec<Light> {
+    let mut vpls = Vec::new();
+    let Some(mut p) = em.start(params, index) else {
+        return vpls;
+    };
+    while p.depth < params.max_depth {
+        let Some(hit) = accel.intersect(p.origin, p.dir, 0.0, f32::INFINITY) else {
             break;
         };
-        let sp = SurfacePoint::from_hit(scene, &hit);
-        if !power.is_finite() {
+        p.depth += 1;
+        if !scatter(scene, &hit, &mut p, &mut vpls) {
             break;
         }
-        let kind = scene.materials[sp.material as usize].specular_kind;
-        if kind != Specular::None {
-            let Some(b) = sp.specular_bounce(kind, -dir, rng.next_f32()) else {
-                break;
-            };
-            power *= b.weight;
-            if power.max_element() <= 0.0 {
-                break;
-            }
-            origin = b.origin;
-            dir = b.dir;
-            continue;
-        }
-        // Face the side the particle arrived from.
-        let flip = sp.ng.dot(dir) > 0.0;
-        let (mut ng, mut ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
-        let bsdf = sp.bsdf(scene);
-        let (kd, kt) = (bsdf.kd, bsdf.kt);
-        if kd.max_element() > 0.0 {
-            vpls.push(Light::oriented(sp.position, ns, power * kd * (1.0 / PI), true));
-        }
-        if kt.max_element() > 0.0 {
-            vpls.push(Light::oriented(sp.position, -ns, power * kt * (1.0 / PI), true));
-        }
-        let ks = bsdf.ks;
-        let albedo = kd + kt + ks;
-        let q = albedo.max_element().min(1.0);
-        if q <= 0.0 || rng.next_f32() >= q {
-            break;
-        }
-        // Choose the term to scatter by, in proportion to luminance.
-        let (ld, lt, ls) = (luminance(kd), luminance(kt), luminance(ks));
-        let total = (ld + lt + ls).max(1e-12);
-        let u = rng.next_f32() * total;
-        if u >= ld + lt && ls > 0.0 {
-            // Glossy reflection: sample the normalised Phong lobe about the
-            // mirror direction; weight f·cos/pdf = ks·(n+2)/(n+1)·cos θ.
-            let p_s = ls / total;
-            let wo = -dir;
-            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-            let (u1, u2) = (rng.next_f32(), rng.next_f32());
-            let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
-            let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-            let phi = 2.0 * PI * u2;
-            let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
-            let cos_i = ns.dot(wi);
-            if cos_i <= 0.0 || wi.dot(ng) <= 0.0 {
-                break;
-            }
-            power *= ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i / (q * p_s));
-            dir = wi;
-            origin = offset_ray_origin(sp.position, ng);
-            continue;
-        }
-        if u >= ld && lt > 0.0 {
-            power *= kt / (q * lt / total);
-            ng = -ng;
-            ns = -ns;
-        } else {
-            power *= kd / (q * ld / total);
-        }
-        let local = sample_cosine_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-        dir = Frame::from_z(ns).to_world(local);
-        if dir.dot(ng) <= 0.0 {
-            break;
-        }
-        origin = offset_ray_origin(sp.position, ng);
     }
     vpls
 }
@@ -256,17 +314,10 @@ fn trace_path(
 /// Trace particle paths until at least `params.indirect` VPLs exist. Returns
 /// the VPLs (intensities already divided by the number of paths) and that number.
 pub fn trace(scene: &Scene, accel: &Accel, params: &LightParams) -> (Vec<Light>, u64) {
-    let srcs = sources(scene, params);
-    let mut cdf = Vec::with_capacity(srcs.len());
-    let mut acc = 0.0f32;
-    for s in &srcs {
-        acc += luminance(s.power()).max(0.0);
-        cdf.push(acc);
-    }
     let wanted = params.indirect as usize;
-    if srcs.is_empty() || acc <= 0.0 || wanted == 0 {
+    let Some(em) = Emitters::new(scene, params).filter(|_| wanted > 0) else {
         return (Vec::new(), 0);
-    }
+    };
     let batch = (wanted / 4).clamp(256, 65_536) as u64;
     // A scene that makes no VPLs (everything black) must still end.
     let max_paths = 64 * wanted as u64 + 1024;
@@ -276,7 +327,7 @@ pub fn trace(scene: &Scene, accel: &Accel, params: &LightParams) -> (Vec<Light>,
         let start = paths;
         let results: Vec<Vec<Light>> = (start..start + batch)
             .into_par_iter()
-            .map(|i| trace_path(scene, accel, &srcs, &cdf, params, i))
+            .map(|i| trace_path(scene, accel, &em, params, i))
             .collect();
         for r in results {
             paths += 1;
