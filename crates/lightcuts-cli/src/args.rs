@@ -32,6 +32,14 @@ pub enum Command {
     /// Render a scene file (or the built-in Cornell box) to an image.
     #[command(after_help = RENDER_AFTER_HELP)]
     Render(RenderArgs),
+    /// Precomputed MDLC, stages (a)-(c): trace, light tree and per-pixel cuts of the scene's
+    /// static part for its view, written to the cache DIR (`--cache`); then
+    /// `lightcuts render SCENE --cache DIR --socket NAME=VARIANT ...` renders fillings of its
+    /// sockets from it. Takes the flags of `render` that change what is cached (size, spp,
+    /// indirect, error, max-cut, seed, area-samples, env-lights, specular-depth, clamp,
+    /// fast-rays); -o, --method, --socket and --cut-image are not used.
+    #[command(after_help = PRECOMPUTE_AFTER_HELP)]
+    Precompute(RenderArgs),
     /// Benchmark the renderer on the built-in Cornell box (the README's performance figures).
     Bench(crate::bench::BenchArgs),
     /// Compare a render with a reference image (mean radiance ratio, relative RMSE, ...).
@@ -46,6 +54,12 @@ flags override both.
 Errors print one line `lightcuts: error: ...` and exit with status 2; no output file is left \
 behind by a failed run.";
 
+const PRECOMPUTE_AFTER_HELP: &str = "\
+The cache is the file DIR/precomputed.lcpc (the directory is created if needed), written \
+atomically. A later `render --cache DIR` with another scene, camera, size or setting, or a \
+cache from another version, truncated or corrupt, is refused with a message that says which, \
+exit status 2. --stats FILE writes the precomputation's figures as JSON.";
+
 /// The shading methods, as named on the command line and in scene files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -55,6 +69,8 @@ pub enum MethodArg {
     Lightcuts,
     /// Multidimensional lightcuts: one cut of (gather node, light node) pairs per pixel.
     Mdlc,
+    /// Precomputed MDLC: render a filling of the sockets from `--cache` (implied by `--cache`).
+    Pmdlc,
 }
 
 impl From<MethodArg> for Method {
@@ -62,7 +78,7 @@ impl From<MethodArg> for Method {
         match m {
             MethodArg::Brute => Method::Brute,
             MethodArg::Lightcuts => Method::Lightcuts,
-            MethodArg::Mdlc => Method::Mdlc,
+            MethodArg::Mdlc | MethodArg::Pmdlc => Method::Mdlc,
         }
     }
 }
@@ -74,6 +90,7 @@ impl MethodArg {
             MethodArg::Brute => "brute",
             MethodArg::Lightcuts => "lightcuts",
             MethodArg::Mdlc => "mdlc",
+            MethodArg::Pmdlc => "pmdlc",
         }
     }
 }
@@ -179,6 +196,23 @@ pub struct RenderArgs {
     /// not named gets its `empty` variant [default: all empty]
     #[arg(long = "socket", value_name = "NAME=VARIANT", value_parser = parse_socket)]
     pub sockets: Vec<(String, String)>,
+
+    /// Precomputed MDLC cache directory: `precompute` writes it, `render` renders the
+    /// scene's socket filling from it (method pmdlc) [default: none]
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+
+    /// pmdlc: share of a cached cut's precomputed value that socket content may shadow before
+    /// the pixel is cut again from scratch, 0 to 1 [default: 0.1]
+    #[arg(long = "recut-drop", value_name = "FRACTION", value_parser = parse_unit)]
+    pub recut_drop: Option<f32>,
+}
+
+fn parse_unit(s: &str) -> Result<f32, String> {
+    match parse_f32(s)? {
+        v if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err("must be between 0 and 1".into()),
+    }
 }
 
 /// `NAME=VARIANT` of `--socket`.
@@ -285,7 +319,16 @@ impl Config {
                 Err(_) => bail!("{file}: [render] method `{name}` is not one of brute, lightcuts, mdlc"),
             },
         };
-        let method = args.method.or(scene_method).unwrap_or(MethodArg::Mdlc);
+        let method = match (&args.cache, args.method) {
+            (Some(_), None | Some(MethodArg::Pmdlc)) => MethodArg::Pmdlc,
+            (Some(_), Some(m)) => bail!("--cache renders with method pmdlc, not {}", m.name()),
+            (None, Some(MethodArg::Pmdlc)) => {
+                bail!("method pmdlc needs the cache of `lightcuts precompute` (--cache DIR)")
+            }
+            (None, m) => m
+                .or(scene_method.filter(|&m| m != MethodArg::Pmdlc))
+                .unwrap_or(MethodArg::Mdlc),
+        };
         let default_spp = if method == MethodArg::Lightcuts { 1 } else { 8 };
 
         let config = Config {
@@ -342,6 +385,26 @@ impl Config {
             seed: self.seed,
             specular_depth: self.specular_depth,
             ..Default::default()
+        }
+    }
+
+    /// The settings of Precomputed MDLC (`fast_rays`: `--fast-rays`).
+    pub fn precompute_params(
+        &self,
+        fast_rays: bool,
+        recut_drop: Option<f32>,
+    ) -> lightcuts::precomputed::PrecomputeParams {
+        let defaults = lightcuts::precomputed::PrecomputeParams::default();
+        lightcuts::precomputed::PrecomputeParams {
+            render: self.render_params(),
+            lights: self.light_params(),
+            tree: self.tree_params(),
+            accel: lightcuts::accel::AccelParams {
+                robust: !fast_rays,
+                ..Default::default()
+            },
+            recut_drop: recut_drop.unwrap_or(defaults.recut_drop),
+            ..defaults
         }
     }
 

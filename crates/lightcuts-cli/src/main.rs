@@ -129,6 +129,11 @@ fn run(cli: Cli, start: Instant) -> Result<()> {
             return pool.install(|| bench::run(&b));
         }
         Command::Compare(c) => return compare::run(&c),
+        Command::Precompute(args) => {
+            let pool = lightcuts::accel::thread_pool(args.threads).context("cannot start the worker threads")?;
+            let threads = pool.current_num_threads();
+            return pool.install(|| precompute(&args, threads, start));
+        }
     };
     check_outputs(&args)?;
     let pool = lightcuts::accel::thread_pool(args.threads).context("cannot start the worker threads")?;
@@ -179,6 +184,149 @@ fn seconds(t: Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
+/// The cache file inside a `--cache` directory.
+fn cache_file(dir: &Path) -> PathBuf {
+    dir.join("precomputed.lcpc")
+}
+
+/// A progress reporter for the library's named stages: one bar per stage on stderr.
+struct StageBars {
+    quiet: bool,
+    current: std::sync::Mutex<Option<(String, ProgressBar)>>,
+}
+
+impl StageBars {
+    fn new(quiet: bool) -> Self {
+        StageBars {
+            quiet,
+            current: std::sync::Mutex::new(None),
+        }
+    }
+    fn report(&self, stage: &str, inc: u64, total: u64) {
+        if self.quiet {
+            return;
+        }
+        let Ok(mut cur) = self.current.lock() else {
+            return;
+        };
+        if cur.as_ref().is_none_or(|(name, _)| name != stage) {
+            if let Some((_, bar)) = cur.take() {
+                bar.finish_and_clear();
+            }
+            let style = ProgressStyle::with_template("{elapsed_precise} {msg:>18} [{bar:40}] {pos}/{len}, eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> ");
+            let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr()).with_style(style);
+            bar.set_message(stage.to_string());
+            *cur = Some((stage.to_string(), bar));
+        }
+        if let Some((_, bar)) = cur.as_ref() {
+            bar.inc(inc);
+        }
+    }
+    fn finish(&self) {
+        if let Ok(mut cur) = self.current.lock() {
+            if let Some((_, bar)) = cur.take() {
+                bar.finish_and_clear();
+            }
+        }
+    }
+}
+
+/// `lightcuts precompute`: stages (a)-(c) of Precomputed MDLC into the cache directory.
+fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
+    let Some(dir) = &args.cache else {
+        bail!("precompute needs the cache directory to write: --cache DIR");
+    };
+    if let Some(path) = &args.stats {
+        check_writable(path).context("--stats: cannot create a file there")?;
+    }
+    let t = Instant::now();
+    let mut scene = match &args.scene {
+        Some(path) => lightcuts::scene::load::load(path).context("cannot load the scene")?,
+        None => lightcuts::scene::cornell::cornell_box(),
+    };
+    let load = seconds(t);
+    if !args.quiet {
+        for w in &scene.warnings {
+            eprintln!("lightcuts: warning: {}", one_line(w));
+        }
+    }
+    let config = Config::resolve(args, &scene)?;
+    scene.film = Film {
+        width: config.width,
+        height: config.height,
+    };
+    if dir.exists() && !dir.is_dir() {
+        bail!("--cache: {} is not a directory", dir.display());
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("--cache: cannot create the directory {}", dir.display()))?;
+    let file = cache_file(dir);
+    check_writable(&file).context("--cache: cannot create the cache there")?;
+    let params = config.precompute_params(args.fast_rays, args.recut_drop);
+    let bars = StageBars::new(args.quiet);
+    let progress = |stage: &str, inc: u64, total: u64| bars.report(stage, inc, total);
+    let st = lightcuts::precomputed::precompute(&scene, &params, &file, &progress).context("precomputation failed");
+    bars.finish();
+    let st = st?;
+    let total = seconds(start);
+    if let Some(path) = &args.stats {
+        let report = serde_json::json!({
+            "scene": scene.name,
+            "method": "precompute",
+            "width": config.width,
+            "height": config.height,
+            "spp": config.spp,
+            "error": config.error,
+            "max_cut": config.max_cut,
+            "seed": config.seed,
+            "indirect": config.indirect,
+            "threads": threads,
+            "triangles": scene.mesh.len(),
+            "sockets": scene.sockets.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+            "cache": file,
+            "time_s": { "load": load, "total": total },
+            "precompute": st,
+            "peak_rss_bytes": stats::peak_rss_bytes(),
+        });
+        let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;
+        json.push('\n');
+        if let Err(e) = write_file_atomic(path, json.as_bytes()) {
+            let _ = std::fs::remove_file(&file);
+            return Err(e).context("cannot write the statistics");
+        }
+    }
+    if !args.quiet {
+        eprintln!(
+            "lightcuts: precomputed {}x{}, {} spp, {} sockets: {} static lights ({} VPLs, {} particles saved); \
+             pixels {} colour-only, {} with {} unknown pairs, {} left to render time; mean static cut {:.1}; \
+             particles {:.2} s, tree {:.2} s, cuts {:.2} s, write {:.2} s, total {:.2} s; cache {:.1} MiB, \
+             peak memory {} -> {}",
+            config.width,
+            config.height,
+            config.spp,
+            scene.sockets.len(),
+            st.static_lights,
+            st.static_vpls,
+            st.saved_particles,
+            st.resolved_pixels,
+            st.cut_pixels,
+            st.unknown_nodes,
+            st.socket_pixels,
+            st.cut_mean,
+            st.particle_seconds,
+            st.tree_seconds,
+            st.cuts_seconds,
+            st.write_seconds,
+            total,
+            st.cache_bytes as f64 / 1048576.0,
+            stats::peak_rss_bytes().map_or("unknown".to_string(), |b| format!("{:.0} MiB", b as f64 / 1048576.0)),
+            file.display()
+        );
+    }
+    Ok(())
+}
+
 /// The pipeline, inside the worker pool.
 fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let mut times = stats::Times::default();
@@ -212,28 +360,46 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     };
     let accel = Accel::build_with(&scene, &accel_params).context("cannot build the ray-tracing structure")?;
     times.bvh = seconds(t);
-    let t = Instant::now();
-    let lights = LightSet::generate(&scene, &accel, &config.light_params()).context("cannot make the lights")?;
-    times.lights = seconds(t);
-    let t = Instant::now();
-    let trees = LightTrees::build(&lights, &config.tree_params());
-    times.tree = seconds(t);
 
-    // Render, with a progress bar in rows.
-    let bar = if args.quiet {
-        ProgressBar::hidden()
+    let (out, lights, pmdlc) = if let Some(dir) = &args.cache {
+        // Precomputed MDLC: lights, trees and pixels come from the cache and the filling.
+        let file = cache_file(dir);
+        let params = config.precompute_params(args.fast_rays, args.recut_drop);
+        let bars = StageBars::new(args.quiet);
+        let progress = |stage: &str, inc: u64, total: u64| bars.report(stage, inc, total);
+        let t = Instant::now();
+        let res = lightcuts::precomputed::render(&scene, &accel, &file, &params, &progress);
+        bars.finish();
+        let res = res.context("precomputed rendering failed")?;
+        times.render = seconds(t) - res.stats.dynamic_lights_seconds - res.stats.trees_seconds;
+        times.lights = res.stats.dynamic_lights_seconds;
+        times.tree = res.stats.trees_seconds;
+        (res.output, res.lights, Some(res.stats))
     } else {
-        let style = ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> ");
-        ProgressBar::with_draw_target(Some(config.height as u64), ProgressDrawTarget::stderr()).with_style(style)
+        let t = Instant::now();
+        let lights = LightSet::generate(&scene, &accel, &config.light_params()).context("cannot make the lights")?;
+        times.lights = seconds(t);
+        let t = Instant::now();
+        let trees = LightTrees::build(&lights, &config.tree_params());
+        times.tree = seconds(t);
+
+        // Render, with a progress bar in rows.
+        let bar = if args.quiet {
+            ProgressBar::hidden()
+        } else {
+            let style = ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> ");
+            ProgressBar::with_draw_target(Some(config.height as u64), ProgressDrawTarget::stderr()).with_style(style)
+        };
+        let t = Instant::now();
+        let progress = |rows: u64| bar.inc(rows);
+        let out = lightcuts::render::render(&scene, &accel, &lights, &trees, &config.render_params(), &progress)
+            .context("rendering failed")?;
+        times.render = seconds(t);
+        bar.finish_and_clear();
+        (out, lights, None)
     };
-    let t = Instant::now();
-    let progress = |rows: u64| bar.inc(rows);
-    let out = lightcuts::render::render(&scene, &accel, &lights, &trees, &config.render_params(), &progress)
-        .context("rendering failed")?;
-    times.render = seconds(t);
-    bar.finish_and_clear();
 
     // Write the outputs; a later failure removes the earlier ones.
     let t = Instant::now();
@@ -279,12 +445,37 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             warnings: scene.warnings.clone(),
             sockets: stats::socket_choice(&scene),
             render_stats: rs.clone(),
+            pmdlc: pmdlc.clone(),
         };
         let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;
         json.push('\n');
         write_file_atomic(path, json.as_bytes()).context("cannot write the statistics")?;
     }
     written.keep();
+
+    if let (Some(p), false) = (&pmdlc, args.quiet) {
+        eprintln!(
+            "lightcuts: pmdlc stages: load {:.2} s, dynamic lights {:.2} s ({} lights, {} VPLs), trees {:.2} s, \
+             gather points {:.2} s, cut reconstruction {:.2} s, visibility resolution {:.2} s ({} unknown pairs, \
+             {} blocked), dynamic refinement {:.2} s, socket pixels {:.2} s ({} socket + {} recut pixels); \
+             cache {:.1} MiB",
+            p.load_seconds,
+            p.dynamic_lights_seconds,
+            p.dynamic_lights,
+            p.dynamic_vpls,
+            p.trees_seconds,
+            p.gather_points,
+            p.cut_reconstruction,
+            p.visibility_resolution,
+            p.unknown_pairs,
+            p.unknown_blocked,
+            p.dynamic_refinement,
+            p.socket_pixels,
+            p.socket_pixel_count,
+            p.recut_pixel_count,
+            p.cache_bytes as f64 / 1048576.0,
+        );
+    }
 
     if !args.quiet {
         eprintln!(

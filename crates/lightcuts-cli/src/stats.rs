@@ -15,6 +15,7 @@
 //! | `warnings` | problems the loader recovered from (missing textures or MTL files) |
 //! | `sockets` | the variant each socket of the scene was filled with, `{name: variant}` |
 //! | `render_stats` | the renderer's whole `RenderStats` |
+//! | `pmdlc` | method `pmdlc` only: `PmdlcStats`, seconds per stage (`load_seconds`, `dynamic_lights_seconds`, `trees_seconds`, `gather_points`, `cut_reconstruction`, `visibility_resolution`, `dynamic_refinement`, `socket_pixels`, `pixels_seconds`), pixel and pair counts, `cache_bytes` |
 
 use lightcuts::lights::LightSet;
 use lightcuts::render::RenderStats;
@@ -130,6 +131,9 @@ pub struct Stats {
     pub sockets: std::collections::BTreeMap<String, String>,
     /// The renderer's own counters.
     pub render_stats: RenderStats,
+    /// Precomputed MDLC's stages (the paper's Table 2), for method `pmdlc`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pmdlc: Option<lightcuts::precomputed::PmdlcStats>,
 }
 
 /// Socket name → the name of the variant it is filled with (`empty` when unfilled).

@@ -32,9 +32,10 @@ use super::bound::bound_pair;
 use super::bound::CosFrame;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
+use crate::gather::GatherPoint;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Rng, Vec3};
+use crate::math::{luminance, Aabb, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
 use std::collections::BinaryHeap;
@@ -84,6 +85,66 @@ pub struct CutContext<'a> {
     pub oriented_extra: Vec<OrientedExtra>,
     /// When set, every shadow segment traced is also appended here (for benchmarks).
     pub record: Option<&'a Mutex<Vec<Segment>>>,
+    /// Per light kind (in [`LightKind::ALL`] order), the roots a cut starts
+    /// from: each tree's root, or several for concatenated trees
+    /// ([`LightTrees::concat`]).
+    pub roots: [Vec<NodeId>; 3],
+    /// Boxes whose content is unknown (precomputation's sockets): a shadow ray
+    /// that is not occluded but crosses one has [`PairVisibility::Unknown`]
+    /// visibility; its estimate counts it as visible. Empty: every unoccluded
+    /// ray is visible.
+    pub unknown_boxes: Vec<Aabb>,
+}
+
+/// What a pair's representative shadow ray found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PairVisibility {
+    /// Unoccluded (or not traced: the pair's `M·G` is zero).
+    #[default]
+    Visible,
+    /// Blocked.
+    Occluded,
+    /// Not blocked by what the accelerator holds, but the segment crosses one
+    /// of [`CutContext::unknown_boxes`].
+    Unknown,
+}
+
+/// One pair of a finished cut ([`CutScratch::live_pairs`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CutPair {
+    /// Light kind (which tree).
+    pub kind: LightKind,
+    /// Light-tree node.
+    pub light: u32,
+    /// Gather-tree node.
+    pub gather: u32,
+    /// The pair's gather representative (index into `GatherTree::points`).
+    pub grep: u32,
+    /// What its shadow ray found.
+    pub visibility: PairVisibility,
+    /// Its estimate `S_G · I_L ⊙ M·G·V` (an `Unknown` pair counted as visible).
+    pub estimate: Vec3,
+}
+
+/// True if the segment `origin + t·dir`, `t ∈ [0, tfar]`, meets the box.
+#[inline]
+pub fn segment_meets_box(seg: &Segment, b: &Aabb) -> bool {
+    let inv = seg.dir.recip();
+    let t0 = (b.min - seg.origin) * inv;
+    let t1 = (b.max - seg.origin) * inv;
+    let (lo, hi) = (t0.min(t1), t0.max(t1));
+    // NaN (a zero direction component with the origin on a slab plane) must not
+    // hide a crossing: treat it as unconstrained.
+    let pick = |a: f32, fallback: f32| if a.is_nan() { fallback } else { a };
+    let tmin = pick(lo.x, f32::NEG_INFINITY)
+        .max(pick(lo.y, f32::NEG_INFINITY))
+        .max(pick(lo.z, f32::NEG_INFINITY))
+        .max(0.0);
+    let tmax = pick(hi.x, f32::INFINITY)
+        .min(pick(hi.y, f32::INFINITY))
+        .min(pick(hi.z, f32::INFINITY))
+        .min(seg.tfar);
+    tmin <= tmax
 }
 
 impl<'a> CutContext<'a> {
@@ -108,6 +169,7 @@ impl<'a> CutContext<'a> {
                 clamp2: if v { clamp2 } else { 0.0 },
             })
             .collect();
+        let roots = LightKind::ALL.map(|k| trees.get(k).root().into_iter().collect());
         CutContext {
             accel,
             lights,
@@ -115,7 +177,24 @@ impl<'a> CutContext<'a> {
             clamp2,
             oriented_extra,
             record: None,
+            roots,
+            unknown_boxes: Vec::new(),
         }
+    }
+
+    /// `M·G` (clamped) of light `index` of `kind` at gather point `gp`, and
+    /// the shadow segment of the pair.
+    #[inline]
+    pub fn eval_pair(&self, kind: LightKind, gp: &GatherPoint, index: u32) -> (Vec3, Segment) {
+        let light = &self.lights.of(kind)[index as usize];
+        let (mg, _) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, self.clamp2);
+        (mg, shadow_segment(gp.position, gp.ng, light, kind))
+    }
+
+    /// The light tree of `kind`.
+    #[inline]
+    pub fn light_tree(&self, kind: LightKind) -> &LightTree {
+        self.trees.get(kind)
     }
 
     #[inline]
@@ -158,6 +237,9 @@ struct Entry {
     /// `M·G·V` of the representatives, per unit intensity and strength.
     mgv: Vec3,
     mgv_u: Vec3,
+    vis: PairVisibility,
+    /// Replaced by its children (not in the final cut).
+    refined: bool,
 }
 
 /// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
@@ -197,6 +279,24 @@ pub struct CutScratch {
     heap: BinaryHeap<u64>,
 }
 
+impl CutScratch {
+    /// The pairs of the cut the last [`refine`] or [`refine_from`] left (in
+    /// the order they were made).
+    pub fn live_pairs<'s>(&'s self, ctx: &'s CutContext, gt: &'s GatherTree) -> impl Iterator<Item = CutPair> + 's {
+        self.entries.iter().filter(|e| !e.refined).map(move |e| {
+            let scale = ctx.tree(e.kind).node(NodeId(e.light)).intensity * gt.nodes[e.gather as usize].strength;
+            CutPair {
+                kind: e.kind,
+                light: e.light,
+                gather: e.gather,
+                grep: e.grep,
+                visibility: e.vis,
+                estimate: e.mgv * scale,
+            }
+        })
+    }
+}
+
 /// Refine a cut of `(gather tree, light trees)` pairs; see the module doc.
 /// `rng` draws the pairs' gather representatives (unused for single-point trees).
 pub fn refine(
@@ -206,8 +306,31 @@ pub fn refine(
     scratch: &mut CutScratch,
     rng: &mut Rng,
 ) -> CutResult {
-    let mut res = CutResult::default();
+    refine_from(ctx, gt, params, scratch, rng, Vec3::ZERO, &ctx.roots)
+}
+
+/// [`refine`] over the trees' nodes `roots` (per kind, [`LightKind::ALL`]
+/// order) on top of `base`: radiance already known from other lights, which
+/// counts in the total that the relative threshold is taken of but is not
+/// refined (Precomputed MDLC's cached static value, refined against the
+/// dynamic tree only). The result's radiance includes `base`; its cut size and
+/// the `max_cut` budget count only the new pairs.
+pub fn refine_from(
+    ctx: &CutContext,
+    gt: &GatherTree,
+    params: &CutParams,
+    scratch: &mut CutScratch,
+    rng: &mut Rng,
+    base: Vec3,
+    roots: &[Vec<NodeId>; 3],
+) -> CutResult {
+    let mut res = CutResult {
+        radiance: base,
+        radiance_unclamped: base,
+        ..CutResult::default()
+    };
     if gt.nodes.is_empty() {
+        scratch.entries.clear();
         return res;
     }
     let CutScratch { entries, heap } = scratch;
@@ -216,18 +339,21 @@ pub fn refine(
     heap.clear();
     let mut live = 0u32;
 
-    let eval = |kind: LightKind, g: u32, l: u32, rays: &mut u32| -> (Vec3, Vec3) {
+    let eval = |kind: LightKind, g: u32, l: u32, rays: &mut u32| -> (Vec3, Vec3, PairVisibility) {
         let gp = &gt.points[g as usize];
         let light = &ctx.lights.of(kind)[l as usize];
         let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
         if mg == Vec3::ZERO {
-            return (Vec3::ZERO, Vec3::ZERO);
+            return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
         }
         *rays += 1;
-        if ctx.occluded(&shadow_segment(gp.position, gp.ng, light, kind)) {
-            (Vec3::ZERO, Vec3::ZERO)
+        let seg = shadow_segment(gp.position, gp.ng, light, kind);
+        if ctx.occluded(&seg) {
+            (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
+        } else if ctx.unknown_boxes.iter().any(|b| segment_meets_box(&seg, b)) {
+            (mg, mgu, PairVisibility::Unknown)
         } else {
-            (mg, mgu)
+            (mg, mgu, PairVisibility::Visible)
         }
     };
 
@@ -255,12 +381,12 @@ pub fn refine(
     };
 
     // Start from (gather root, each light root).
-    for kind in LightKind::ALL {
+    for (kind, kind_roots) in LightKind::ALL.into_iter().zip(roots) {
         let tree = ctx.tree(kind);
-        if let Some(root) = tree.root() {
+        for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next());
             let l_rep = tree.node(root).representative.0;
-            let (mgv, mgv_u) = eval(kind, grep, l_rep, &mut res.shadow_rays);
+            let (mgv, mgv_u, vis) = eval(kind, grep, l_rep, &mut res.shadow_rays);
             push(
                 Entry {
                     kind,
@@ -269,6 +395,8 @@ pub fn refine(
                     grep,
                     mgv,
                     mgv_u,
+                    vis,
+                    refined: false,
                 },
                 &mut res,
                 entries,
@@ -284,6 +412,7 @@ pub fn refine(
             break;
         }
         let e = entries[idx as usize];
+        entries[idx as usize].refined = true;
         let tree = ctx.tree(e.kind);
         let ln = tree.node(NodeId(e.light));
         let gn = &gt.nodes[e.gather as usize];
@@ -302,15 +431,20 @@ pub fn refine(
             [e.gather + 1, gn.right].map(|child| {
                 let cn = &gt.nodes[child as usize];
                 if cn.contains(e.grep) {
-                    Entry { gather: child, ..e }
+                    Entry {
+                        gather: child,
+                        refined: false,
+                        ..e
+                    }
                 } else {
                     let grep = gt.sample_member(cn, draws.next());
-                    let (mgv, mgv_u) = eval(e.kind, grep, ln.representative.0, &mut res.shadow_rays);
+                    let (mgv, mgv_u, vis) = eval(e.kind, grep, ln.representative.0, &mut res.shadow_rays);
                     Entry {
                         gather: child,
                         grep,
                         mgv,
                         mgv_u,
+                        vis,
                         ..e
                     }
                 }
@@ -328,15 +462,20 @@ pub fn refine(
             [l, r].map(|child| {
                 let rep = tree.node(child).representative;
                 if rep == ln.representative {
-                    Entry { light: child.0, ..e }
+                    Entry {
+                        light: child.0,
+                        refined: false,
+                        ..e
+                    }
                 } else {
                     let grep = gt.sample_member(gn, draws.next());
-                    let (mgv, mgv_u) = eval(e.kind, grep, rep.0, &mut res.shadow_rays);
+                    let (mgv, mgv_u, vis) = eval(e.kind, grep, rep.0, &mut res.shadow_rays);
                     Entry {
                         light: child.0,
                         grep,
                         mgv,
                         mgv_u,
+                        vis,
                         ..e
                     }
                 }

@@ -18,8 +18,9 @@
 //! Glossy lobes at least as sharp as [`GLOSSY_FOLLOW_EXPONENT`] are followed
 //! too, stochastically: see [`follow_specular`].
 
-use crate::accel::{offset_ray_origin, Accel};
-use crate::math::{luminance, radical_inverse, Frame, Rng, Vec2, Vec3};
+use crate::accel::{offset_ray_origin, Accel, Segment};
+use crate::cut::refine::segment_meets_box;
+use crate::math::{luminance, radical_inverse, Aabb, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::Specular;
 use crate::scene::material::SurfaceBsdf;
 use crate::scene::surface::SurfacePoint;
@@ -114,16 +115,53 @@ pub const GLOSSY_FOLLOW_EXPONENT: f32 = 100.0;
 pub fn follow_specular(
     scene: &Scene,
     accel: &Accel,
+    origin: Vec3,
+    dir: Vec3,
+    max_bounces: u32,
+    glossy_follow: f32,
+    rng: &mut Rng,
+) -> Option<PathEnd> {
+    follow_specular_watching(
+        scene,
+        accel,
+        origin,
+        dir,
+        max_bounces,
+        glossy_follow,
+        rng,
+        &[],
+        &mut false,
+    )
+}
+
+/// [`follow_specular`], also setting `*crossed` when a segment of the path
+/// (up to its hit, or to infinity) meets one of `boxes` (Precomputed MDLC's
+/// socket boxes: the path may see socket content).
+#[allow(clippy::too_many_arguments)]
+pub fn follow_specular_watching(
+    scene: &Scene,
+    accel: &Accel,
     mut origin: Vec3,
     mut dir: Vec3,
     max_bounces: u32,
     glossy_follow: f32,
     rng: &mut Rng,
+    boxes: &[Aabb],
+    crossed: &mut bool,
 ) -> Option<PathEnd> {
     let mut throughput = Vec3::ONE;
     let mut emitted = Vec3::ZERO;
     for _ in 0..=max_bounces {
-        let Some(hit) = accel.intersect(origin, dir, 0.0, f32::INFINITY) else {
+        let hit = accel.intersect(origin, dir, 0.0, f32::INFINITY);
+        if !boxes.is_empty() && !*crossed {
+            let seg = Segment {
+                origin,
+                dir,
+                tfar: hit.as_ref().map_or(f32::INFINITY, |h| h.t),
+            };
+            *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
+        }
+        let Some(hit) = hit else {
             let radiance = emitted + environment_radiance(scene, dir) * throughput;
             return Some(PathEnd::Escaped { radiance });
         };
@@ -217,10 +255,24 @@ pub struct PixelSampling {
 pub fn points_for_pixel(
     scene: &Scene,
     accel: &Accel,
-    (x, y): (u32, u32),
+    pixel: (u32, u32),
     sampling: &PixelSampling,
     out: &mut Vec<GatherPoint>,
 ) {
+    points_for_pixel_watching(scene, accel, pixel, sampling, out, &[]);
+}
+
+/// [`points_for_pixel`], returning true when a camera path of the pixel
+/// meets one of `boxes` (see [`follow_specular_watching`]).
+pub fn points_for_pixel_watching(
+    scene: &Scene,
+    accel: &Accel,
+    (x, y): (u32, u32),
+    sampling: &PixelSampling,
+    out: &mut Vec<GatherPoint>,
+    boxes: &[Aabb],
+) -> bool {
+    let mut crossed = false;
     let PixelSampling {
         width,
         height,
@@ -245,7 +297,7 @@ pub fn points_for_pixel(
         let ray = scene
             .camera
             .generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
-        let Some(end) = follow_specular(
+        let Some(end) = follow_specular_watching(
             scene,
             accel,
             ray.origin,
@@ -253,6 +305,8 @@ pub fn points_for_pixel(
             sampling.specular_depth,
             sampling.glossy_follow,
             &mut rng,
+            boxes,
+            &mut crossed,
         ) else {
             continue;
         };
@@ -282,6 +336,7 @@ pub fn points_for_pixel(
             emitted,
         });
     }
+    crossed
 }
 
 /// Radiance of the scene's environment light arriving from direction `dir` (zero without one).

@@ -79,25 +79,7 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
     // Stratify area lights in proportion to power.
     let faces = emitter_faces(scene);
     let total: f32 = faces.iter().map(|f| luminance(f.power())).sum();
-    for (fi, f) in faces.iter().enumerate() {
-        let share = if total > 0.0 {
-            luminance(f.power()) / total
-        } else {
-            1.0 / faces.len() as f32
-        };
-        let n = ((params.area_samples as f32 * share).round() as u32).max(1);
-        let [a, b, c] = scene.mesh.corners(f.triangle as usize);
-        let mut rng = Rng::new(params.seed, STREAM_AREA, fi as u64);
-        let rot = Vec2::new(rng.next_f32(), rng.next_f32());
-        let intensity = f.radiance * (f.area / n as f32);
-        for i in 0..n {
-            let u = (Vec2::new((i as f32 + 0.5) / n as f32, radical_inverse(i, 2)) + rot).fract();
-            let (b1, b2) = sample_uniform_triangle(u);
-            let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
-            set.oriented.push(Light::oriented(p, f.normal, intensity, false));
-        }
-    }
-
+    stratify_faces(scene, params, &faces, total, 0, &mut set.oriented);
     // The environment.
     for (towards, irradiance) in environment_directions(scene, params) {
         set.directional.push(Light::directional(towards, irradiance));
@@ -105,23 +87,64 @@ pub fn generate(scene: &Scene, params: &LightParams) -> LightSet {
 
     // Explicit lights.
     for l in &scene.lights {
-        match *l {
-            SceneLight::Point { position, intensity } => set.omni.push(Light::omni(position, intensity)),
-            SceneLight::Spot {
-                position,
-                direction,
-                intensity,
-                cos_inner,
-                cos_outer,
-            } => set
-                .omni
-                .push(Light::spot(position, direction, intensity, cos_inner, cos_outer)),
-            SceneLight::Directional { direction, irradiance } => set
-                .directional
-                .push(Light::directional(-direction.normalize(), irradiance)),
-        }
+        push_explicit(&mut set, l);
     }
     set
+}
+
+/// Add the point light of an explicit scene light to `set`: point and spot
+/// lights are omni lights, directional lights directional.
+pub fn push_explicit(set: &mut LightSet, l: &SceneLight) {
+    match *l {
+        SceneLight::Point { position, intensity } => set.omni.push(Light::omni(position, intensity)),
+        SceneLight::Spot {
+            position,
+            direction,
+            intensity,
+            cos_inner,
+            cos_outer,
+        } => set
+            .omni
+            .push(Light::spot(position, direction, intensity, cos_inner, cos_outer)),
+        SceneLight::Directional { direction, irradiance } => set
+            .directional
+            .push(Light::directional(-direction.normalize(), irradiance)),
+    }
+}
+
+/// Stratify emitting `faces` into oriented lights, `params.area_samples ·
+/// lum(power)/total` per face (at least one), appended to `out`. Face `i`
+/// draws its rotation from random stream `(seed, area, stream_base + i)`.
+/// [`generate`] passes every face of the scene and their total power;
+/// Precomputed MDLC passes a socket's emitting faces with the static scene's
+/// total, so that they get the same density of lights as the static emitters
+/// without changing those.
+pub fn stratify_faces(
+    scene: &Scene,
+    params: &LightParams,
+    faces: &[EmitterFace],
+    total: f32,
+    stream_base: u64,
+    out: &mut Vec<Light>,
+) {
+    for (fi, f) in faces.iter().enumerate() {
+        let share = if total > 0.0 {
+            luminance(f.power()) / total
+        } else {
+            1.0 / faces.len() as f32
+        };
+        let n = ((params.area_samples as f32 * share).round() as u32).clamp(1, params.area_samples.max(1));
+        let [a, b, c] = scene.mesh.corners(f.triangle as usize);
+        let mut rng = Rng::new(params.seed, STREAM_AREA, stream_base + fi as u64);
+        let rot = Vec2::new(rng.next_f32(), rng.next_f32());
+        let intensity = f.radiance * (f.area / n as f32);
+        for i in 0..n {
+            let u = (Vec2::new((i as f32 + 0.5) / n as f32, radical_inverse(i, 2)) + rot).fract();
+            let (b1, b2) = sample_uniform_triangle(u);
+            let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
+            out.push(Light::oriented(p, f.normal, intensity, false));
+        }
+    }
 }
 
 /// The directional lights `(towards_light, irradiance)` standing in for the

@@ -85,6 +85,20 @@ impl LightSet {
     pub fn len(&self) -> usize {
         self.omni.len() + self.oriented.len() + self.directional.len()
     }
+    /// `first`'s lights followed by `second`'s, per kind (the light set of
+    /// [`crate::light_tree::LightTrees::concat`]); the clamp distance and
+    /// particle path count are `first`'s.
+    pub fn concat(first: &LightSet, second: &LightSet) -> LightSet {
+        let cat = |a: &[Light], b: &[Light]| a.iter().chain(b).copied().collect::<Vec<_>>();
+        LightSet {
+            omni: cat(&first.omni, &second.omni),
+            oriented: cat(&first.oriented, &second.oriented),
+            directional: cat(&first.directional, &second.directional),
+            vpl_count: first.vpl_count + second.vpl_count,
+            particle_paths: first.particle_paths,
+            clamp_distance: first.clamp_distance,
+        }
+    }
     /// True when there is no light at all.
     pub fn is_empty(&self) -> bool {
         self.len() == 0

@@ -113,7 +113,18 @@ impl Source {
 }
 
 fn sources(scene: &Scene, params: &LightParams) -> Vec<Source> {
-    let mut out: Vec<Source> = emitter_faces(scene)
+    sources_of(scene, params, &emitter_faces(scene), true, &scene.lights)
+}
+
+/// The sources of the given emitting faces, explicit lights and (if `environment`) the environment.
+fn sources_of(
+    scene: &Scene,
+    params: &LightParams,
+    faces: &[super::direct::EmitterFace],
+    environment: bool,
+    lights: &[SceneLight],
+) -> Vec<Source> {
+    let mut out: Vec<Source> = faces
         .iter()
         .map(|f| Source::Face {
             corners: scene.mesh.corners(f.triangle as usize),
@@ -121,17 +132,20 @@ fn sources(scene: &Scene, params: &LightParams) -> Vec<Source> {
             power: f.power(),
         })
         .collect();
-    let bounds = scene.mesh.bounds();
+    // The scene's bounds include its socket boxes: the same disk for every filling.
+    let bounds = scene.bounds();
     let (center, radius) = (bounds.center(), 0.5 * bounds.diagonal().max(1e-6));
-    for (towards, irradiance) in super::direct::environment_directions(scene, params) {
-        out.push(Source::Directional {
-            towards,
-            irradiance,
-            center,
-            radius,
-        });
+    if environment {
+        for (towards, irradiance) in super::direct::environment_directions(scene, params) {
+            out.push(Source::Directional {
+                towards,
+                irradiance,
+                center,
+                radius,
+            });
+        }
     }
-    for l in &scene.lights {
+    for l in lights {
         out.push(match *l {
             SceneLight::Point { position, intensity } => Source::Point { position, intensity },
             SceneLight::Spot {
@@ -163,7 +177,26 @@ pub(crate) struct Emitters {
 impl Emitters {
     /// The scene's sources; `None` if it has none with positive power.
     pub(crate) fn new(scene: &Scene, params: &LightParams) -> Option<Emitters> {
-        let srcs = sources(scene, params);
+        Self::from_sources(sources(scene, params))
+    }
+
+    /// The sources among the given emitting faces and explicit lights of
+    /// `scene` (no environment): the light of socket content.
+    pub(crate) fn of(
+        scene: &Scene,
+        params: &LightParams,
+        faces: &[super::direct::EmitterFace],
+        lights: &[SceneLight],
+    ) -> Option<Emitters> {
+        Self::from_sources(sources_of(scene, params, faces, false, lights))
+    }
+
+    /// Total power (luminance) of the sources.
+    pub(crate) fn power(&self) -> f32 {
+        self.cdf.last().copied().unwrap_or(0.0)
+    }
+
+    fn from_sources(srcs: Vec<Source>) -> Option<Emitters> {
         let mut cdf = Vec::with_capacity(srcs.len());
         let mut acc = 0.0f32;
         for s in &srcs {

@@ -122,7 +122,7 @@ enum Mode {
 }
 
 /// The socket boxes, grown by twice their tolerance.
-fn socket_boxes(scene: &Scene) -> Vec<Aabb> {
+pub(crate) fn socket_boxes(scene: &Scene) -> Vec<Aabb> {
     scene
         .sockets
         .iter()
@@ -299,6 +299,89 @@ pub fn trace_fixed(scene: &Scene, accel: &Accel, params: &LightParams, paths: u6
     let mut out: Vec<Light> = results.into_iter().flatten().collect();
     divide(&mut out, paths);
     out
+}
+
+/// Path indices of socket emitters' particles start here (their own random streams).
+const SOCKET_PATH_BASE: u64 = 1 << 40;
+
+/// Particles of the light emitted by socket content (emissive triangles past
+/// the static ones, and the variants' lights), traced through the filled
+/// `scene`. The path count is the static trace's `static_paths` scaled by
+/// the content's share of power, `static_paths · P_content / P_static`
+/// (between 256 and `4 · static_paths`; `static_paths` when nothing static
+/// emits), so each particle carries about the power a static one does.
+/// Returns the VPLs (intensities divided by the path count) and that count.
+pub fn trace_socket_emitters(
+    scene: &Scene,
+    accel: &Accel,
+    params: &LightParams,
+    static_paths: u64,
+    static_power: f32,
+) -> (Vec<Light>, u64) {
+    let (faces, lights) = socket_emitters(scene);
+    let Some(em) = Emitters::of(scene, params, &faces, &lights) else {
+        return (Vec::new(), 0);
+    };
+    if params.indirect == 0 || static_paths == 0 {
+        return (Vec::new(), 0);
+    }
+    let paths = if static_power > 0.0 {
+        ((static_paths as f64 * em.power() as f64 / static_power as f64).ceil() as u64).clamp(256, 4 * static_paths)
+    } else {
+        static_paths
+    };
+    let results: Vec<Vec<Light>> = (0..paths)
+        .into_par_iter()
+        .map(|i| {
+            let mut vpls = Vec::new();
+            if let Some(p) = em.start(params, SOCKET_PATH_BASE + i) {
+                run(scene, accel, params, &[], p, Mode::Plain, &mut vpls);
+            }
+            vpls
+        })
+        .collect();
+    let mut out: Vec<Light> = results.into_iter().flatten().collect();
+    divide(&mut out, paths);
+    (out, paths)
+}
+
+/// Total particle-source power (luminance) of the static part of `scene`
+/// (its emitting static faces, static lights and environment).
+pub fn static_source_power(scene: &Scene, params: &LightParams) -> f32 {
+    let (n_tri, n_lights) = static_counts(scene);
+    let faces: Vec<_> = crate::lights::direct::emitter_faces(scene)
+        .into_iter()
+        .filter(|f| (f.triangle as usize) < n_tri)
+        .collect();
+    let sources = Emitters::of(scene, params, &faces, &scene.lights[..n_lights]).map_or(0.0, |e| e.power());
+    let r = 0.5 * scene.bounds().diagonal().max(1e-6);
+    let env: f32 = crate::lights::direct::environment_directions(scene, params)
+        .iter()
+        .map(|&(_, irr)| crate::math::luminance(irr) * std::f32::consts::PI * r * r)
+        .sum();
+    sources + env
+}
+
+/// Static triangle count and static light count of `scene` (content follows them).
+pub(crate) fn static_counts(scene: &Scene) -> (usize, usize) {
+    let n_tri = scene.static_triangles();
+    let n_lights = scene
+        .sockets
+        .iter()
+        .filter_map(|s| s.fill.as_ref().map(|f| f.lights_start))
+        .min()
+        .unwrap_or(scene.lights.len());
+    (n_tri, n_lights)
+}
+
+/// The emitting faces and explicit lights of `scene`'s socket content.
+pub fn socket_emitters(scene: &Scene) -> (Vec<crate::lights::direct::EmitterFace>, Vec<crate::scene::SceneLight>) {
+    let (n_tri, n_lights) = static_counts(scene);
+    let faces = crate::lights::direct::emitter_faces(scene)
+        .into_iter()
+        .filter(|f| (f.triangle as usize) >= n_tri)
+        .collect();
+    (faces, scene.lights[n_lights.min(scene.lights.len())..].to_vec())
 }
 
 #[cfg(test)]

@@ -32,7 +32,7 @@ use std::str::FromStr;
 use std::sync::Mutex;
 
 /// Random-number stream of the pairs' gather representatives.
-const STREAM_GATHER_TREE: u64 = 4;
+pub(crate) const STREAM_GATHER_TREE: u64 = 4;
 
 /// How pixels are shaded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -215,9 +215,17 @@ impl Scene {
         }
     }
 
-    /// Bounding box of the geometry (and of point/spot light positions).
+    /// Bounding box of the geometry, of point/spot light positions and of the
+    /// socket boxes (grown by their tolerance), so that it is the same for
+    /// every filling of the sockets: the VPL clamp distance and the particle
+    /// sources of directional lights, which derive from it, do not change
+    /// with socket content (Precomputed MDLC relies on that).
     pub fn bounds(&self) -> Aabb {
         let mut b = self.mesh.bounds();
+        for s in &self.sockets {
+            let t = Vec3::splat(s.tolerance());
+            b = b.grow(s.bounds.min - t).grow(s.bounds.max + t);
+        }
         for l in &self.lights {
             match *l {
                 SceneLight::Point { position, .. } | SceneLight::Spot { position, .. } => b = b.grow(position),

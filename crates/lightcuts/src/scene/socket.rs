@@ -6,9 +6,15 @@
 //! its content already in world space: triangles, the materials and textures
 //! they refer to, and the lights of its glTF files. The scene file rules
 //! (checked by [`crate::scene::load`]): a variant's geometry and point/spot
-//! lights lie inside the socket's box (tolerance 1e-4 × the box diagonal),
-//! static triangles do not cross a box's interior (touching its boundary is
-//! allowed), and socket boxes do not overlap.
+//! lights lie inside the socket's box (tolerance 1e-4 × the box diagonal, or
+//! the socket's own [`Socket::abs_tolerance`]), static triangles do not cross
+//! a box's interior (touching its boundary is allowed), and socket boxes do
+//! not overlap.
+//!
+//! [`Scene::take_static`] turns static content into a variant: the static
+//! triangles lying wholly inside a box leave [`Scene::mesh`] and become a
+//! named variant with copies of their materials and textures (the scene
+//! file's `take_static` key, for a scene whose own furniture stands in a box).
 //!
 //! [`Scene::with_variants`] fills the sockets: the chosen variants' content is
 //! appended after the static part of the scene (static triangles first, then
@@ -86,6 +92,9 @@ pub struct Socket {
     pub variants: Vec<Variant>,
     /// Where the chosen variant's content is, once [`Scene::with_variants`] has filled the scene.
     pub fill: Option<SocketFill>,
+    /// The tolerance of the inside tests in scene units, when the scene gives
+    /// one; `None` means 1e-4 × the box diagonal (see [`Socket::tolerance`]).
+    pub abs_tolerance: Option<f32>,
 }
 
 impl Socket {
@@ -96,6 +105,7 @@ impl Socket {
             bounds,
             variants: vec![Variant::empty()],
             fill: None,
+            abs_tolerance: None,
         }
     }
     /// Index of the variant called `name`.
@@ -110,9 +120,10 @@ impl Socket {
             .collect::<Vec<_>>()
             .join(", ")
     }
-    /// The tolerance of the inside test: 1e-4 × the box diagonal.
+    /// The tolerance of the inside tests: [`Socket::abs_tolerance`] if set,
+    /// else 1e-4 × the box diagonal.
     pub fn tolerance(&self) -> f32 {
-        1e-4 * self.bounds.diagonal()
+        self.abs_tolerance.unwrap_or(1e-4 * self.bounds.diagonal())
     }
     /// True if `p` is inside the box grown by [`Socket::tolerance`].
     pub fn contains(&self, p: Vec3) -> bool {
@@ -167,6 +178,108 @@ impl Scene {
             .filter_map(|s| s.fill.as_ref().map(|f| f.triangles.start))
             .min()
             .unwrap_or(self.mesh.len())
+    }
+
+    /// Move the static triangles lying wholly inside the box of socket
+    /// `socket` (all three corners pass [`Socket::contains`], so triangles in
+    /// the box's faces count, within the tolerance) out of [`Scene::mesh`]
+    /// into a new variant `name` of that socket, placed right after the empty
+    /// variant. The variant gets copies of the materials the triangles use and
+    /// of those materials' textures; the static part keeps its materials and
+    /// textures (indices unchanged) and drops the vertices no triangle uses
+    /// any more. Triangles keep their order. Returns the number of triangles
+    /// moved (0 leaves the scene unchanged and adds no variant).
+    ///
+    /// Only for a scene whose sockets are not filled (the static part is the
+    /// whole mesh). A bad socket index, a filled socket, or a `name` that is
+    /// empty or already a variant of the socket (`"empty"` included) is
+    /// [`Error::InvalidParam`].
+    pub fn take_static(&mut self, socket: usize, name: &str) -> Result<usize> {
+        let Some(s) = self.sockets.get(socket) else {
+            return Err(Error::InvalidParam(format!(
+                "take_static: no socket {socket} (the scene has {})",
+                self.sockets.len()
+            )));
+        };
+        if self.sockets.iter().any(|s| s.fill.is_some()) {
+            return Err(Error::InvalidParam(
+                "take_static: the scene's sockets are filled; take static content before filling".into(),
+            ));
+        }
+        if name.is_empty() {
+            return Err(Error::InvalidParam(format!(
+                "take_static: socket `{}`: the variant name must not be empty",
+                s.name
+            )));
+        }
+        if s.variant(name).is_some() {
+            return Err(Error::InvalidParam(format!(
+                "take_static: socket `{}` already has a variant `{name}` (variants: {})",
+                s.name,
+                s.variant_names()
+            )));
+        }
+        let mesh = &self.mesh;
+        let taken: Vec<bool> = (0..mesh.len())
+            .map(|t| mesh.corners(t).iter().all(|&p| s.contains(p)))
+            .collect();
+        let count = taken.iter().filter(|&&x| x).count();
+        if count == 0 {
+            return Ok(0);
+        }
+
+        let mut variant = Variant {
+            name: name.into(),
+            ..Variant::default()
+        };
+        let mut kept = TriangleMesh::default();
+        let none = u32::MAX;
+        let mut vmap_taken = vec![none; mesh.positions.len()];
+        let mut vmap_kept = vec![none; mesh.positions.len()];
+        let mut mmap = vec![none; self.materials.len()];
+        let mut tmap = vec![none; self.textures.len()];
+        let push_vertex = |out: &mut TriangleMesh, map: &mut [u32], i: u32| -> u32 {
+            let i = i as usize;
+            if map[i] == none {
+                map[i] = out.positions.len() as u32;
+                out.positions.push(mesh.positions[i]);
+                out.normals.push(mesh.normals.get(i).copied().unwrap_or(Vec3::ZERO));
+                out.uvs.push(mesh.uvs.get(i).copied().unwrap_or_default());
+            }
+            map[i]
+        };
+        for (t, &take) in taken.iter().enumerate() {
+            let tri = mesh.indices[t];
+            let m = mesh.material[t];
+            if !take {
+                let out = tri.map(|i| push_vertex(&mut kept, &mut vmap_kept, i));
+                kept.indices.push(out);
+                kept.material.push(m);
+                continue;
+            }
+            let out = tri.map(|i| push_vertex(&mut variant.mesh, &mut vmap_taken, i));
+            variant.mesh.indices.push(out);
+            let mi = m.0 as usize;
+            if mmap[mi] == none {
+                mmap[mi] = variant.materials.len() as u32;
+                let mut copy = self.materials[mi].clone();
+                for tex in [&mut copy.diffuse_texture, &mut copy.specular_texture] {
+                    if let Some(id) = *tex {
+                        let ti = id.0 as usize;
+                        if tmap[ti] == none {
+                            tmap[ti] = variant.textures.len() as u32;
+                            variant.textures.push(self.textures[ti].clone());
+                        }
+                        *tex = Some(TextureId(tmap[ti]));
+                    }
+                }
+                variant.materials.push(copy);
+            }
+            variant.mesh.material.push(MaterialId(mmap[mi]));
+        }
+        self.mesh = kept;
+        self.sockets[socket].variants.insert(1, variant);
+        Ok(count)
     }
 
     /// Each filled socket's index in [`Scene::sockets`] and its triangle range in [`Scene::mesh`].
@@ -600,5 +713,124 @@ mod tests {
             &["[[socket.variant.mesh]] transform"],
             line_in(&body, "scale = 0", 1),
         );
+    }
+
+    /// A unit cube (12 triangles) with corners (0.1, 0, 0.1) and (0.6, 0.5, 0.6), red.
+    const CUBE_OBJ: &str = "mtllib cube.mtl\nusemtl red\n\
+        v 0.1 0 0.1\nv 0.6 0 0.1\nv 0.6 0.5 0.1\nv 0.1 0.5 0.1\n\
+        v 0.1 0 0.6\nv 0.6 0 0.6\nv 0.6 0.5 0.6\nv 0.1 0.5 0.6\n\
+        f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\n\
+        f 4 8 7\nf 4 7 3\nf 1 5 8\nf 1 8 4\nf 2 3 7\nf 2 7 6\n";
+    const CUBE_MTL: &str = "newmtl red\nKd 0.8 0.1 0.1\n";
+    const TAKE: &str = "[[socket]]\nname = \"s\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\ntake_static = \"original\"\n\
+        [[socket.variant]]\nname = \"tet\"\n[[socket.variant.mesh]]\nfile = \"tet.obj\"\n";
+
+    fn take_scene(dir: &tempfile::TempDir, body: &str) -> std::path::PathBuf {
+        std::fs::write(dir.path().join("cube.obj"), CUBE_OBJ).unwrap();
+        std::fs::write(dir.path().join("cube.mtl"), CUBE_MTL).unwrap();
+        scene(dir, body)
+    }
+
+    #[test]
+    fn take_static_moves_a_cube_into_a_variant() {
+        let dir = tempfile::tempdir().unwrap();
+        let body = format!("{LIGHT}{}[[mesh]]\nfile = \"cube.obj\"\n{TAKE}", floor());
+        let s = load(&take_scene(&dir, &body)).unwrap();
+        // The floor (touching the box's bottom face, reaching outside) stays; the cube is taken.
+        assert_eq!(s.mesh.len(), 2);
+        assert_eq!(s.mesh.positions.len(), 4, "the cube's vertices leave the static mesh");
+        let sock = &s.sockets[0];
+        assert_eq!(sock.variant_names(), "empty, original, tet");
+        let original = &sock.variants[1];
+        assert_eq!(original.mesh.len(), 12);
+        assert_eq!(original.mesh.positions.len(), 8);
+        assert_eq!(original.materials.len(), 1);
+        assert_eq!(original.materials[0].name, "red");
+        assert!((original.materials[0].diffuse - Vec3::new(0.8, 0.1, 0.1)).length() < 1e-6);
+        assert!(original.mesh.positions.iter().all(|&p| sock.contains(p)));
+        // Filling with the original gives the plain scene's triangles back.
+        let f = s.with_variants(&[("s".into(), "original".into())]).unwrap();
+        assert_eq!(f.mesh.len(), 14);
+        assert_eq!(f.socket_triangles(), vec![(0, 2..14)]);
+        assert!(f.mesh.material[2..]
+            .iter()
+            .all(|m| f.materials[m.0 as usize].name == "red"));
+        let plain = format!("{LIGHT}{}[[mesh]]\nfile = \"cube.obj\"\n", floor());
+        let p = load(&take_scene(&dir, &plain)).unwrap();
+        let area = |m: &TriangleMesh| (0..m.len()).map(|t| m.area(t)).sum::<f32>();
+        assert!((area(&f.mesh) - area(&p.mesh)).abs() < 1e-5);
+        assert_eq!(s.with_variants(&[]).unwrap().mesh.len(), 2);
+        // Directly: nothing left to take, and name checks.
+        let mut again = s.clone();
+        assert_eq!(again.take_static(0, "more").unwrap(), 0);
+        assert!(matches!(again.take_static(0, "original"), Err(Error::InvalidParam(_))));
+        assert!(matches!(again.take_static(0, "empty"), Err(Error::InvalidParam(_))));
+        assert!(matches!(again.take_static(3, "x"), Err(Error::InvalidParam(_))));
+        assert!(matches!(f.clone().take_static(0, "x"), Err(Error::InvalidParam(_))));
+    }
+
+    #[test]
+    fn take_static_keeps_crossing_triangles_an_error() {
+        // The cube moved to stick out of the box's +x face: it crosses the boundary.
+        let body = format!(
+            "{LIGHT}{}[[mesh]]\nfile = \"cube.obj\"\ntransform = {{ translate = [0.7, 0, 0] }}\n{TAKE}",
+            floor()
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let p = take_scene(&dir, &body);
+        let e = load(&p).unwrap_err();
+        let msg = e.to_string();
+        let socket = line_in(&body, "[[socket]]", 1);
+        assert!(
+            matches!(&e, Error::Parse { line: Some(l), .. } if *l == socket),
+            "{msg}"
+        );
+        for n in ["socket `s`", "cube.obj", "static geometry", "take_static", "scene.toml"] {
+            assert!(msg.contains(n), "`{msg}` does not name `{n}`");
+        }
+        // Nothing inside to take, a reserved or used name, a bad tolerance.
+        let body = format!("{LIGHT}{}{TAKE}", floor());
+        assert_err(
+            &body,
+            &["`take_static", "no static triangle"],
+            line_in(&body, "take_static", 1),
+        );
+        let cube = format!("{LIGHT}{}[[mesh]]\nfile = \"cube.obj\"\n", floor());
+        let load_body = |b: &str| {
+            let dir = tempfile::tempdir().unwrap();
+            let p = take_scene(&dir, b);
+            load(&p).map(|_| ()).unwrap_err()
+        };
+        let body = format!(
+            "{cube}{}",
+            TAKE.replace("take_static = \"original\"", "take_static = \"empty\"")
+        );
+        let e = load_body(&body);
+        assert!(e.to_string().contains("reserved"), "{e}");
+        let body = format!("{cube}{}", TAKE.replace("name = \"tet\"", "name = \"original\""));
+        let e = load_body(&body);
+        assert!(e.to_string().contains("has that name"), "{e}");
+        let body = format!("{cube}{}", TAKE.replace("take_static", "tolerance = -1\ntake_static"));
+        let e = load_body(&body);
+        assert!(e.to_string().contains("`tolerance`"), "{e}");
+    }
+
+    #[test]
+    fn a_socket_tolerance_widens_the_inside_tests() {
+        // The cube (y -0.004 .. 0.496 after the shift) sinks 0.008 below the box's floor at y = 0.004.
+        let dir = tempfile::tempdir().unwrap();
+        let shifted = format!(
+            "{LIGHT}[[mesh]]\nfile = \"floor.obj\"\ntransform = {{ translate = [0, -0.1, 0] }}\n\
+             [[mesh]]\nfile = \"cube.obj\"\ntransform = {{ translate = [0, -0.004, 0] }}\n"
+        );
+        let body = format!("{shifted}{}", TAKE.replace("min = [0, 0, 0]", "min = [0, 0.004, 0]"));
+        assert!(
+            load(&take_scene(&dir, &body)).is_err(),
+            "the default tolerance is 1.7e-4"
+        );
+        let wide = body.replace("take_static", "tolerance = 0.01\ntake_static");
+        let s = load(&take_scene(&dir, &wide)).unwrap();
+        assert_eq!(s.sockets[0].tolerance(), 0.01);
+        assert_eq!(s.sockets[0].variants[1].mesh.len(), 12);
     }
 }

@@ -34,12 +34,14 @@
 //! | key | meaning | default |
 //! |---|---|---|
 //! | `version` | format version (only `1`) | `1` |
+//! | `base` | a whole pbrt-v4 (`.pbrt`) or glTF (`.gltf`, `.glb`) scene to start from: its camera, film, lights, environment and triangles (static geometry); `[camera]`/`[film]` then override | none |
+//! | `[camera]` | the camera (optional with `base`) | required without `base` |
 //! | `[camera]` `position`, `look_at` | eye and target point, scene units | required |
 //! | `[camera]` `up` | up vector | `[0, 1, 0]` |
 //! | `[camera]` `fov_y` | vertical field of view, degrees, in (0, 180) | required |
 //! | `[camera]` `aperture_radius` | thin-lens radius, scene units (0 = pinhole) | `0` |
 //! | `[camera]` `focus_distance` | distance of the plane in focus (> 0) | distance to `look_at` |
-//! | `[film]` `width`, `height` | image size in pixels, positive integers | `512`, `512` (when `[film]` is absent) |
+//! | `[film]` `width`, `height` | image size in pixels, positive integers | the base's film, else `512`, `512` (when `[film]` is absent) |
 //! | `[[mesh]]` `file` | OBJ (with its MTL files), PLY or glTF 2.0 (`.gltf`, `.glb`), relative to the scene file | required |
 //! | `[[mesh]]` `transform` | `translate = [x,y,z]`, `rotate = { axis = [..], degrees = .. }`, `scale` (number or `[x,y,z]`), or `matrix` (16 numbers, row-major 4×4, last row `0 0 0 1`); applied scale, then rotate, then translate | identity |
 //! | `[[mesh]]` `material` | overrides the material of all the mesh's triangles: `kd`, `ks`, `ns`, `ke` (number or `[r,g,b]`), `two_sided` | the file's (PLY: diffuse 0.5 grey) |
@@ -50,6 +52,8 @@
 //! | `[[light]]` `scale` | multiplies `intensity` / `irradiance` | `1` |
 //! | `[render]` | `method`, `spp`, `indirect`, `error`, `max_cut`, `seed` ([`RenderDefaults`]) | unset |
 //! | `[[socket]]` `name`, `min`, `max` | a socket: unique non-empty name, finite box with min < max ([`super::socket`]) | required |
+//! | `[[socket]]` `tolerance` | the socket's inside-test tolerance, scene units, > 0 ([`Socket::abs_tolerance`]) | 1e-4 × the box diagonal |
+//! | `[[socket]]` `take_static` | the static triangles wholly inside the box become this variant ([`Scene::take_static`]); crossing ones stay errors | none |
 //! | `[[socket.variant]]` `name` | a variant of the socket, unique in it; `"empty"` is reserved (always there, the default) | required |
 //! | `[[socket.variant.mesh]]` | the variant's meshes, with exactly the keys of `[[mesh]]` | none |
 //!
@@ -97,7 +101,9 @@ mod ply;
 mod scene_file;
 mod texture;
 
-use self::scene_file::{line_of, toml_error, LightDesc, MaterialDesc, MeshDesc, SceneFile, SocketDesc, TransformDesc};
+use self::scene_file::{
+    line_of, toml_error, CameraDesc, LightDesc, MaterialDesc, MeshDesc, SceneFile, SocketDesc, TransformDesc,
+};
 use super::{
     Camera, Film, Material, MaterialId, RenderDefaults, Scene, SceneLight, Socket, Texture, TextureId, TriangleMesh,
     Variant,
@@ -167,15 +173,53 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
             ));
         }
     }
-    let camera = build_camera(&file, &err)?;
+    // The base scene, if any: its camera, film, lights, environment and meshes.
+    let base = path.parent().unwrap_or(Path::new(""));
+    let base_scene = match &file.base {
+        None => None,
+        Some(b) => {
+            let file_path = base.join(b.get_ref());
+            let ext = file_path
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase);
+            let loaded = match ext.as_deref() {
+                Some("pbrt") => pbrt::load(&file_path)?,
+                Some("gltf" | "glb") => gltf::load(&file_path)?,
+                _ => {
+                    return Err(err(
+                        b.span(),
+                        format!(
+                            "`base` {}: unsupported format (a base scene is a pbrt-v4 .pbrt or glTF .gltf/.glb file)",
+                            file_path.display()
+                        ),
+                    ))
+                }
+            };
+            Some((loaded, file_path, line_of(src, b.span().start)))
+        }
+    };
+
+    let camera = match (&file.camera, &base_scene) {
+        (Some(c), _) => build_camera(c, &err)?,
+        (None, Some((b, _, _))) => b.camera,
+        (None, None) => {
+            return Err(Error::parse(
+                path,
+                None,
+                "missing table [camera] (give a [camera], or a `base` scene whose camera is used)",
+            ))
+        }
+    };
 
     // Film.
-    let film = match &file.film {
-        None => Film {
+    let film = match (&file.film, &base_scene) {
+        (None, Some((b, _, _))) => b.film,
+        (None, None) => Film {
             width: 512,
             height: 512,
         },
-        Some(f) => {
+        (Some(f), _) => {
             let dim = |v: &Spanned<i64>, key: &str| -> Result<u32> {
                 u32::try_from(*v.get_ref()).ok().filter(|&x| x > 0).ok_or_else(|| {
                     err(
@@ -218,10 +262,19 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         warnings: Vec::new(),
         sockets: Vec::new(),
     };
+    let mut static_meshes = Vec::new();
+    if let Some((b, file_path, line)) = base_scene {
+        static_meshes.push((file_path, 0..b.mesh.len(), line, "`base`"));
+        scene.mesh = b.mesh;
+        scene.materials = b.materials;
+        scene.textures = b.textures;
+        scene.lights = b.lights;
+        scene.environment = b.environment;
+        scene.skipped_degenerate = b.skipped_degenerate;
+        scene.warnings = b.warnings;
+    }
 
     // Meshes.
-    let base = path.parent().unwrap_or(Path::new(""));
-    let mut static_meshes = Vec::new();
     for m in &file.meshes {
         let first = scene.mesh.len();
         load_mesh_entry(&mut scene, m, base, path, src, "[[mesh]]")?;
@@ -229,6 +282,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
             base.join(m.get_ref().file.get_ref()),
             first..scene.mesh.len(),
             line_of(src, m.span().start),
+            "[[mesh]]",
         ));
     }
 
@@ -243,6 +297,23 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         load_socket(&mut scene, desc, base, path, src)?;
     }
     check_sockets(&scene, &file.sockets, &static_meshes, path, src)?;
+    for (i, desc) in file.sockets.iter().enumerate() {
+        if let Some(name) = &desc.get_ref().take_static {
+            let n = scene
+                .take_static(i, name.get_ref())
+                .map_err(|e| err(name.span(), format!("[[socket]] `take_static`: {e}")))?;
+            if n == 0 {
+                return Err(err(
+                    name.span(),
+                    format!(
+                        "socket `{}`: `take_static = \"{}\"`: no static triangle lies wholly inside the box",
+                        scene.sockets[i].name,
+                        name.get_ref()
+                    ),
+                ));
+            }
+        }
+    }
     let socket_light = scene.sockets.iter().any(|s| s.variants.iter().any(Variant::has_light));
     let socket_content = scene.sockets.iter().any(|s| s.variants.len() > 1);
 
@@ -368,6 +439,16 @@ fn load_socket(scene: &mut Scene, entry: &Spanned<SocketDesc>, base: &Path, path
         ));
     }
     let mut socket = Socket::new(name.clone(), crate::math::Aabb { min, max });
+    if let Some(t) = &d.tolerance {
+        let tol = *t.get_ref();
+        if !(tol > 0.0 && tol.is_finite()) {
+            return Err(err(
+                t.span(),
+                format!("[[socket]] `{name}`: `tolerance` must be a finite number > 0, not {tol}"),
+            ));
+        }
+        socket.abs_tolerance = Some(tol);
+    }
     for ventry in &d.variants {
         let v = ventry.get_ref();
         let vname = v.name.get_ref().clone();
@@ -438,6 +519,26 @@ fn load_socket(scene: &mut Scene, entry: &Spanned<SocketDesc>, base: &Path, path
             lights: part.lights,
         });
     }
+    if let Some(t) = &d.take_static {
+        let tname = t.get_ref();
+        if tname.is_empty() {
+            return Err(err(
+                t.span(),
+                format!("[[socket]] `{name}`: `take_static` must not be empty"),
+            ));
+        }
+        if socket.variant(tname).is_some() {
+            let why = if tname == super::socket::EMPTY_VARIANT {
+                "`empty` is reserved (the empty variant always exists)"
+            } else {
+                "a [[socket.variant]] of this socket has that name"
+            };
+            return Err(err(
+                t.span(),
+                format!("socket `{name}`: `take_static = \"{tname}\"`: {why}"),
+            ));
+        }
+    }
     scene.sockets.push(socket);
     Ok(())
 }
@@ -446,7 +547,7 @@ fn load_socket(scene: &mut Scene, entry: &Spanned<SocketDesc>, base: &Path, path
 fn check_sockets(
     scene: &Scene,
     descs: &[Spanned<SocketDesc>],
-    static_meshes: &[(std::path::PathBuf, std::ops::Range<usize>, usize)],
+    static_meshes: &[(std::path::PathBuf, std::ops::Range<usize>, usize, &str)],
     path: &Path,
     src: &str,
 ) -> Result<()> {
@@ -459,13 +560,24 @@ fn check_sockets(
                 format!("socket `{}`: its box overlaps the box of socket `{}`", a.name, b.name),
             ));
         }
-        for (file, range, mesh_line) in static_meshes {
-            if let Some(t) = range.clone().find(|&t| a.triangle_enters(scene.mesh.corners(t))) {
+        // With `take_static`, triangles wholly inside the box are taken, not errors.
+        let takes = da.get_ref().take_static.is_some();
+        let crosses = |t: usize| {
+            let c = scene.mesh.corners(t);
+            a.triangle_enters(c) && !(takes && c.iter().all(|&p| a.contains(p)))
+        };
+        for (file, range, mesh_line, table) in static_meshes {
+            if let Some(t) = range.clone().find(|&t| crosses(t)) {
+                let hint = if takes {
+                    " and crosses its boundary (`take_static` takes only triangles wholly inside)"
+                } else {
+                    ""
+                };
                 return Err(Error::parse(
                     path,
                     line,
                     format!(
-                        "socket `{}`: static geometry enters its box: triangle {} of mesh {} ([[mesh]] at line {mesh_line})",
+                        "socket `{}`: static geometry enters its box{hint}: triangle {} of mesh {} ({table} at line {mesh_line})",
                         a.name,
                         t - range.start,
                         file.display()
@@ -478,8 +590,7 @@ fn check_sockets(
 }
 
 /// `[camera]` as a [`Camera`], checked.
-fn build_camera(file: &SceneFile, err: &dyn Fn(std::ops::Range<usize>, String) -> Error) -> Result<Camera> {
-    let c = &file.camera;
+fn build_camera(c: &CameraDesc, err: &dyn Fn(std::ops::Range<usize>, String) -> Error) -> Result<Camera> {
     let position = Vec3::from(*c.position.get_ref());
     let look_at = Vec3::from(*c.look_at.get_ref());
     let up = c.up.as_ref().map_or(Vec3::Y, |u| Vec3::from(*u.get_ref()));

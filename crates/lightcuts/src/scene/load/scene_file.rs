@@ -18,8 +18,10 @@ use toml::Spanned;
 pub(crate) struct SceneFile {
     /// Format version; only 1 exists.
     pub version: Option<Spanned<i64>>,
-    /// `[camera]`.
-    pub camera: CameraDesc,
+    /// `base = "scene.pbrt"`: a whole scene (pbrt-v4 or glTF) the file starts from.
+    pub base: Option<Spanned<String>>,
+    /// `[camera]`; required without `base`, else it overrides the base's camera.
+    pub camera: Option<CameraDesc>,
     /// `[film]`.
     pub film: Option<FilmDesc>,
     /// `[[mesh]]`.
@@ -42,6 +44,10 @@ pub(crate) struct SocketDesc {
     pub name: Spanned<String>,
     pub min: Spanned<[f32; 3]>,
     pub max: Spanned<[f32; 3]>,
+    /// `tolerance`: the absolute tolerance of the inside tests (default 1e-4 × the box diagonal).
+    pub tolerance: Option<Spanned<f32>>,
+    /// `take_static = "name"`: the static triangles wholly inside the box become this variant.
+    pub take_static: Option<Spanned<String>>,
     /// `[[socket.variant]]`.
     #[serde(default, rename = "variant")]
     pub variants: Vec<Spanned<VariantDesc>>,

@@ -1,0 +1,386 @@
+//! Stages (d)–(g) of Precomputed MDLC (algorithms.md §5): with the sockets
+//! filled, the dynamic lights and their tree, then per pixel of the cache:
+//! unknown visibilities resolved, the cached cut refined against the dynamic
+//! tree with the resolved static value as the base of the threshold, and
+//! pixels that see socket content (or whose cached cut content shadows by
+//! more than `recut_drop`) cut from scratch over both trees.
+
+use super::cache::{CacheReader, PixelRecord};
+use super::lights::StaticLights;
+use super::precompute::kind_bits;
+use super::{cache_key, decode_static, PrecomputeParams, Progress, STATIC_BLOB, STREAM_PMDLC};
+use crate::accel::Accel;
+use crate::cut::refine::{refine_from, CutContext, CutScratch};
+use crate::cut::CutParams;
+use crate::error::{Error, Result};
+use crate::gather::point::{points_for_pixel, PixelSampling};
+use crate::gather::{GatherPoint, GatherTree};
+use crate::image::Image;
+use crate::light_tree::{LightTrees, NodeId};
+use crate::lights::{LightKind, LightSet};
+use crate::math::{luminance, Rng, Vec3};
+use crate::render::{RenderOutput, RenderStats};
+use crate::scene::Scene;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+
+/// What a [`render`] did, stage by stage (the paper's Table 2). Per-pixel
+/// stages run interleaved on every thread; their seconds are the render's
+/// wall time split in proportion to the thread time each took.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PmdlcStats {
+    /// Opening and checking the cache, decoding the static lights, seconds.
+    pub load_seconds: f64,
+    /// Stage (d): continuing the saved particles and the socket emitters' lights, seconds.
+    pub dynamic_lights_seconds: f64,
+    /// Stage (d): static and dynamic light trees, seconds.
+    pub trees_seconds: f64,
+    /// Gather points of every pixel (camera rays, gather trees), seconds.
+    pub gather_points: f64,
+    /// Reading the cut records and evaluating their unknown pairs, seconds.
+    pub cut_reconstruction: f64,
+    /// Stage (e): shadow rays of the unknown pairs in the filled scene, seconds.
+    pub visibility_resolution: f64,
+    /// Stage (f): refining cached cuts against the dynamic tree, seconds.
+    pub dynamic_refinement: f64,
+    /// Stage (g): pixels cut from scratch over both trees, seconds.
+    pub socket_pixels: f64,
+    /// The per-pixel stages together (wall), seconds.
+    pub pixels_seconds: f64,
+    /// Pixels whose camera paths meet a socket box (cut from scratch).
+    pub socket_pixel_count: u64,
+    /// Cached pixels that content shadowed past `recut_drop` (cut from scratch).
+    pub recut_pixel_count: u64,
+    /// Pixels cached as a colour alone.
+    pub resolved_pixel_count: u64,
+    /// Pixels cached with unknown pairs.
+    pub cut_pixel_count: u64,
+    /// Unknown pairs resolved (one shadow ray each).
+    pub unknown_pairs: u64,
+    /// Of those, blocked by socket content.
+    pub unknown_blocked: u64,
+    /// Static lights.
+    pub static_lights: usize,
+    /// Dynamic lights (socket emitters' direct lights and dynamic VPLs).
+    pub dynamic_lights: usize,
+    /// Dynamic VPLs among them.
+    pub dynamic_vpls: usize,
+    /// Size of the cache file, bytes.
+    pub cache_bytes: u64,
+}
+
+/// The filled scene's lights as Precomputed MDLC shades them — the static
+/// lights of the cache, then the dynamic ones — for a from-scratch render to
+/// compare with (`accel` over the filled `scene`). Traces the static part
+/// itself (no cache needed).
+pub fn filled_lights(scene: &Scene, accel: &Accel, params: &PrecomputeParams) -> Result<LightSet> {
+    let static_scene = scene.with_variants(&[])?;
+    let static_accel = Accel::build_with(&static_scene, &params.accel)?;
+    let st = StaticLights::trace(&static_scene, &static_accel, &params.lights)?;
+    drop(static_accel);
+    let dynamic = st.dynamic(scene, accel, &params.lights);
+    Ok(LightSet::concat(&st.set, &dynamic))
+}
+
+#[derive(Default)]
+struct Scratch {
+    points: Vec<GatherPoint>,
+    tree: GatherTree,
+    cut: CutScratch,
+}
+
+#[derive(Clone, Copy, Default)]
+struct PixelOut {
+    radiance: Vec3,
+    cut: u32,
+    rays: u32,
+    gather: u32,
+    capped: u32,
+}
+
+/// Thread-time counters of one tile, nanoseconds and counts.
+#[derive(Clone, Copy, Default)]
+struct Counters {
+    t_gather: u64,
+    t_recon: u64,
+    t_vis: u64,
+    t_dyn: u64,
+    t_socket: u64,
+    socket: u64,
+    recut: u64,
+    resolved: u64,
+    cut: u64,
+    unknown: u64,
+    blocked: u64,
+}
+
+impl Counters {
+    fn add(&mut self, o: &Counters) {
+        self.t_gather += o.t_gather;
+        self.t_recon += o.t_recon;
+        self.t_vis += o.t_vis;
+        self.t_dyn += o.t_dyn;
+        self.t_socket += o.t_socket;
+        self.socket += o.socket;
+        self.recut += o.recut;
+        self.resolved += o.resolved;
+        self.cut += o.cut;
+        self.unknown += o.unknown;
+        self.blocked += o.blocked;
+    }
+}
+
+fn lap(t: &mut Instant) -> u64 {
+    let now = Instant::now();
+    let ns = (now - *t).as_nanos() as u64;
+    *t = now;
+    ns
+}
+
+/// What [`render`] returns.
+#[derive(Clone, Debug)]
+pub struct PmdlcOutput {
+    /// The image, cut sizes (pairs refined at render time) and counters.
+    pub output: RenderOutput,
+    /// The stages.
+    pub stats: PmdlcStats,
+    /// The lights shaded: the static set, then the dynamic one.
+    pub lights: LightSet,
+}
+
+/// Render the filled `scene` (`accel` over it) from the cache at `path`,
+/// made by [`super::precompute()`] for the same static scene, camera and
+/// `params`; a cache for anything else is refused ([`Error::Cache`] naming
+/// what differs), as is a truncated or corrupt one.
+pub fn render(
+    scene: &Scene,
+    accel: &Accel,
+    path: &Path,
+    params: &PrecomputeParams,
+    progress: Progress,
+) -> Result<PmdlcOutput> {
+    let r = &params.render;
+    r.validate()?;
+    let mut stats = PmdlcStats::default();
+    let t = Instant::now();
+    let key = cache_key(scene, params);
+    let reader = CacheReader::open(path, &key)?;
+    let corrupt = |msg: String| Error::Cache { path: path.into(), msg };
+    let blob = reader
+        .blob(STATIC_BLOB)?
+        .ok_or_else(|| corrupt("the cache has no static-lights section; re-run precompute".into()))?;
+    let blob = decode_static(&blob).map_err(corrupt)?;
+    let st = StaticLights::from_parts(scene, &params.lights, blob.vpls, blob.saved, blob.paths);
+    stats.cache_bytes = reader.file_len();
+    stats.load_seconds = t.elapsed().as_secs_f64();
+
+    // (d) dynamic lights and the trees.
+    progress("dynamic lights", 0, 1);
+    let t = Instant::now();
+    let dynamic = st.dynamic(scene, accel, &params.lights);
+    stats.dynamic_lights_seconds = t.elapsed().as_secs_f64();
+    progress("dynamic lights", 1, 1);
+    let t = Instant::now();
+    let static_trees = LightTrees::build(&st.set, &params.tree);
+    let dynamic_trees = LightTrees::build(&dynamic, &params.tree);
+    let (trees, roots) = LightTrees::concat(&static_trees, &dynamic_trees);
+    let lights = LightSet::concat(&st.set, &dynamic);
+    stats.trees_seconds = t.elapsed().as_secs_f64();
+    stats.static_lights = st.set.len();
+    stats.dynamic_lights = dynamic.len();
+    stats.dynamic_vpls = dynamic.vpl_count;
+    let static_len = LightKind::ALL.map(|k| static_trees.get(k).nodes.len());
+    let dyn_roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
+        roots[k]
+            .iter()
+            .copied()
+            .filter(|n| n.0 as usize >= static_len[k])
+            .collect()
+    });
+    let mut ctx = CutContext::new(accel, &lights, &trees);
+    ctx.roots = roots;
+    let ctx = ctx;
+
+    let cut_params = CutParams {
+        error: r.error,
+        max_cut: r.max_cut,
+    };
+    let sampling = PixelSampling {
+        width: r.width,
+        height: r.height,
+        spp: r.spp,
+        seed: r.seed,
+        specular_depth: r.specular_depth,
+        glossy_follow: r.glossy_follow,
+    };
+    let grid = reader.grid();
+    let tiles = grid.count();
+    let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
+    progress("pixels", 0, tiles);
+    let t_pixels = Instant::now();
+    type TileOut = (Vec<PixelOut>, Counters);
+    let out: Vec<Result<TileOut>> = (0..tiles as usize)
+        .into_par_iter()
+        .map_init(Scratch::default, |s, i| {
+            let records = reader.read_tile(i)?;
+            let (x0, y0, x1, y1) = grid.rect(i);
+            let mut px = Vec::with_capacity(records.len());
+            let mut c = Counters::default();
+            let mut recs = records.into_iter();
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let Some(rec) = recs.next() else {
+                        return Err(corrupt(format!("tile {i} has too few records")));
+                    };
+                    let mut clock = Instant::now();
+                    let pixel = y as u64 * r.width as u64 + x as u64;
+                    points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
+                    s.tree.build(&s.points);
+                    let emitted: Vec3 = s.points.iter().map(|p| p.emitted * p.strength).sum();
+                    let gather = s.tree.points.len() as u32;
+                    c.t_gather += lap(&mut clock);
+                    let mut rng = Rng::new(r.seed, STREAM_PMDLC, pixel);
+                    // The resolved static value, or None to cut from scratch.
+                    let base = match rec {
+                        PixelRecord::Recompute => {
+                            c.socket += 1;
+                            None
+                        }
+                        PixelRecord::Resolved(b) => {
+                            c.resolved += 1;
+                            Some(Vec3::from_array(b))
+                        }
+                        PixelRecord::Cut { base, nodes } => {
+                            c.cut += 1;
+                            let gt = &s.tree;
+                            let mut resolved = Vec3::from_array(base);
+                            let mut pre = resolved;
+                            let mut pairs = Vec::with_capacity(nodes.len());
+                            for n in &nodes {
+                                let kind = match n.light >> 30 {
+                                    0 => LightKind::Omni,
+                                    1 => LightKind::Oriented,
+                                    _ => LightKind::Directional,
+                                };
+                                debug_assert_eq!(kind_bits(kind), n.light >> 30);
+                                let node = n.light & ((1 << 30) - 1);
+                                let (g, rep) = (n.gather() as usize, n.representative() as usize);
+                                if node as usize >= static_len[kind as usize]
+                                    || g >= gt.nodes.len()
+                                    || rep >= gt.points.len()
+                                {
+                                    return Err(corrupt(format!(
+                                        "pixel ({x}, {y}): a cached node names a light or gather node that does not exist; re-run precompute"
+                                    )));
+                                }
+                                let ln = ctx.light_tree(kind).node(NodeId(node));
+                                let (mg, seg) = ctx.eval_pair(kind, &gt.points[rep], ln.representative.0);
+                                let value = mg * ln.intensity * gt.nodes[g].strength;
+                                pre += value;
+                                pairs.push((value, seg));
+                            }
+                            c.t_recon += lap(&mut clock);
+                            for (value, seg) in &pairs {
+                                c.unknown += 1;
+                                if ctx.occluded(seg) {
+                                    c.blocked += 1;
+                                } else {
+                                    resolved += *value;
+                                }
+                            }
+                            c.t_vis += lap(&mut clock);
+                            if luminance(resolved) < keep * luminance(pre) {
+                                c.recut += 1;
+                                None
+                            } else {
+                                Some(resolved)
+                            }
+                        }
+                    };
+                    let mut clock = Instant::now();
+                    let res = match base {
+                        Some(b) => {
+                            let res = refine_from(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, b, &dyn_roots);
+                            c.t_dyn += lap(&mut clock);
+                            res
+                        }
+                        None => {
+                            let res = refine_from(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, Vec3::ZERO, &ctx.roots);
+                            c.t_socket += lap(&mut clock);
+                            res
+                        }
+                    };
+                    px.push(PixelOut {
+                        radiance: res.radiance.max(Vec3::ZERO) + emitted,
+                        cut: res.cut_size,
+                        rays: res.shadow_rays,
+                        gather,
+                        capped: (res.cut_size >= cut_params.max_cut) as u32,
+                    });
+                }
+            }
+            progress("pixels", 1, tiles);
+            Ok((px, c))
+        })
+        .collect();
+    let pixels_wall = t_pixels.elapsed().as_secs_f64();
+
+    let (w, h) = (r.width, r.height);
+    let mut image = vec![Vec3::ZERO; (w * h) as usize];
+    let mut cut_size = vec![0.0f32; (w * h) as usize];
+    let mut rs = RenderStats {
+        camera_rays: w as u64 * h as u64 * r.spp as u64,
+        ..Default::default()
+    };
+    let mut c = Counters::default();
+    let mut cut_sum = 0u64;
+    for (i, o) in out.into_iter().enumerate() {
+        let (px, tc) = o?;
+        c.add(&tc);
+        let (x0, y0, x1, _) = grid.rect(i);
+        let tw = (x1 - x0) as usize;
+        for (k, p) in px.iter().enumerate() {
+            let (x, y) = (x0 as usize + k % tw, y0 as usize + k / tw);
+            let idx = y * w as usize + x;
+            image[idx] = p.radiance;
+            cut_size[idx] = p.cut as f32;
+            cut_sum += p.cut as u64;
+            rs.cut_max = rs.cut_max.max(p.cut as u64);
+            rs.shadow_rays += p.rays as u64;
+            rs.gather_points += p.gather as u64;
+            rs.cut_capped += p.capped as u64;
+        }
+    }
+    rs.shadow_rays += c.unknown;
+    rs.cut_mean = cut_sum as f64 / (w as f64 * h as f64);
+    let thread_ns = (c.t_gather + c.t_recon + c.t_vis + c.t_dyn + c.t_socket).max(1) as f64;
+    let share = |ns: u64| pixels_wall * ns as f64 / thread_ns;
+    stats.gather_points = share(c.t_gather);
+    stats.cut_reconstruction = share(c.t_recon);
+    stats.visibility_resolution = share(c.t_vis);
+    stats.dynamic_refinement = share(c.t_dyn);
+    stats.socket_pixels = share(c.t_socket);
+    stats.pixels_seconds = pixels_wall;
+    stats.socket_pixel_count = c.socket;
+    stats.recut_pixel_count = c.recut;
+    stats.resolved_pixel_count = c.resolved;
+    stats.cut_pixel_count = c.cut;
+    stats.unknown_pairs = c.unknown;
+    stats.unknown_blocked = c.blocked;
+    drop(ctx);
+    Ok(PmdlcOutput {
+        output: RenderOutput {
+            image: Image {
+                width: w,
+                height: h,
+                pixels: image,
+            },
+            cut_size,
+            stats: rs,
+        },
+        stats,
+        lights,
+    })
+}
