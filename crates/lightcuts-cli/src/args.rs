@@ -98,7 +98,8 @@ impl MethodArg {
 /// Flags of `lightcuts render`.
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// Scene file (TOML). Without it the built-in Cornell box (512x512) is rendered.
+    /// Scene file (TOML, pbrt-v4, glTF, OBJ, PLY) or a built-in scene: builtin:cornell-box (the
+    /// default, 512x512) or builtin:cornell-sockets (the box with sockets `short` and `tall`).
     #[arg(value_name = "SCENE")]
     pub scene: Option<PathBuf>,
 

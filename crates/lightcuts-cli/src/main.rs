@@ -184,6 +184,20 @@ fn seconds(t: Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
+/// The scene named on the command line: a file, or a built-in scene
+/// (`builtin:cornell-box`, the default, or `builtin:cornell-sockets`, the box
+/// with two sockets under the light for Precomputed MDLC).
+fn load_scene(arg: Option<&Path>) -> Result<lightcuts::scene::Scene> {
+    match arg.map(|p| (p, p.to_str())) {
+        None | Some((_, Some("builtin:cornell-box"))) => Ok(lightcuts::scene::cornell::cornell_box()),
+        Some((_, Some("builtin:cornell-sockets"))) => Ok(lightcuts::scene::cornell::cornell_box_with_sockets()),
+        Some((_, Some(s))) if s.starts_with("builtin:") => {
+            bail!("unknown built-in scene `{s}` (built-in: builtin:cornell-box, builtin:cornell-sockets)")
+        }
+        Some((path, _)) => lightcuts::scene::load::load(path).context("cannot load the scene"),
+    }
+}
+
 /// The cache file inside a `--cache` directory.
 fn cache_file(dir: &Path) -> PathBuf {
     dir.join("precomputed.lcpc")
@@ -242,10 +256,7 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         check_writable(path).context("--stats: cannot create a file there")?;
     }
     let t = Instant::now();
-    let mut scene = match &args.scene {
-        Some(path) => lightcuts::scene::load::load(path).context("cannot load the scene")?,
-        None => lightcuts::scene::cornell::cornell_box(),
-    };
+    let mut scene = load_scene(args.scene.as_deref())?;
     let load = seconds(t);
     if !args.quiet {
         for w in &scene.warnings {
@@ -333,10 +344,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
 
     // Load the scene, then settle the settings (the scene's [render] table is a default).
     let t = Instant::now();
-    let mut scene = match &args.scene {
-        Some(path) => lightcuts::scene::load::load(path).context("cannot load the scene")?,
-        None => lightcuts::scene::cornell::cornell_box(),
-    };
+    let mut scene = load_scene(args.scene.as_deref())?;
     if !scene.sockets.is_empty() || !args.sockets.is_empty() {
         scene = scene.with_variants(&args.sockets).context("--socket")?;
     }
