@@ -198,6 +198,12 @@ pub struct RenderArgs {
     #[arg(long = "socket", value_name = "NAME=VARIANT", value_parser = parse_socket)]
     pub sockets: Vec<(String, String)>,
 
+    /// Set the diffuse reflectance of the materials named NAME to R,G,B (linear, 0 to 1;
+    /// repeatable), after loading; with --cache, a static material edit is re-shaded from the
+    /// cache without re-precomputing (see the README) [default: none]
+    #[arg(long = "kd", value_name = "NAME=R,G,B", value_parser = parse_kd)]
+    pub kd: Vec<(String, [f32; 3])>,
+
     /// Precomputed MDLC cache directory: `precompute` writes it, `render` renders the
     /// scene's socket filling from it (method pmdlc) [default: none]
     #[arg(long, value_name = "DIR")]
@@ -207,6 +213,26 @@ pub struct RenderArgs {
     /// the pixel is cut again from scratch, 0 to 1 [default: 0.1]
     #[arg(long = "recut-drop", value_name = "FRACTION", value_parser = parse_unit)]
     pub recut_drop: Option<f32>,
+}
+
+/// `NAME=R,G,B` (or `NAME=V`) of `--kd`.
+fn parse_kd(s: &str) -> Result<(String, [f32; 3]), String> {
+    let Some((n, v)) = s.rsplit_once('=') else {
+        return Err(format!("`{s}` is not NAME=R,G,B"));
+    };
+    let vals: Vec<f32> = v.split(',').map(parse_f32).collect::<Result<_, _>>()?;
+    let rgb = match vals[..] {
+        [g] => [g; 3],
+        [r, g, b] => [r, g, b],
+        _ => return Err(format!("`{v}` is not R,G,B or one value")),
+    };
+    if rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        return Err(format!("`{v}`: reflectances must be between 0 and 1"));
+    }
+    if n.trim().is_empty() {
+        return Err(format!("`{s}` has no material name"));
+    }
+    Ok((n.trim().to_string(), rgb))
 }
 
 fn parse_unit(s: &str) -> Result<f32, String> {

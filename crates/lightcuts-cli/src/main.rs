@@ -257,6 +257,11 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     }
     let t = Instant::now();
     let mut scene = load_scene(args.scene.as_deref())?;
+    for (name, kd) in &args.kd {
+        scene
+            .set_diffuse(name, lightcuts::math::Vec3::from_array(*kd))
+            .context("--kd")?;
+    }
     let load = seconds(t);
     if !args.quiet {
         for w in &scene.warnings {
@@ -345,6 +350,11 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     // Load the scene, then settle the settings (the scene's [render] table is a default).
     let t = Instant::now();
     let mut scene = load_scene(args.scene.as_deref())?;
+    for (name, kd) in &args.kd {
+        scene
+            .set_diffuse(name, lightcuts::math::Vec3::from_array(*kd))
+            .context("--kd")?;
+    }
     if !scene.sockets.is_empty() || !args.sockets.is_empty() {
         scene = scene.with_variants(&args.sockets).context("--socket")?;
     }
@@ -462,6 +472,14 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     written.keep();
 
     if let (Some(p), false) = (&pmdlc, args.quiet) {
+        if p.materials_edited > 0 {
+            eprintln!(
+                "lightcuts: warning: {} static material(s) changed since the precomputation: {} cached pixels \
+                 re-shaded, {} cut again; light reflected off the edited materials onto other surfaces is still \
+                 the precomputed one until `lightcuts precompute` runs again",
+                p.materials_edited, p.reshaded_pixel_count, p.material_recut_pixel_count
+            );
+        }
         eprintln!(
             "lightcuts: pmdlc stages: load {:.2} s, dynamic lights {:.2} s ({} lights, {} VPLs), trees {:.2} s, \
              gather points {:.2} s, cut reconstruction {:.2} s, visibility resolution {:.2} s ({} unknown pairs, \

@@ -319,7 +319,7 @@ fn a_cache_for_other_settings_is_refused() {
 }
 
 #[test]
-fn a_cache_for_another_camera_scene_or_material_is_refused() {
+fn a_cache_for_another_camera_or_scene_is_refused_a_material_edit_is_not() {
     let d = room_with_cache();
     let render_scene = |name: &str, toml: String| {
         d.write(name, toml);
@@ -338,13 +338,19 @@ fn a_cache_for_another_camera_scene_or_material_is_refused() {
             },
             "another scene",
         ),
-        ("material.toml", Room { kd: 0.4, ..ROOM }, "another material set"),
     ];
     for (name, room, needle) in cases {
         let args = render_scene(name, scene_toml(&room));
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         assert_fails(&d, &args, &[needle, "re-run precompute"]);
     }
+    // A static material edit is not refused: it is re-shaded from the cache.
+    let args = render_scene("material.toml", scene_toml(&Room { kd: 0.4, ..ROOM }));
+    let mut args: Vec<&str> = args.iter().map(String::as_str).collect();
+    args.extend(["--stats", "m.json"]);
+    d.run_ok(&args, &[]);
+    let stats = std::fs::read_to_string(d.path("m.json")).unwrap();
+    assert!(stats.contains("\"materials_edited\": 1"), "{stats}");
     // The scene it was made for renders.
     d.run_ok(
         &[

@@ -144,3 +144,67 @@ fn precompute_then_render_is_the_same_at_one_and_two_threads() {
     assert!(images[0].0 == images[1].0, "the caches differ between 1 and 2 threads");
     assert!(images[0].1 == images[1].1, "the images differ between 1 and 2 threads");
 }
+
+/// A static material edit (the red wall's reflectance scaled by 0.8) renders
+/// from the cache made before it: the pixels that see the wall are re-shaded,
+/// and the image matches a render from a cache made after the edit (whose
+/// particle paths differ after they reach the wall, so pixels differ by VPL
+/// noise too) except for the light the wall reflects onto the room (still
+/// the old red's). A
+/// change of hue cuts those pixels again; a changed emitter is refused.
+#[test]
+fn a_static_material_edit_is_reshaded_from_the_old_cache() {
+    let base = cornell_box_with_sockets();
+    let dir = tempfile::tempdir().unwrap();
+    let (old_cache, new_cache) = (dir.path().join("old.lcpc"), dir.path().join("new.lcpc"));
+    let p = params(48, 4, 0.01, 8000, 10_000);
+    precomputed::precompute(&base, &p, &old_cache, &|_, _, _| {}).unwrap();
+    let red = base.materials.iter().find(|m| m.name == "red").unwrap().diffuse;
+    let mut edited = base.clone();
+    edited.set_diffuse("red", red * 0.8).unwrap();
+    precomputed::precompute(&edited, &p, &new_cache, &|_, _, _| {}).unwrap();
+    let scene = filled(&edited, VARIANTS[1].1);
+    let accel = Accel::build(&scene).unwrap();
+    let from_old = precomputed::render(&scene, &accel, &old_cache, &p, &|_, _, _| {}).unwrap();
+    let from_new = precomputed::render(&scene, &accel, &new_cache, &p, &|_, _, _| {}).unwrap();
+    let (mean, p99) = relative_error(&from_old.output, &from_new.output);
+    let s = &from_old.stats;
+    println!(
+        "material edit (red x0.8): re-shaded {} pixels, cut again {}; vs a fresh precompute: mean {:.3}%, p99 {:.3}%",
+        s.reshaded_pixel_count,
+        s.material_recut_pixel_count,
+        mean * 100.0,
+        p99 * 100.0
+    );
+    assert_eq!(s.materials_edited, 1);
+    assert!(s.reshaded_pixel_count > 100, "{s:?}");
+    assert_eq!(from_new.stats.materials_edited, 0);
+    let total = |o: &RenderOutput| o.image.pixels.iter().map(|&x| luminance(x) as f64).sum::<f64>();
+    let ratio = total(&from_old.output) / total(&from_new.output);
+    println!("material edit: image luminance ratio (old cache / new cache) {ratio:.4}");
+    // The fresh cache traces other particle paths off the edited wall, so
+    // pixels differ by VPL noise as well as by the stale indirect light.
+    assert!((ratio - 1.0).abs() <= 0.01, "ratio {ratio}");
+    assert!(mean <= 0.03 && p99 <= 0.12, "mean {mean}, p99 {p99}");
+
+    // Another hue: the wall's pixels are cut again.
+    let mut hue = base.clone();
+    hue.set_diffuse("red", lightcuts::math::Vec3::new(0.05, 0.065, 0.63))
+        .unwrap();
+    let scene = filled(&hue, VARIANTS[1].1);
+    let accel = Accel::build(&scene).unwrap();
+    let out = precomputed::render(&scene, &accel, &old_cache, &p, &|_, _, _| {}).unwrap();
+    assert!(
+        out.stats.material_recut_pixel_count > 100 && out.stats.reshaded_pixel_count == 0,
+        "{:?}",
+        out.stats
+    );
+
+    // A changed emitter changes the lights: refused.
+    let mut lamp = base.clone();
+    lamp.materials.iter_mut().find(|m| m.name == "light").unwrap().emission *= 2.0;
+    let scene = filled(&lamp, &[]);
+    let accel = Accel::build(&scene).unwrap();
+    let e = precomputed::render(&scene, &accel, &old_cache, &p, &|_, _, _| {}).unwrap_err();
+    assert!(e.to_string().contains("emission of static material `light`"), "{e}");
+}

@@ -603,6 +603,13 @@ impl CacheReader {
     /// the inputs in `expected`; otherwise an [`Error::Cache`] saying which
     /// part differs, or that the file is truncated or corrupt.
     pub fn open(path: &Path, expected: &CacheKey) -> Result<Self> {
+        Self::open_allowing(path, expected, &[]).map(|(r, _)| r)
+    }
+
+    /// [`CacheReader::open`], except that the parts named in `allowed` may
+    /// differ; returns the names of those that do (Precomputed MDLC re-shades
+    /// a cache whose static materials changed).
+    pub fn open_allowing(path: &Path, expected: &CacheKey, allowed: &[&str]) -> Result<(Self, Vec<String>)> {
         let fail = |msg: String| Error::Cache { path: path.into(), msg };
         let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
         let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
@@ -685,7 +692,7 @@ impl CacheReader {
         if stored.fingerprint() != fingerprint {
             return Err(fail("corrupt cache: fingerprint does not match its parts".into()));
         }
-        compare_keys(&stored, expected).map_err(fail)?;
+        let differing = compare_keys(&stored, expected, allowed).map_err(fail)?;
         let grid = TileGrid {
             width,
             height,
@@ -725,14 +732,17 @@ impl CacheReader {
         if c.pos != body {
             return Err(corrupt());
         }
-        Ok(CacheReader {
-            path: path.into(),
-            file: Mutex::new(file),
-            grid,
-            file_len,
-            tiles,
-            blobs,
-        })
+        Ok((
+            CacheReader {
+                path: path.into(),
+                file: Mutex::new(file),
+                grid,
+                file_len,
+                tiles,
+                blobs,
+            },
+            differing,
+        ))
     }
 
     /// The tile layout.
@@ -826,11 +836,15 @@ impl CacheReader {
 }
 
 /// Compare the parts stored in a cache with those expected, naming the first
-/// that differs.
-fn compare_keys(stored: &CacheKey, expected: &CacheKey) -> std::result::Result<(), String> {
+/// that differs; parts named in `allowed` may differ and are returned.
+fn compare_keys(stored: &CacheKey, expected: &CacheKey, allowed: &[&str]) -> std::result::Result<Vec<String>, String> {
+    let mut differing = Vec::new();
     for want in &expected.parts {
         match stored.parts.iter().find(|p| p.name == want.name) {
             None => return Err(format!("the cache records no `{}`; re-run precompute", want.name)),
+            Some(have) if have.hash != want.hash && allowed.contains(&want.name.as_str()) => {
+                differing.push(want.name.clone());
+            }
             Some(have) if have.hash != want.hash => {
                 return Err(format!(
                     "the cache was made for another {} ({} vs {} now); re-run precompute",
@@ -850,7 +864,7 @@ fn compare_keys(stored: &CacheKey, expected: &CacheKey) -> std::result::Result<(
             extra.name, extra.display
         ));
     }
-    Ok(())
+    Ok(differing)
 }
 
 #[cfg(test)]

@@ -146,9 +146,10 @@ pub fn cache_key(scene: &Scene, params: &PrecomputeParams) -> CacheKey {
             .str("socket", &s.name)
             .f32s("box", &[s.bounds.min.to_array(), s.bounds.max.to_array()].concat());
     }
-    let mut materials = FingerprintBuilder::new().str("materials", &format!("{:?}", &scene.materials[..n_mat]));
+    let materials = FingerprintBuilder::new().str("materials", &format!("{:?}", &scene.materials[..n_mat]));
+    let mut textures = FingerprintBuilder::new();
     for t in &scene.textures[..n_tex] {
-        materials = materials
+        textures = textures
             .u32s("size", &[t.width, t.height])
             .f32s("texels", &flat(&t.texels));
     }
@@ -159,7 +160,8 @@ pub fn cache_key(scene: &Scene, params: &PrecomputeParams) -> CacheKey {
     let r = &params.render;
     CacheKey::new()
         .hashed("scene", geometry.finish())
-        .hashed("material set", materials.finish())
+        .hashed(MATERIAL_PART, materials.finish())
+        .hashed("texture set", textures.finish())
         .hashed("light set", lights)
         .part(
             "camera",
@@ -189,6 +191,30 @@ struct StaticBlob {
 }
 
 const STATIC_BLOB: &str = "static-lights";
+const MATERIALS_BLOB: &str = "static-materials";
+/// The key part of the static materials: the one part a render may find
+/// changed (a material edit, re-shaded; see [`render()`]).
+const MATERIAL_PART: &str = "material set";
+
+/// The static part's materials (the first materials, before any socket's).
+fn static_materials(scene: &Scene) -> &[crate::scene::Material] {
+    let n = scene
+        .sockets
+        .iter()
+        .filter_map(|s| s.fill.as_ref().map(|f| f.materials_start))
+        .min()
+        .unwrap_or(scene.materials.len());
+    &scene.materials[..n]
+}
+
+fn encode_materials(scene: &Scene) -> Result<Vec<u8>> {
+    serde_json::to_vec(static_materials(scene))
+        .map_err(|e| Error::InvalidParam(format!("cache: cannot encode the static materials: {e}")))
+}
+
+fn decode_materials(bytes: &[u8]) -> std::result::Result<Vec<crate::scene::Material>, String> {
+    serde_json::from_slice(bytes).map_err(|e| format!("corrupt static-materials section: {e}"))
+}
 
 fn encode_static(st: &lights::StaticLights) -> Result<Vec<u8>> {
     serde_json::to_vec(&StaticBlob {

@@ -6,7 +6,7 @@
 use super::cache::{CacheWriter, CutNode, PixelRecord, Visibility};
 use super::lights::StaticLights;
 use super::particles::socket_boxes;
-use super::{cache_key, encode_static, PrecomputeParams, Progress, STATIC_BLOB};
+use super::{cache_key, encode_materials, encode_static, PrecomputeParams, Progress, MATERIALS_BLOB, STATIC_BLOB};
 use crate::accel::Accel;
 use crate::cut::refine::{refine, CutContext, CutScratch, PairVisibility};
 use crate::cut::CutParams;
@@ -202,6 +202,7 @@ pub fn precompute(
     progress("write cache", 0, 1);
     let t = Instant::now();
     writer.add_blob(STATIC_BLOB, encode_static(&st)?)?;
+    writer.add_blob(MATERIALS_BLOB, encode_materials(&scene)?)?;
     stats.cache_bytes = writer.write(path)?;
     stats.write_seconds = t.elapsed().as_secs_f64();
     progress("write cache", 1, 1);

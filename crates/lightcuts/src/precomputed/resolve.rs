@@ -8,7 +8,10 @@
 use super::cache::{CacheReader, PixelRecord};
 use super::lights::StaticLights;
 use super::precompute::kind_bits;
-use super::{cache_key, decode_static, PrecomputeParams, Progress, STATIC_BLOB, STREAM_PMDLC};
+use super::{
+    cache_key, decode_materials, decode_static, static_materials, PrecomputeParams, Progress, MATERIALS_BLOB,
+    MATERIAL_PART, STATIC_BLOB, STREAM_PMDLC,
+};
 use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
 use crate::cut::CutParams;
@@ -69,6 +72,52 @@ pub struct PmdlcStats {
     pub dynamic_vpls: usize,
     /// Size of the cache file, bytes.
     pub cache_bytes: u64,
+    /// Static materials changed since the precomputation (a material edit).
+    pub materials_edited: usize,
+    /// Cached pixels re-shaded for a material edit (their value scaled).
+    pub reshaded_pixel_count: u64,
+    /// Cached pixels a material edit made cut from scratch.
+    pub material_recut_pixel_count: u64,
+}
+
+/// The per-channel factor by which a material edit scales the reflected light
+/// of a pixel whose gather points were `old` before the edit and are `new`
+/// after it, if it is one: the same camera paths (positions and normals),
+/// every point's BSDF purely diffuse before and after (or unchanged), and
+/// one factor `kd_new / kd_old` for all of them. Then every pair's estimate
+/// and bound scale by it, so the cached cut and its base colour can be
+/// reused. `None`: the pixel must be cut again.
+fn reshade_factor(old: &[GatherPoint], new: &[GatherPoint]) -> Option<Vec3> {
+    if old.len() != new.len() {
+        return None;
+    }
+    let mut factor: Option<Vec3> = None;
+    for (o, n) in old.iter().zip(new) {
+        if o.position != n.position || o.ns != n.ns || o.reflects() != n.reflects() {
+            return None;
+        }
+        if !o.reflects() {
+            continue;
+        }
+        let r = if o.bsdf == n.bsdf {
+            Vec3::ONE
+        } else if o.bsdf.ks == Vec3::ZERO
+            && n.bsdf.ks == Vec3::ZERO
+            && o.bsdf.kt == Vec3::ZERO
+            && n.bsdf.kt == Vec3::ZERO
+            && o.bsdf.kd.min_element() > 0.0
+        {
+            n.bsdf.kd / o.bsdf.kd
+        } else {
+            return None;
+        };
+        match factor {
+            None => factor = Some(r),
+            Some(f) if (f - r).abs().max_element() <= 1e-5 * f.max_element().max(1e-20) => {}
+            Some(_) => return None,
+        }
+    }
+    Some(factor.unwrap_or(Vec3::ONE))
 }
 
 /// The filled scene's lights as Precomputed MDLC shades them — the static
@@ -87,6 +136,7 @@ pub fn filled_lights(scene: &Scene, accel: &Accel, params: &PrecomputeParams) ->
 #[derive(Default)]
 struct Scratch {
     points: Vec<GatherPoint>,
+    old_points: Vec<GatherPoint>,
     tree: GatherTree,
     cut: CutScratch,
 }
@@ -114,6 +164,8 @@ struct Counters {
     cut: u64,
     unknown: u64,
     blocked: u64,
+    reshaded: u64,
+    material_recut: u64,
 }
 
 impl Counters {
@@ -129,6 +181,8 @@ impl Counters {
         self.cut += o.cut;
         self.unknown += o.unknown;
         self.blocked += o.blocked;
+        self.reshaded += o.reshaded;
+        self.material_recut += o.material_recut;
     }
 }
 
@@ -166,8 +220,40 @@ pub fn render(
     let mut stats = PmdlcStats::default();
     let t = Instant::now();
     let key = cache_key(scene, params);
-    let reader = CacheReader::open(path, &key)?;
+    let (reader, differing) = CacheReader::open_allowing(path, &key, &[MATERIAL_PART])?;
     let corrupt = |msg: String| Error::Cache { path: path.into(), msg };
+    // A material edit: the scene as it was precomputed, to compare gather points with.
+    let before_edit: Option<Scene> = if differing.is_empty() {
+        None
+    } else {
+        let old = reader
+            .blob(MATERIALS_BLOB)?
+            .ok_or_else(|| corrupt("the cache has no static-materials section; re-run precompute".into()))?;
+        let old = decode_materials(&old).map_err(corrupt)?;
+        let new = static_materials(scene);
+        if old.len() != new.len() {
+            return Err(corrupt(format!(
+                "the cache was made for another material set ({} static materials vs {} now); re-run precompute",
+                old.len(),
+                new.len()
+            )));
+        }
+        if let Some((o, _)) = old
+            .iter()
+            .zip(new)
+            .find(|(o, n)| o.emission != n.emission || o.two_sided != n.two_sided)
+        {
+            return Err(corrupt(format!(
+                "the cache was made for another material set (the emission of static material `{}` changed, \
+                 which changes the lights); re-run precompute",
+                o.name
+            )));
+        }
+        stats.materials_edited = old.iter().zip(new).filter(|(o, n)| o != n).count();
+        let mut s = scene.clone();
+        s.materials[..old.len()].clone_from_slice(&old);
+        Some(s)
+    };
     let blob = reader
         .blob(STATIC_BLOB)?
         .ok_or_else(|| corrupt("the cache has no static-lights section; re-run precompute".into()))?;
@@ -242,20 +328,34 @@ pub fn render(
                     let gather = s.tree.points.len() as u32;
                     c.t_gather += lap(&mut clock);
                     let mut rng = Rng::new(r.seed, STREAM_PMDLC, pixel);
+                    // A material edit: the factor the cached value scales by, or None to cut again.
+                    let mut factor = Some(Vec3::ONE);
+                    if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
+                        points_for_pixel(old, accel, (x, y), &sampling, &mut s.old_points);
+                        factor = reshade_factor(&s.old_points, &s.points)
+                            .filter(|f| f.max_element() == 0.0 || f.max_element() <= f.min_element() / keep);
+                        match factor {
+                            None => c.material_recut += 1,
+                            Some(f) if f != Vec3::ONE => c.reshaded += 1,
+                            Some(_) => {}
+                        }
+                        c.t_gather += lap(&mut clock);
+                    }
                     // The resolved static value, or None to cut from scratch.
-                    let base = match rec {
-                        PixelRecord::Recompute => {
+                    let base = match (factor, rec) {
+                        (None, _) => None,
+                        (Some(_), PixelRecord::Recompute) => {
                             c.socket += 1;
                             None
                         }
-                        PixelRecord::Resolved(b) => {
+                        (Some(f), PixelRecord::Resolved(b)) => {
                             c.resolved += 1;
-                            Some(Vec3::from_array(b))
+                            Some(Vec3::from_array(b) * f)
                         }
-                        PixelRecord::Cut { base, nodes } => {
+                        (Some(f), PixelRecord::Cut { base, nodes }) => {
                             c.cut += 1;
                             let gt = &s.tree;
-                            let mut resolved = Vec3::from_array(base);
+                            let mut resolved = Vec3::from_array(base) * f;
                             let mut pre = resolved;
                             let mut pairs = Vec::with_capacity(nodes.len());
                             for n in &nodes {
@@ -369,6 +469,8 @@ pub fn render(
     stats.cut_pixel_count = c.cut;
     stats.unknown_pairs = c.unknown;
     stats.unknown_blocked = c.blocked;
+    stats.reshaded_pixel_count = c.reshaded;
+    stats.material_recut_pixel_count = c.material_recut;
     drop(ctx);
     Ok(PmdlcOutput {
         output: RenderOutput {
