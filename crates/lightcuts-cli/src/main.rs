@@ -315,7 +315,7 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     if !args.quiet {
         eprintln!(
             "lightcuts: precomputed {}x{}, {} spp, {} sockets: {} static lights ({} VPLs, {} particles saved); \
-             pixels {} colour-only, {} with {} unknown pairs, {} left to render time; mean static cut {:.1}; \
+             pixels {} colour-only, {} with {} unknown pairs, {} conditional (camera paths cross a socket box); mean static cut {:.1}; \
              particles {:.2} s, tree {:.2} s, cuts {:.2} s, write {:.2} s, total {:.2} s; cache {:.1} MiB, \
              peak memory {} -> {}",
             config.width,
@@ -483,8 +483,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         eprintln!(
             "lightcuts: pmdlc stages: load {:.2} s, dynamic lights {:.2} s ({} lights, {} VPLs), trees {:.2} s, \
              gather points {:.2} s, cut reconstruction {:.2} s, visibility resolution {:.2} s ({} unknown pairs, \
-             {} blocked), dynamic refinement {:.2} s, socket pixels {:.2} s ({} socket + {} recut pixels); \
-             cache {:.1} MiB",
+             {} blocked), dynamic refinement {:.2} s, socket pixels {:.2} s ({} socket + {} recut pixels; {} conditional \
+             cuts kept); cache {:.1} MiB",
             p.load_seconds,
             p.dynamic_lights_seconds,
             p.dynamic_lights,
@@ -499,6 +499,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             p.socket_pixels,
             p.socket_pixel_count,
             p.recut_pixel_count,
+            p.conditional_kept_count,
             p.cache_bytes as f64 / 1048576.0,
         );
     }

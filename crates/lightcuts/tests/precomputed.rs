@@ -95,6 +95,13 @@ fn pmdlc_matches_mdlc_on_the_cornell_box_with_sockets() {
             out.stats
         );
         assert!(mean <= 0.01 && p99 <= 0.05, "{name}: mean {mean}, p99 {p99}");
+        if choice.is_empty() {
+            // Nothing in the sockets: every conditional cut holds.
+            assert_eq!(out.stats.socket_pixel_count, 0, "{:?}", out.stats);
+            assert_eq!(out.stats.conditional_kept_count, pre.socket_pixels);
+        } else {
+            assert!(out.stats.socket_pixel_count > 0, "{:?}", out.stats);
+        }
     }
 }
 

@@ -28,6 +28,7 @@
 //! | [`PixelRecord::Recompute`] | 4 | u32 `0xFFFF_FFFE` |
 //! | [`PixelRecord::Resolved`] | 16 | u32 `0xFFFF_FFFF`, rgb f32×3 |
 //! | [`PixelRecord::Cut`] with n nodes | 16 + 8n | u32 n, base rgb f32×3, n × [`CutNode`] (u32 light, u32 packed) |
+//! | [`PixelRecord::Conditional`] | 12 + inner | u32 `0xFFFF_FFFD`, u64 hash of the gather points, then a `Resolved` or `Cut` record |
 //!
 //! A [`CutNode`] is 8 bytes: the light-tree node index (32 bits), then one u32
 //! holding the gather-tree node index in bits 0–14, the representative index in
@@ -52,7 +53,7 @@ use crate::error::{Error, Result};
 /// The first 8 bytes of every cache file.
 pub const MAGIC: [u8; 8] = *b"LCPMDLC\0";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Largest gather-tree node index a [`CutNode`] can hold (15 bits).
 pub const MAX_GATHER_NODE: u32 = (1 << 15) - 1;
 /// Largest representative index a [`CutNode`] can hold (15 bits).
@@ -62,8 +63,9 @@ const PREFIX_LEN: usize = 88;
 const TILE_ENTRY_LEN: usize = 20;
 const TAG_RESOLVED: u32 = 0xFFFF_FFFF;
 const TAG_RECOMPUTE: u32 = 0xFFFF_FFFE;
+const TAG_CONDITIONAL: u32 = 0xFFFF_FFFD;
 /// Largest node count of one cut (the next values are record tags).
-const MAX_CUT_NODES: usize = 0xFFFF_FFFD;
+const MAX_CUT_NODES: usize = 0xFFFF_FFFC;
 
 // ---------------------------------------------------------------------------
 // Fingerprints
@@ -291,6 +293,15 @@ pub enum PixelRecord {
     },
     /// Nothing cached (the pixel sees socket content): cut from scratch.
     Recompute,
+    /// A pixel whose camera paths cross a socket box: its cut (`record`, a
+    /// `Resolved` or `Cut` record) holds if the paths miss the content, i.e.
+    /// if the gather points of the filled scene hash to `points`.
+    Conditional {
+        /// Hash of the gather points of the static scene.
+        points: u64,
+        /// The cut, valid when the gather points are the same.
+        record: Box<PixelRecord>,
+    },
 }
 
 impl PixelRecord {
@@ -300,6 +311,7 @@ impl PixelRecord {
             PixelRecord::Recompute => 4,
             PixelRecord::Resolved(_) => 16,
             PixelRecord::Cut { nodes, .. } => 16 + 8 * nodes.len(),
+            PixelRecord::Conditional { record, .. } => 12 + record.encoded_len(),
         }
     }
     fn encode(&self, out: &mut Vec<u8>) -> Result<()> {
@@ -322,6 +334,16 @@ impl PixelRecord {
                 for n in nodes {
                     out.extend_from_slice(&n.to_bytes());
                 }
+            }
+            PixelRecord::Conditional { points, record } => {
+                if matches!(**record, PixelRecord::Recompute | PixelRecord::Conditional { .. }) {
+                    return Err(Error::InvalidParam(
+                        "a conditional record holds a Resolved or Cut record".into(),
+                    ));
+                }
+                out.extend_from_slice(&TAG_CONDITIONAL.to_le_bytes());
+                out.extend_from_slice(&points.to_le_bytes());
+                record.encode(out)?;
             }
         }
         Ok(())
@@ -803,8 +825,16 @@ impl CacheReader {
         let mut c = Cursor { data: &data, pos: 0 };
         let mut out = Vec::with_capacity(n);
         for _ in 0..n {
-            let tag = c.u32().ok_or_else(corrupt)?;
-            out.push(match tag {
+            let mut tag = c.u32().ok_or_else(corrupt)?;
+            let mut conditional = None;
+            if tag == TAG_CONDITIONAL {
+                conditional = Some(c.u64().ok_or_else(corrupt)?);
+                tag = c.u32().ok_or_else(corrupt)?;
+                if tag == TAG_RECOMPUTE || tag == TAG_CONDITIONAL {
+                    return Err(corrupt());
+                }
+            }
+            let record = match tag {
                 TAG_RECOMPUTE => PixelRecord::Recompute,
                 TAG_RESOLVED => PixelRecord::Resolved(c.f32x3().ok_or_else(corrupt)?),
                 count => {
@@ -818,6 +848,13 @@ impl CacheReader {
                         .ok_or_else(corrupt)?;
                     PixelRecord::Cut { base, nodes }
                 }
+            };
+            out.push(match conditional {
+                Some(points) => PixelRecord::Conditional {
+                    points,
+                    record: Box::new(record),
+                },
+                None => record,
             });
         }
         if c.pos != data.len() {
@@ -886,8 +923,12 @@ mod tests {
     fn random_records(rng: &mut rand_pcg::Pcg64, n: usize) -> Vec<PixelRecord> {
         let f = |rng: &mut rand_pcg::Pcg64| (rng.next_u32() as f32) / 1e6;
         (0..n)
-            .map(|_| match rng.next_u32() % 3 {
+            .map(|_| match rng.next_u32() % 4 {
                 0 => PixelRecord::Recompute,
+                3 => PixelRecord::Conditional {
+                    points: u64::from(rng.next_u32()) << 20,
+                    record: Box::new(PixelRecord::Resolved([f(rng), f(rng), f(rng)])),
+                },
                 1 => PixelRecord::Resolved([f(rng), f(rng), f(rng)]),
                 _ => {
                     let count = (rng.next_u32() % 20) as usize;
@@ -1036,7 +1077,10 @@ mod tests {
         bad[8..12].copy_from_slice(&0u32.to_le_bytes());
         std::fs::write(&path, &bad).unwrap();
         let msg = open_err(&path, &key(0.01, 1));
-        assert!(msg.contains("format version 0, this build reads 1"), "{msg}");
+        assert!(
+            msg.contains(&format!("format version 0, this build reads {FORMAT_VERSION}")),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -190,6 +190,27 @@ struct StaticBlob {
     paths: u64,
 }
 
+/// A hash (FNV-1a, 64 bits) of a pixel's gather points, every field by its
+/// bit pattern: a conditional record's cut holds when the filled scene's
+/// points hash alike (the camera paths missed the socket content).
+fn points_hash(points: &[crate::gather::GatherPoint]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |x: f32| {
+        for b in x.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for p in points {
+        for v in [p.position, p.ng, p.ns, p.wo, p.bsdf.kd, p.bsdf.ks, p.bsdf.kt, p.emitted] {
+            v.to_array().into_iter().for_each(&mut eat);
+        }
+        eat(p.bsdf.exponent);
+        eat(p.strength);
+    }
+    h
+}
+
 const STATIC_BLOB: &str = "static-lights";
 const MATERIALS_BLOB: &str = "static-materials";
 /// The key part of the static materials: the one part a render may find

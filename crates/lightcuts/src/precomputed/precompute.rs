@@ -6,7 +6,9 @@
 use super::cache::{CacheWriter, CutNode, PixelRecord, Visibility};
 use super::lights::StaticLights;
 use super::particles::socket_boxes;
-use super::{cache_key, encode_materials, encode_static, PrecomputeParams, Progress, MATERIALS_BLOB, STATIC_BLOB};
+use super::{
+    cache_key, encode_materials, encode_static, points_hash, PrecomputeParams, Progress, MATERIALS_BLOB, STATIC_BLOB,
+};
 use crate::accel::Accel;
 use crate::cut::refine::{refine, CutContext, CutScratch, PairVisibility};
 use crate::cut::CutParams;
@@ -49,7 +51,8 @@ pub struct PrecomputeStats {
     pub resolved_pixels: u64,
     /// Pixels stored as a colour and unknown nodes.
     pub cut_pixels: u64,
-    /// Pixels left to render time (a camera path meets a socket box).
+    /// Pixels a camera path of which meets a socket box: their cut is stored
+    /// conditionally, valid if the filled scene's gather points are the same.
     pub socket_pixels: u64,
     /// Unknown nodes stored.
     pub unknown_nodes: u64,
@@ -137,11 +140,9 @@ pub fn precompute(
                     for x in x0..x1 {
                         let crossed =
                             points_for_pixel_watching(&scene, &accel, (x, y), &sampling, points, &ctx.unknown_boxes);
-                        if crossed {
-                            c[2] += 1;
-                            records.push(PixelRecord::Recompute);
-                            continue;
-                        }
+                        // A pixel whose camera paths cross a socket box: its cut holds
+                        // only if they miss the content (a conditional record).
+                        let conditional = crossed.then(|| points_hash(points));
                         let pixel = y as u64 * r.width as u64 + x as u64;
                         let mut rng = Rng::new(r.seed, STREAM_GATHER_TREE, pixel);
                         gt.build(points);
@@ -165,14 +166,29 @@ pub fn precompute(
                             }
                         }
                         let base = base.max(Vec3::ZERO).to_array();
-                        if nodes.is_empty() {
-                            c[0] += 1;
-                            records.push(PixelRecord::Resolved(base));
+                        c[3] += nodes.len() as u64;
+                        let record = if nodes.is_empty() {
+                            PixelRecord::Resolved(base)
                         } else {
-                            c[1] += 1;
-                            c[3] += nodes.len() as u64;
-                            records.push(PixelRecord::Cut { base, nodes });
-                        }
+                            PixelRecord::Cut { base, nodes }
+                        };
+                        records.push(match conditional {
+                            Some(points) => {
+                                c[2] += 1;
+                                PixelRecord::Conditional {
+                                    points,
+                                    record: Box::new(record),
+                                }
+                            }
+                            None => {
+                                c[if matches!(record, PixelRecord::Resolved(_)) {
+                                    0
+                                } else {
+                                    1
+                                }] += 1;
+                                record
+                            }
+                        });
                     }
                 }
                 progress("static cuts", 1, tiles);

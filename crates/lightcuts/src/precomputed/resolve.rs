@@ -9,8 +9,8 @@ use super::cache::{CacheReader, PixelRecord};
 use super::lights::StaticLights;
 use super::precompute::kind_bits;
 use super::{
-    cache_key, decode_materials, decode_static, static_materials, PrecomputeParams, Progress, MATERIALS_BLOB,
-    MATERIAL_PART, STATIC_BLOB, STREAM_PMDLC,
+    cache_key, decode_materials, decode_static, points_hash, static_materials, PrecomputeParams, Progress,
+    MATERIALS_BLOB, MATERIAL_PART, STATIC_BLOB, STREAM_PMDLC,
 };
 use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
@@ -52,8 +52,10 @@ pub struct PmdlcStats {
     pub socket_pixels: f64,
     /// The per-pixel stages together (wall), seconds.
     pub pixels_seconds: f64,
-    /// Pixels whose camera paths meet a socket box (cut from scratch).
+    /// Pixels that see socket content (cut from scratch).
     pub socket_pixel_count: u64,
+    /// Pixels whose camera paths cross a socket box but miss its content: their conditional cut is used.
+    pub conditional_kept_count: u64,
     /// Cached pixels that content shadowed past `recut_drop` (cut from scratch).
     pub recut_pixel_count: u64,
     /// Pixels cached as a colour alone.
@@ -166,6 +168,7 @@ struct Counters {
     blocked: u64,
     reshaded: u64,
     material_recut: u64,
+    kept: u64,
 }
 
 impl Counters {
@@ -183,6 +186,7 @@ impl Counters {
         self.blocked += o.blocked;
         self.reshaded += o.reshaded;
         self.material_recut += o.material_recut;
+        self.kept += o.kept;
     }
 }
 
@@ -328,6 +332,18 @@ pub fn render(
                     let gather = s.tree.points.len() as u32;
                     c.t_gather += lap(&mut clock);
                     let mut rng = Rng::new(r.seed, STREAM_PMDLC, pixel);
+                    // A conditional record holds if the camera paths missed the content.
+                    let rec = match rec {
+                        PixelRecord::Conditional { points, record } => {
+                            if points_hash(&s.points) == points {
+                                c.kept += 1;
+                                *record
+                            } else {
+                                PixelRecord::Recompute
+                            }
+                        }
+                        r => r,
+                    };
                     // A material edit: the factor the cached value scales by, or None to cut again.
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
@@ -344,7 +360,7 @@ pub fn render(
                     // The resolved static value, or None to cut from scratch.
                     let base = match (factor, rec) {
                         (None, _) => None,
-                        (Some(_), PixelRecord::Recompute) => {
+                        (Some(_), PixelRecord::Recompute | PixelRecord::Conditional { .. }) => {
                             c.socket += 1;
                             None
                         }
@@ -470,6 +486,7 @@ pub fn render(
     stats.unknown_pairs = c.unknown;
     stats.unknown_blocked = c.blocked;
     stats.reshaded_pixel_count = c.reshaded;
+    stats.conditional_kept_count = c.kept;
     stats.material_recut_pixel_count = c.material_recut;
     drop(ctx);
     Ok(PmdlcOutput {
