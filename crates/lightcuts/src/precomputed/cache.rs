@@ -30,7 +30,9 @@
 //! | [`PixelRecord::Cut`] with n nodes | 16 + 8n | u32 n, base rgb f32×3, n × [`CutNode`] (u32 light, u32 packed) |
 //! | [`PixelRecord::Conditional`] | 12 + inner | u32 `0xFFFF_FFFD`, u64 hash of the gather points, then a `Resolved` or `Cut` record |
 //!
-//! A [`CutNode`] is 8 bytes: the light-tree node index (32 bits), then one u32
+//! A [`CutNode`] is 8 bytes: the light-tree node (32 bits; Precomputed MDLC
+//! stores the light kind in its top 2 bits, 0 omni, 1 oriented, 2 directional,
+//! and the node index in the low 30), then one u32
 //! holding the gather-tree node index in bits 0–14, the representative index in
 //! bits 15–29 and the [`Visibility`] in bits 30–31. Hence the limits
 //! [`MAX_GATHER_NODE`] and [`MAX_REPRESENTATIVE`] (32,767 each), checked when a

@@ -30,12 +30,15 @@
 //! without sockets [`trace_fixed`] is exactly [`crate::lights::particle::trace`]
 //! with its path count.
 //!
-//! Left for later: light emitted *inside* a socket (an emissive variant, a
-//! variant's lights) starts new paths of its own; it also changes the source
-//! distribution of a from-scratch trace of the filled scene, so for such a
-//! variant [`trace_fixed`] is not the reference. The same holds for a filled
-//! scene whose mesh bounds grow past the static scene's (directional and
-//! environment sources are sized by the mesh bounds).
+//! Light emitted *inside* a socket (an emissive variant, a variant's lights)
+//! starts paths of its own ([`trace_socket_emitters`], their own random
+//! streams and path count), so the static paths stay the same for every
+//! filling; a from-scratch `lights::particle::trace` of such a filled scene
+//! would split its paths over all emitters instead, so for such a variant
+//! [`trace_fixed`] is not the reference (`super::lights` builds the light set
+//! both renders use). Directional and environment sources are sized by
+//! `Scene::bounds`, which includes the socket boxes, so they do not change
+//! with the content either.
 //!
 //! [`Socket::tolerance`]: crate::scene::socket::Socket::tolerance
 
