@@ -71,6 +71,9 @@ pub enum MethodArg {
     Mdlc,
     /// Precomputed MDLC: render a filling of the sockets from `--cache` (implied by `--cache`).
     Pmdlc,
+    /// Hybrid MDLC: regional cuts (`--regions`) refined per pixel, regional visibility
+    /// traced coherently (`--visibility`).
+    Hybrid,
 }
 
 impl From<MethodArg> for Method {
@@ -78,7 +81,7 @@ impl From<MethodArg> for Method {
         match m {
             MethodArg::Brute => Method::Brute,
             MethodArg::Lightcuts => Method::Lightcuts,
-            MethodArg::Mdlc | MethodArg::Pmdlc => Method::Mdlc,
+            MethodArg::Mdlc | MethodArg::Pmdlc | MethodArg::Hybrid => Method::Mdlc,
         }
     }
 }
@@ -91,6 +94,7 @@ impl MethodArg {
             MethodArg::Lightcuts => "lightcuts",
             MethodArg::Mdlc => "mdlc",
             MethodArg::Pmdlc => "pmdlc",
+            MethodArg::Hybrid => "hybrid",
         }
     }
 }
@@ -204,6 +208,15 @@ pub struct RenderArgs {
     #[arg(long = "kd", value_name = "NAME=R,G,B", value_parser = parse_kd)]
     pub kd: Vec<(String, [f32; 3])>,
 
+    /// hybrid: regions across and down, NxM with 1 to 64 each [default: 8x8]
+    #[arg(long, value_name = "NxM", value_parser = parse_regions)]
+    pub regions: Option<(u32, u32)>,
+
+    /// hybrid: how the regional lights' shadow rays are traced: coherent (one Embree stream
+    /// per block of pixels, light by light) or incoherent (one ray at a time) [default: coherent]
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub visibility: Option<VisibilityArg>,
+
     /// Precomputed MDLC cache directory: `precompute` writes it, `render` renders the
     /// scene's socket filling from it (method pmdlc) [default: none]
     #[arg(long, value_name = "DIR")]
@@ -213,6 +226,27 @@ pub struct RenderArgs {
     /// the pixel is cut again from scratch, 0 to 1 [default: 0.1]
     #[arg(long = "recut-drop", value_name = "FRACTION", value_parser = parse_unit)]
     pub recut_drop: Option<f32>,
+}
+
+/// `--visibility` of the hybrid method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum VisibilityArg {
+    /// One Embree stream per block of pixels, ordered light by light.
+    Coherent,
+    /// One shadow ray at a time, pixel by pixel.
+    Incoherent,
+}
+
+/// `NxM` of `--regions`.
+fn parse_regions(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}` is not NxM (e.g. 8x8)"))?;
+    let (a, b) = (parse_u32(a)?, parse_u32(b)?);
+    if !(1..=64).contains(&a) || !(1..=64).contains(&b) {
+        return Err("regions must be 1 to 64 a side".into());
+    }
+    Ok((a, b))
 }
 
 /// `NAME=R,G,B` (or `NAME=V`) of `--kd`.

@@ -379,6 +379,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let accel = Accel::build_with(&scene, &accel_params).context("cannot build the ray-tracing structure")?;
     times.bvh = seconds(t);
 
+    let mut hybrid_stats = None;
     let (out, lights, pmdlc) = if let Some(dir) = &args.cache {
         // Precomputed MDLC: lights, trees and pixels come from the cache and the filling.
         let file = cache_file(dir);
@@ -411,9 +412,28 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             ProgressBar::with_draw_target(Some(config.height as u64), ProgressDrawTarget::stderr()).with_style(style)
         };
         let t = Instant::now();
-        let progress = |rows: u64| bar.inc(rows);
-        let out = lightcuts::render::render(&scene, &accel, &lights, &trees, &config.render_params(), &progress)
-            .context("rendering failed")?;
+        let out = if config.method == args::MethodArg::Hybrid {
+            let h = lightcuts::hybrid::HybridParams {
+                regions: args
+                    .regions
+                    .unwrap_or(lightcuts::hybrid::HybridParams::default().regions),
+                visibility: match args.visibility {
+                    Some(args::VisibilityArg::Incoherent) => lightcuts::hybrid::Visibility::Incoherent,
+                    _ => lightcuts::hybrid::Visibility::Coherent,
+                },
+            };
+            bar.set_length(config.width as u64 * config.height as u64);
+            let progress = |pixels: u64| bar.inc(pixels);
+            let (out, st) =
+                lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &config.render_params(), &h, &progress)
+                    .context("rendering failed")?;
+            hybrid_stats = Some(st);
+            out
+        } else {
+            let progress = |rows: u64| bar.inc(rows);
+            lightcuts::render::render(&scene, &accel, &lights, &trees, &config.render_params(), &progress)
+                .context("rendering failed")?
+        };
         times.render = seconds(t);
         bar.finish_and_clear();
         (out, lights, None)
@@ -464,6 +484,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             sockets: stats::socket_choice(&scene),
             render_stats: rs.clone(),
             pmdlc: pmdlc.clone(),
+            hybrid: hybrid_stats.clone(),
         };
         let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;
         json.push('\n');
@@ -471,6 +492,27 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     }
     written.keep();
 
+    if let (Some(h), false) = (&hybrid_stats, args.quiet) {
+        eprintln!(
+            "lightcuts: hybrid {}x{} regions, {:?} visibility: regional pass {:.2} s, gather points {:.2} s, \
+             reconstruction {:.2} s (visibility {:.2} s, {:.1}% of the total, {:.3e} rays at {:.2} M rays/s), \
+             refinement {:.2} s; {} unique regional lights, mean regional cut {:.1}, mean final cut {:.1}",
+            h.regions.0,
+            h.regions.1,
+            h.visibility.unwrap_or(lightcuts::hybrid::Visibility::Coherent),
+            h.regional_seconds,
+            h.gather_seconds,
+            h.reconstruction_seconds,
+            h.visibility_seconds,
+            100.0 * h.visibility_share,
+            h.visibility_rays as f64,
+            h.visibility_rays_per_second / 1e6,
+            h.refinement_seconds,
+            h.unique_lights,
+            h.regional_cut_mean,
+            h.final_cut_mean
+        );
+    }
     if let (Some(p), false) = (&pmdlc, args.quiet) {
         if p.materials_edited > 0 {
             eprintln!(

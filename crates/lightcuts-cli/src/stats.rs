@@ -15,6 +15,7 @@
 //! | `warnings` | problems the loader recovered from (missing textures or MTL files) |
 //! | `sockets` | the variant each socket of the scene was filled with, `{name: variant}` |
 //! | `render_stats` | the renderer's whole `RenderStats` |
+//! | `hybrid` | method `hybrid` only: `HybridStats` (`regions`, `visibility`, `regional_seconds`, `gather_seconds`, `reconstruction_seconds`, `visibility_seconds`, `refinement_seconds`, `total_seconds`, `visibility_share`, `unique_lights`, `regional_cut_mean`, `final_cut_mean`, `visibility_rays`, `visibility_rays_per_second`) |
 //! | `pmdlc` | method `pmdlc` only: `PmdlcStats`, seconds per stage (`load_seconds`, `dynamic_lights_seconds`, `trees_seconds`, `gather_points`, `cut_reconstruction`, `visibility_resolution`, `dynamic_refinement`, `socket_pixels`, `pixels_seconds`), pixel and pair counts, `cache_bytes` |
 
 use lightcuts::lights::LightSet;
@@ -134,6 +135,9 @@ pub struct Stats {
     /// Precomputed MDLC's stages (the paper's Table 2), for method `pmdlc`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pmdlc: Option<lightcuts::precomputed::PmdlcStats>,
+    /// Hybrid MDLC's phases (the paper's Table 4), for method `hybrid`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hybrid: Option<lightcuts::hybrid::HybridStats>,
 }
 
 /// Socket name → the name of the variant it is filled with (`empty` when unfilled).

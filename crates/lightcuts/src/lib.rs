@@ -25,6 +25,7 @@ pub mod accel;
 pub mod cut;
 pub mod error;
 pub mod gather;
+pub mod hybrid;
 pub mod image;
 pub mod light_tree;
 pub mod lights;

@@ -258,18 +258,47 @@ fn prefetch<T>(x: &T) {
     };
 }
 
-/// Stratified uniform numbers for the gather draws of one cut.
-struct GoldenSequence(f32);
+/// Stratified uniform numbers for the gather draws of one cut (a
+/// golden-ratio sequence from a random start; see the module doc).
+#[derive(Clone, Copy, Debug)]
+pub struct GoldenSequence(f32);
 
 impl GoldenSequence {
-    fn new(rng: &mut Rng) -> Self {
+    /// A sequence starting at a number drawn from `rng`.
+    pub fn new(rng: &mut Rng) -> Self {
         GoldenSequence(rng.next_f32())
     }
+    /// The next number in [0, 1).
     #[inline]
-    fn next(&mut self) -> f32 {
+    pub fn next_u(&mut self) -> f32 {
         self.0 = (self.0 + 0.618_034).fract();
         self.0
     }
+}
+
+/// A pair that starts a cut with its evaluation already done (Hybrid MDLC:
+/// a regional light at the pixel's gather root, its shadow ray traced in a
+/// batch): [`refine_seeded`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeedPair {
+    /// Light kind.
+    pub kind: LightKind,
+    /// Light-tree node.
+    pub light: u32,
+    /// Gather representative (index into `GatherTree::points`), drawn from the
+    /// gather root with the cut's [`GoldenSequence`].
+    pub grep: u32,
+    /// `M·G` of the representatives, clamped and unclamped (zero if occluded).
+    pub mgv: Vec3,
+    /// Unclamped.
+    pub mgv_u: Vec3,
+    /// False if its shadow ray was blocked.
+    pub visible: bool,
+}
+
+enum Start<'s> {
+    Roots(&'s [Vec<NodeId>; 3]),
+    Seeds(&'s [SeedPair]),
 }
 
 /// Reusable buffers of [`refine`] (one per thread).
@@ -324,6 +353,34 @@ pub fn refine_from(
     base: Vec3,
     roots: &[Vec<NodeId>; 3],
 ) -> CutResult {
+    let mut draws = GoldenSequence::new(rng);
+    refine_impl(ctx, gt, params, scratch, &mut draws, base, Start::Roots(roots))
+}
+
+/// Refine a cut that starts from `seeds` (pairs of the gather root and light
+/// nodes forming a cut of the light trees, evaluated by the caller), drawing
+/// further gather representatives from `draws` (the sequence the seeds' were
+/// drawn from). Shadow rays of the seeds are not counted in the result.
+pub fn refine_seeded(
+    ctx: &CutContext,
+    gt: &GatherTree,
+    params: &CutParams,
+    scratch: &mut CutScratch,
+    draws: &mut GoldenSequence,
+    seeds: &[SeedPair],
+) -> CutResult {
+    refine_impl(ctx, gt, params, scratch, draws, Vec3::ZERO, Start::Seeds(seeds))
+}
+
+fn refine_impl(
+    ctx: &CutContext,
+    gt: &GatherTree,
+    params: &CutParams,
+    scratch: &mut CutScratch,
+    draws: &mut GoldenSequence,
+    base: Vec3,
+    start: Start,
+) -> CutResult {
     let mut res = CutResult {
         radiance: base,
         radiance_unclamped: base,
@@ -334,7 +391,6 @@ pub fn refine_from(
         return res;
     }
     let CutScratch { entries, heap } = scratch;
-    let mut draws = GoldenSequence::new(rng);
     entries.clear();
     heap.clear();
     let mut live = 0u32;
@@ -380,11 +436,45 @@ pub fn refine_from(
         entries.push(e);
     };
 
+    let roots = match start {
+        Start::Roots(r) => r,
+        Start::Seeds(seeds) => {
+            for s in seeds {
+                let vis = if s.visible {
+                    PairVisibility::Visible
+                } else {
+                    PairVisibility::Occluded
+                };
+                let (mgv, mgv_u) = if s.visible {
+                    (s.mgv, s.mgv_u)
+                } else {
+                    (Vec3::ZERO, Vec3::ZERO)
+                };
+                push(
+                    Entry {
+                        kind: s.kind,
+                        light: s.light,
+                        gather: 0,
+                        grep: s.grep,
+                        mgv,
+                        mgv_u,
+                        vis,
+                        refined: false,
+                    },
+                    &mut res,
+                    entries,
+                    heap,
+                );
+                live += 1;
+            }
+            &[Vec::new(), Vec::new(), Vec::new()]
+        }
+    };
     // Start from (gather root, each light root).
     for (kind, kind_roots) in LightKind::ALL.into_iter().zip(roots) {
         let tree = ctx.tree(kind);
         for &root in kind_roots {
-            let grep = gt.sample_member(&gt.nodes[0], draws.next());
+            let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
             let l_rep = tree.node(root).representative.0;
             let (mgv, mgv_u, vis) = eval(kind, grep, l_rep, &mut res.shadow_rays);
             push(
@@ -437,7 +527,7 @@ pub fn refine_from(
                         ..e
                     }
                 } else {
-                    let grep = gt.sample_member(cn, draws.next());
+                    let grep = gt.sample_member(cn, draws.next_u());
                     let (mgv, mgv_u, vis) = eval(e.kind, grep, ln.representative.0, &mut res.shadow_rays);
                     Entry {
                         gather: child,
@@ -468,7 +558,7 @@ pub fn refine_from(
                         ..e
                     }
                 } else {
-                    let grep = gt.sample_member(gn, draws.next());
+                    let grep = gt.sample_member(gn, draws.next_u());
                     let (mgv, mgv_u, vis) = eval(e.kind, grep, rep.0, &mut res.shadow_rays);
                     Entry {
                         light: child.0,

@@ -1,0 +1,100 @@
+//! Hybrid MDLC against MDLC from scratch with the same lights and gather
+//! points, and its two visibility modes against each other. Run with
+//! `--nocapture` for the figures.
+
+mod common;
+
+use common::{run, setup};
+use lightcuts::hybrid::{self, HybridParams, Visibility};
+use lightcuts::math::luminance;
+use lightcuts::render::{Method, RenderOutput, RenderParams};
+use lightcuts::scene::cornell::cornell_box;
+
+fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64) {
+    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    let mut errs: Vec<f64> = test
+        .image
+        .pixels
+        .iter()
+        .zip(&lum)
+        .filter(|(_, &r)| r > 0.01 * mean)
+        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    let m = errs.iter().sum::<f64>() / errs.len() as f64;
+    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
+    (m, p99)
+}
+
+fn params(size: u32, error: f32, max_cut: u32) -> RenderParams {
+    RenderParams {
+        method: Method::Mdlc,
+        width: size,
+        height: size,
+        spp: 8,
+        error,
+        max_cut,
+        ..RenderParams::default()
+    }
+}
+
+#[test]
+fn hybrid_matches_mdlc_on_the_cornell_box() {
+    let s = setup(cornell_box(), 20_000);
+    let p = params(64, 0.005, 16_000);
+    let mdlc = run(&s, &p);
+    for regions in [(1, 1), (4, 4), (16, 16)] {
+        let h = HybridParams {
+            regions,
+            visibility: Visibility::Coherent,
+        };
+        let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
+        let (mean, p99) = relative_error(&out, &mdlc);
+        println!(
+            "hybrid {regions:?} vs MDLC (64x64, 8 spp, eps 0.5%): mean {:.3}%, p99 {:.3}%; final cut {:.0} vs MDLC {:.0}; {st:?}",
+            mean * 100.0,
+            p99 * 100.0,
+            out.stats.cut_mean,
+            mdlc.stats.cut_mean
+        );
+        assert!(mean <= 0.01 && p99 <= 0.05, "{regions:?}: mean {mean}, p99 {p99}");
+    }
+}
+
+#[test]
+fn coherent_and_incoherent_visibility_give_the_same_image() {
+    let s = setup(cornell_box(), 5000);
+    let p = params(40, 0.02, 1000);
+    let mut images = Vec::new();
+    for visibility in [Visibility::Coherent, Visibility::Incoherent] {
+        let h = HybridParams {
+            regions: (3, 2),
+            visibility,
+        };
+        let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
+        images.push((
+            out.image.pixels,
+            out.cut_size,
+            st.visibility_rays,
+            out.stats.shadow_rays,
+        ));
+    }
+    assert!(images[0] == images[1], "coherent and incoherent visibility differ");
+}
+
+#[test]
+fn hybrid_is_the_same_at_one_and_two_threads() {
+    let s = setup(cornell_box(), 3000);
+    let p = params(32, 0.02, 1000);
+    let h = HybridParams::default();
+    let mut images = Vec::new();
+    for threads in [1, 2] {
+        let pool = lightcuts::accel::thread_pool(threads).unwrap();
+        let (out, _) = pool
+            .install(|| hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}))
+            .unwrap();
+        images.push(out.image.pixels);
+    }
+    assert!(images[0] == images[1]);
+}
