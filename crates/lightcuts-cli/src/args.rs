@@ -208,7 +208,8 @@ pub struct RenderArgs {
     #[arg(long = "kd", value_name = "NAME=R,G,B", value_parser = parse_kd)]
     pub kd: Vec<(String, [f32; 3])>,
 
-    /// hybrid: regions across and down, NxM with 1 to 64 each [default: 8x8]
+    /// hybrid: regions across and down, NxM with 1 to 64 each, or `adaptive` (hierarchical:
+    /// quadrants split while the region's cut does not fit them) [default: 8x8]
     #[arg(long, value_name = "NxM", value_parser = parse_regions)]
     pub regions: Option<(u32, u32)>,
 
@@ -237,8 +238,11 @@ pub enum VisibilityArg {
     Incoherent,
 }
 
-/// `NxM` of `--regions`.
+/// `NxM` of `--regions`, or `adaptive` (returned as 0x0).
 fn parse_regions(s: &str) -> Result<(u32, u32), String> {
+    if s.trim().eq_ignore_ascii_case("adaptive") {
+        return Ok((0, 0));
+    }
     let (a, b) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("`{s}` is not NxM (e.g. 8x8)"))?;

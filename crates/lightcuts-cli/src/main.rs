@@ -413,10 +413,12 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         };
         let t = Instant::now();
         let out = if config.method == args::MethodArg::Hybrid {
+            let regions = args
+                .regions
+                .unwrap_or(lightcuts::hybrid::HybridParams::default().regions);
             let h = lightcuts::hybrid::HybridParams {
-                regions: args
-                    .regions
-                    .unwrap_or(lightcuts::hybrid::HybridParams::default().regions),
+                adaptive: regions == (0, 0),
+                regions: if regions == (0, 0) { (1, 1) } else { regions },
                 visibility: match args.visibility {
                     Some(args::VisibilityArg::Incoherent) => lightcuts::hybrid::Visibility::Incoherent,
                     _ => lightcuts::hybrid::Visibility::Coherent,
@@ -494,11 +496,12 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
 
     if let (Some(h), false) = (&hybrid_stats, args.quiet) {
         eprintln!(
-            "lightcuts: hybrid {}x{} regions, {:?} visibility: regional pass {:.2} s, gather points {:.2} s, \
+            "lightcuts: hybrid {}x{} regions ({} in all), {:?} visibility: regional pass {:.2} s, gather points {:.2} s, \
              reconstruction {:.2} s (visibility {:.2} s, {:.1}% of the total, {:.3e} rays at {:.2} M rays/s), \
              refinement {:.2} s; {} unique regional lights, mean regional cut {:.1}, mean final cut {:.1}",
             h.regions.0,
             h.regions.1,
+            h.region_count,
             h.visibility.unwrap_or(lightcuts::hybrid::Visibility::Coherent),
             h.regional_seconds,
             h.gather_seconds,

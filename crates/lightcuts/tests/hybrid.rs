@@ -44,15 +44,16 @@ fn hybrid_matches_mdlc_on_the_cornell_box() {
     let s = setup(cornell_box(), 20_000);
     let p = params(64, 0.005, 16_000);
     let mdlc = run(&s, &p);
-    for regions in [(1, 1), (4, 4), (16, 16)] {
+    for (regions, adaptive) in [((1, 1), false), ((4, 4), false), ((16, 16), false), ((1, 1), true)] {
         let h = HybridParams {
             regions,
             visibility: Visibility::Coherent,
+            adaptive,
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
         let (mean, p99) = relative_error(&out, &mdlc);
         println!(
-            "hybrid {regions:?} vs MDLC (64x64, 8 spp, eps 0.5%): mean {:.3}%, p99 {:.3}%; final cut {:.0} vs MDLC {:.0}; {st:?}",
+            "hybrid {regions:?} (adaptive {adaptive}) vs MDLC (64x64, 8 spp, eps 0.5%): mean {:.3}%, p99 {:.3}%; final cut {:.0} vs MDLC {:.0}; {st:?}",
             mean * 100.0,
             p99 * 100.0,
             out.stats.cut_mean,
@@ -71,6 +72,7 @@ fn coherent_and_incoherent_visibility_give_the_same_image() {
         let h = HybridParams {
             regions: (3, 2),
             visibility,
+            adaptive: false,
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
         images.push((
@@ -97,4 +99,36 @@ fn hybrid_is_the_same_at_one_and_two_threads() {
         images.push(out.image.pixels);
     }
     assert!(images[0] == images[1]);
+}
+
+/// Regions of one pixel: each regional cut is refined at a sample of its own
+/// pixel, so the pixel phase starts from a cut that nearly fits. The pixel's
+/// pairs are re-evaluated at its gather root (the regional pairs' gather
+/// nodes belong to the regional sample), so the final cut is not the
+/// per-pixel MDLC cut itself, but it matches MDLC's image and is about as
+/// large.
+#[test]
+fn one_pixel_regions_match_per_pixel_mdlc() {
+    let s = setup(cornell_box(), 5000);
+    let p = params(32, 0.005, 16_000);
+    let mdlc = run(&s, &p);
+    let h = HybridParams {
+        regions: (32, 32),
+        visibility: Visibility::Coherent,
+        adaptive: false,
+    };
+    let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
+    let (mean, p99) = relative_error(&out, &mdlc);
+    let ratio = out.stats.cut_mean / mdlc.stats.cut_mean;
+    println!(
+        "1-pixel regions vs MDLC (32x32, eps 0.5%): mean {:.3}%, p99 {:.3}%, cut {:.0} vs {:.0}; regional cut {:.0}",
+        mean * 100.0,
+        p99 * 100.0,
+        out.stats.cut_mean,
+        mdlc.stats.cut_mean,
+        st.regional_cut_mean
+    );
+    assert_eq!(st.region_count, 32 * 32);
+    assert!(mean <= 0.01 && p99 <= 0.05, "mean {mean}, p99 {p99}");
+    assert!((0.8..1.6).contains(&ratio), "cut ratio {ratio}");
 }

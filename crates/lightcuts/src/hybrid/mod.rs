@@ -62,13 +62,27 @@ pub struct HybridParams {
     pub regions: (u32, u32),
     /// Visibility mode. Default coherent.
     pub visibility: Visibility,
+    /// Hierarchical regions: start from the whole image and split a region
+    /// into quadrants while the cuts of its quadrants (each seeded with the
+    /// region's cut and refined at the quadrant's own sample) grow by more
+    /// than [`ADAPTIVE_GROWTH`] over it, down to [`ADAPTIVE_MIN_SIDE`] pixels
+    /// a side; `regions` is then ignored. Default false.
+    pub adaptive: bool,
 }
+
+/// A region is split when a quadrant's cut, seeded with the region's, grows
+/// by more than this share of the region's cut size: the region's cut does not
+/// fit the quadrant.
+pub const ADAPTIVE_GROWTH: f32 = 0.1;
+/// Smallest region side of hierarchical regions, in pixels.
+pub const ADAPTIVE_MIN_SIDE: u32 = 4;
 
 impl Default for HybridParams {
     fn default() -> Self {
         HybridParams {
             regions: (8, 8),
             visibility: Visibility::Coherent,
+            adaptive: false,
         }
     }
 }
@@ -78,8 +92,10 @@ impl Default for HybridParams {
 /// split in proportion to the thread time each took.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct HybridStats {
-    /// Regions across and down.
+    /// Regions across and down (of the grid; (0, 0) for hierarchical regions).
     pub regions: (u32, u32),
+    /// Number of regions (leaves of the hierarchy for hierarchical regions).
+    pub region_count: u64,
     /// Visibility mode.
     pub visibility: Option<Visibility>,
     /// The regional pass, seconds.
@@ -143,6 +159,29 @@ fn kind_index(k: LightKind) -> usize {
         LightKind::Omni => 0,
         LightKind::Oriented => 1,
         LightKind::Directional => 2,
+    }
+}
+
+/// A shadow segment traced from its light end: the same points (the
+/// segment's parameter range mirrored), but every segment to one light now
+/// starts at the same point, which is what makes a block's rays to one light
+/// coherent for Embree's stream traversal. Directional segments (to infinity)
+/// stay as they are.
+#[inline]
+fn from_the_light(seg: Segment, kind: LightKind) -> Segment {
+    if kind == LightKind::Directional {
+        return seg;
+    }
+    // Points o + t·d, t ∈ [0, tfar], traced as (o + tfar·d) − u·d. The
+    // reversed ray's end is rounded (the origin was offset off the gather
+    // surface by a few ULPs only, the new origin lies a whole segment away),
+    // so it stops a relative 1e-4 short of the gather point: without that
+    // margin it ended inside the surface often enough to darken the image
+    // by 2–4%.
+    Segment {
+        origin: seg.origin + seg.dir * seg.tfar,
+        dir: -seg.dir,
+        tfar: seg.tfar - 1e-4,
     }
 }
 
@@ -211,54 +250,49 @@ pub fn render(
         glossy_follow: params.glossy_follow,
     };
 
-    // The regional pass: the reduced image, one MDLC cut per region.
+    // The regional pass: one cut per region.
     let t = Instant::now();
-    let reduced = sampling(rx, ry, params.seed ^ STREAM_REGIONAL);
-    let regional: Vec<RegionalCut> = (0..rx * ry)
-        .into_par_iter()
-        .map_init(
-            || (Vec::<GatherPoint>::new(), GatherTree::default(), CutScratch::default()),
-            |(points, gt, scratch), r| {
-                let (i, j) = (r % rx, r / rx);
-                points_for_pixel(scene, accel, (i, j), &reduced, points);
-                gt.build(points);
-                let mut rng = Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, r as u64);
-                refine(&ctx, gt, &cut_params, scratch, &mut rng);
-                let cut = light_cut_of(&ctx, scratch.live_pairs(&ctx, gt).map(|p| (p.kind, p.light)));
-                if cut.is_empty() {
-                    // No gather point in the region's sample: start from the roots.
-                    LightKind::ALL
-                        .into_iter()
-                        .filter_map(|k| ctx.light_tree(k).root().map(|n| (k, n.0)))
-                        .collect()
-                } else {
-                    cut
-                }
-            },
-        )
-        .collect();
+    let regions: Vec<((u32, u32, u32, u32), RegionalCut)> = if hybrid.adaptive {
+        adaptive_regions(scene, accel, &ctx, params, &cut_params)
+    } else {
+        // The reduced image: one MDLC pixel per region, its gather points spread over it.
+        let reduced = sampling(rx, ry, params.seed ^ STREAM_REGIONAL);
+        (0..rx * ry)
+            .into_par_iter()
+            .map_init(
+                || (Vec::<GatherPoint>::new(), GatherTree::default(), CutScratch::default()),
+                |(points, gt, scratch), r| {
+                    let (i, j) = (r % rx, r / rx);
+                    points_for_pixel(scene, accel, (i, j), &reduced, points);
+                    gt.build(points);
+                    let mut rng = Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, r as u64);
+                    refine(&ctx, gt, &cut_params, scratch, &mut rng);
+                    let cut = light_cut_of(&ctx, scratch.live_pairs(&ctx, gt).map(|p| (p.kind, p.light)));
+                    (region_rect(w, h, (rx, ry), i, j), or_roots(&ctx, cut))
+                },
+            )
+            .collect()
+    };
     let regional_seconds = t.elapsed().as_secs_f64();
-    let mut unique: Vec<(usize, u32)> = regional.iter().flatten().map(|&(k, l)| (kind_index(k), l)).collect();
+    let mut unique: Vec<(usize, u32)> = regions
+        .iter()
+        .flat_map(|(_, c)| c.iter())
+        .map(|&(k, l)| (kind_index(k), l))
+        .collect();
     unique.sort_unstable();
     unique.dedup();
 
     // Blocks of at most BLOCK² pixels, each inside one region.
     let mut blocks = Vec::new();
-    for j in 0..ry {
-        for i in 0..rx {
-            let (x0, y0, x1, y1) = region_rect(w, h, (rx, ry), i, j);
-            let mut by = y0;
-            while by < y1 {
-                let mut bx = x0;
-                while bx < x1 {
-                    blocks.push((
-                        (j * rx + i) as usize,
-                        (bx, by, (bx + BLOCK).min(x1), (by + BLOCK).min(y1)),
-                    ));
-                    bx += BLOCK;
-                }
-                by += BLOCK;
+    for (r, &((x0, y0, x1, y1), _)) in regions.iter().enumerate() {
+        let mut by = y0;
+        while by < y1 {
+            let mut bx = x0;
+            while bx < x1 {
+                blocks.push((r, (bx, by, (bx + BLOCK).min(x1), (by + BLOCK).min(y1))));
+                bx += BLOCK;
             }
+            by += BLOCK;
         }
     }
     let full = sampling(w, h, params.seed);
@@ -268,7 +302,7 @@ pub fn render(
     let out: Vec<BlockOut> = blocks
         .par_iter()
         .map_init(BlockScratch::default, |s, &(region, (x0, y0, x1, y1))| {
-            let cut = &regional[region];
+            let cut = &regions[region].1;
             let mut times = Times::default();
             let mut clock = Instant::now();
             let n = ((x1 - x0) * (y1 - y0)) as usize;
@@ -308,7 +342,8 @@ pub fn render(
                     let ray = if mgv == Vec3::ZERO {
                         u32::MAX
                     } else {
-                        s.segments.push(shadow_segment(gp.position, gp.ng, light, kind));
+                        s.segments
+                            .push(from_the_light(shadow_segment(gp.position, gp.ng, light, kind), kind));
                         (s.segments.len() - 1) as u32
                     };
                     s.ray_of.push(ray);
@@ -443,7 +478,8 @@ pub fn render(
     let total_seconds = t_total.elapsed().as_secs_f64();
     let visibility_seconds = share(t.vis);
     let stats = HybridStats {
-        regions: (rx, ry),
+        regions: if hybrid.adaptive { (0, 0) } else { (rx, ry) },
+        region_count: regions.len() as u64,
         visibility: Some(hybrid.visibility),
         regional_seconds,
         gather_seconds: share(t.gather),
@@ -453,7 +489,7 @@ pub fn render(
         total_seconds,
         visibility_share: visibility_seconds / total_seconds.max(1e-12),
         unique_lights: unique.len() as u64,
-        regional_cut_mean: regional.iter().map(Vec::len).sum::<usize>() as f64 / regional.len() as f64,
+        regional_cut_mean: regions.iter().map(|(_, c)| c.len()).sum::<usize>() as f64 / regions.len() as f64,
         final_cut_mean: rs.cut_mean,
         visibility_rays: t.rays,
         visibility_rays_per_second: t.rays as f64 / visibility_seconds.max(1e-12),
@@ -470,6 +506,154 @@ pub fn render(
         },
         stats,
     ))
+}
+
+/// The roots of every tree when a cut came out empty (no gather point in the region's sample).
+fn or_roots(ctx: &CutContext, cut: RegionalCut) -> RegionalCut {
+    if !cut.is_empty() {
+        return cut;
+    }
+    LightKind::ALL
+        .into_iter()
+        .filter_map(|k| ctx.light_tree(k).root().map(|n| (k, n.0)))
+        .collect()
+}
+
+/// The gather points of a region's sample: one camera sample at each of
+/// `spp` pixels spread over the rectangle (stratified in x, radical inverse in
+/// y), each of strength `1/spp`.
+fn region_points(
+    scene: &Scene,
+    accel: &Accel,
+    params: &RenderParams,
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+    out: &mut Vec<GatherPoint>,
+    tmp: &mut Vec<GatherPoint>,
+) {
+    out.clear();
+    let one = PixelSampling {
+        width: params.width,
+        height: params.height,
+        spp: 1,
+        seed: params.seed ^ STREAM_REGIONAL,
+        specular_depth: params.specular_depth,
+        glossy_follow: params.glossy_follow,
+    };
+    let (rw, rh) = ((x1 - x0) as f32, (y1 - y0) as f32);
+    for i in 0..params.spp {
+        let fx = (i as f32 + 0.5) / params.spp as f32;
+        let fy = crate::math::radical_inverse(i, 2);
+        let x = (x0 + (fx * rw) as u32).min(x1 - 1);
+        let y = (y0 + (fy * rh) as u32).min(y1 - 1);
+        points_for_pixel(scene, accel, (x, y), &one, tmp);
+        out.extend(tmp.iter().map(|p| GatherPoint {
+            strength: p.strength / params.spp as f32,
+            ..*p
+        }));
+    }
+}
+
+/// Hierarchical regions: the whole image first; a region's quadrants get cuts
+/// seeded with its cut; a quadrant whose cut grew by more than
+/// [`ADAPTIVE_GROWTH`] is split again (down to [`ADAPTIVE_MIN_SIDE`]).
+fn adaptive_regions(
+    scene: &Scene,
+    accel: &Accel,
+    ctx: &CutContext,
+    params: &RenderParams,
+    cut_params: &CutParams,
+) -> Vec<((u32, u32, u32, u32), RegionalCut)> {
+    // The cut of one region, seeded with `seed_cut` (or from the roots).
+    let cut_of = |rect: (u32, u32, u32, u32), seed_cut: Option<&RegionalCut>, id: u64| -> RegionalCut {
+        let (mut points, mut tmp) = (Vec::new(), Vec::new());
+        region_points(scene, accel, params, rect, &mut points, &mut tmp);
+        let mut gt = GatherTree::default();
+        gt.build(&points);
+        let mut scratch = CutScratch::default();
+        let mut rng = Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, id);
+        match seed_cut {
+            None => {
+                refine(ctx, &gt, cut_params, &mut scratch, &mut rng);
+            }
+            Some(cut) if !gt.nodes.is_empty() => {
+                let mut draws = GoldenSequence::new(&mut rng);
+                let seeds: Vec<SeedPair> = cut
+                    .iter()
+                    .map(|&(kind, l)| {
+                        let node = ctx.light_tree(kind).node(NodeId(l));
+                        let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
+                        let gp = &gt.points[grep as usize];
+                        let light = &ctx.lights.of(kind)[node.representative.0 as usize];
+                        let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
+                        let visible =
+                            mgv == Vec3::ZERO || !ctx.occluded(&shadow_segment(gp.position, gp.ng, light, kind));
+                        SeedPair {
+                            kind,
+                            light: l,
+                            grep,
+                            mgv,
+                            mgv_u,
+                            visible,
+                        }
+                    })
+                    .collect();
+                refine_seeded(ctx, &gt, cut_params, &mut scratch, &mut draws, &seeds);
+            }
+            Some(cut) => return cut.clone(),
+        }
+        or_roots(
+            ctx,
+            light_cut_of(ctx, scratch.live_pairs(ctx, &gt).map(|p| (p.kind, p.light))),
+        )
+    };
+    let root = (0, 0, params.width, params.height);
+    let mut done = Vec::new();
+    let mut level = vec![(root, cut_of(root, None, 0), 1u64)];
+    while !level.is_empty() {
+        let next: Vec<_> = level
+            .into_par_iter()
+            .map(|(rect, cut, id)| {
+                let (x0, y0, x1, y1) = rect;
+                let (w, h) = (x1 - x0, y1 - y0);
+                if w <= ADAPTIVE_MIN_SIDE && h <= ADAPTIVE_MIN_SIDE {
+                    return (vec![(rect, cut)], Vec::new());
+                }
+                let (xm, ym) = (x0 + w / 2, y0 + h / 2);
+                let mut kids = Vec::new();
+                for (q, r) in [(x0, y0, xm, ym), (xm, y0, x1, ym), (x0, ym, xm, y1), (xm, ym, x1, y1)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    if r.0 < r.2 && r.1 < r.3 {
+                        kids.push((r, 4 * id + q as u64));
+                    }
+                }
+                let kid_cuts: Vec<_> = kids
+                    .iter()
+                    .map(|&(r, kid)| (r, cut_of(r, Some(&cut), kid), kid))
+                    .collect();
+                let grew = kid_cuts
+                    .iter()
+                    .any(|(_, c, _)| c.len() as f32 > (1.0 + ADAPTIVE_GROWTH) * cut.len() as f32);
+                if grew {
+                    (Vec::new(), kid_cuts)
+                } else {
+                    // The region's cut fits its quadrants: keep their (seeded) cuts.
+                    (kid_cuts.into_iter().map(|(r, c, _)| (r, c)).collect(), Vec::new())
+                }
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold(Vec::new(), |mut acc, (finished, more)| {
+                done.extend(finished);
+                acc.extend(more);
+                acc
+            });
+        level = next;
+    }
+    // Deterministic order whatever the threads: by rectangle.
+    done.sort_by_key(|&((x0, y0, _, _), _)| (y0, x0));
+    done
 }
 
 #[derive(Default)]
