@@ -53,7 +53,13 @@ fn hybrid_matches_mdlc_on_the_country_kitchen() {
         ..RenderParams::default()
     };
     let mdlc = render(&scene, &accel, &lights, &trees, &p, &|_| {}).unwrap();
-    let trees7 = LightTrees::build(&lights, &TreeParams { seed: 7, ..TreeParams::default() });
+    let trees7 = LightTrees::build(
+        &lights,
+        &TreeParams {
+            seed: 7,
+            ..TreeParams::default()
+        },
+    );
     let mdlc7 = render(&scene, &accel, &lights, &trees7, &p, &|_| {}).unwrap();
     let (s_mean, s_p99) = relative_error(&mdlc7, &mdlc);
     println!(
