@@ -381,7 +381,7 @@ impl Config {
             None => None,
             Some(name) => match MethodArg::from_str(name.trim(), true) {
                 Ok(m) => Some(m),
-                Err(_) => bail!("{file}: [render] method `{name}` is not one of brute, lightcuts, mdlc"),
+                Err(_) => bail!("{file}: [render] method `{name}` is not one of brute, lightcuts, mdlc, hybrid"),
             },
         };
         let method = match (&args.cache, args.method) {
@@ -394,6 +394,15 @@ impl Config {
                 .or(scene_method.filter(|&m| m != MethodArg::Pmdlc))
                 .unwrap_or(MethodArg::Mdlc),
         };
+        if method != MethodArg::Hybrid && (args.regions.is_some() || args.visibility.is_some()) {
+            bail!(
+                "--regions and --visibility apply to --method hybrid, not {}",
+                method.name()
+            );
+        }
+        if method != MethodArg::Pmdlc && args.recut_drop.is_some() {
+            bail!("--recut-drop applies to rendering from a --cache (method pmdlc)");
+        }
         let default_spp = if method == MethodArg::Lightcuts { 1 } else { 8 };
 
         let config = Config {

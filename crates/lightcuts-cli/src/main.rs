@@ -3,7 +3,8 @@
 //! render → image) and holds no algorithm code.
 //!
 //! ```text
-//! lightcuts render [SCENE] [--method brute|lightcuts|mdlc] [-o out.exr] [--stats stats.json] ...
+//! lightcuts render [SCENE] [--method brute|lightcuts|mdlc|hybrid] [--cache DIR] [-o out.exr] [--stats stats.json] ...
+//! lightcuts precompute [SCENE] --cache DIR [render flags]
 //! ```
 //!
 //! Exit status: 0 on success; 2 for any error, whether a bad flag (clap's
