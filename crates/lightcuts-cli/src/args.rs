@@ -227,6 +227,23 @@ pub struct RenderArgs {
     /// the pixel is cut again from scratch, 0 to 1 [default: 0.1]
     #[arg(long = "recut-drop", value_name = "FRACTION", value_parser = parse_unit)]
     pub recut_drop: Option<f32>,
+
+    /// pmdlc: pixels cut from scratch (those that see socket content) start from the regional
+    /// cut of an NxM grid (Hybrid MDLC's seeding), or from the trees' roots with `none`
+    /// [default: 16x16]
+    #[arg(long = "socket-regions", value_name = "NxM|none", value_parser = parse_socket_regions)]
+    pub socket_regions: Option<(u32, u32)>,
+}
+
+/// `NxM` or `none` (0x0) of `--socket-regions`.
+fn parse_socket_regions(s: &str) -> Result<(u32, u32), String> {
+    if s.trim().eq_ignore_ascii_case("none") {
+        return Ok((0, 0));
+    }
+    match parse_regions(s)? {
+        (0, 0) => Err("`adaptive` is not available here (NxM or none)".into()),
+        r => Ok(r),
+    }
 }
 
 /// `--visibility` of the hybrid method.
@@ -400,8 +417,8 @@ impl Config {
                 method.name()
             );
         }
-        if method != MethodArg::Pmdlc && args.recut_drop.is_some() {
-            bail!("--recut-drop applies to rendering from a --cache (method pmdlc)");
+        if method != MethodArg::Pmdlc && (args.recut_drop.is_some() || args.socket_regions.is_some()) {
+            bail!("--recut-drop and --socket-regions apply to rendering from a --cache (method pmdlc)");
         }
         let default_spp = if method == MethodArg::Lightcuts { 1 } else { 8 };
 
@@ -467,6 +484,7 @@ impl Config {
         &self,
         fast_rays: bool,
         recut_drop: Option<f32>,
+        socket_regions: Option<(u32, u32)>,
     ) -> lightcuts::precomputed::PrecomputeParams {
         let defaults = lightcuts::precomputed::PrecomputeParams::default();
         lightcuts::precomputed::PrecomputeParams {
@@ -478,6 +496,7 @@ impl Config {
                 ..Default::default()
             },
             recut_drop: recut_drop.unwrap_or(defaults.recut_drop),
+            socket_regions: socket_regions.unwrap_or(defaults.socket_regions),
             ..defaults
         }
     }

@@ -280,7 +280,7 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("--cache: cannot create the directory {}", dir.display()))?;
     let file = cache_file(dir);
     check_writable(&file).context("--cache: cannot create the cache there")?;
-    let params = config.precompute_params(args.fast_rays, args.recut_drop);
+    let params = config.precompute_params(args.fast_rays, args.recut_drop, args.socket_regions);
     let bars = StageBars::new(args.quiet);
     let progress = |stage: &str, inc: u64, total: u64| bars.report(stage, inc, total);
     let st = lightcuts::precomputed::precompute(&scene, &params, &file, &progress).context("precomputation failed");
@@ -384,7 +384,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let (out, lights, pmdlc) = if let Some(dir) = &args.cache {
         // Precomputed MDLC: lights, trees and pixels come from the cache and the filling.
         let file = cache_file(dir);
-        let params = config.precompute_params(args.fast_rays, args.recut_drop);
+        let params = config.precompute_params(args.fast_rays, args.recut_drop, args.socket_regions);
         let bars = StageBars::new(args.quiet);
         let progress = |stage: &str, inc: u64, total: u64| bars.report(stage, inc, total);
         let t = Instant::now();

@@ -215,3 +215,30 @@ fn a_static_material_edit_is_reshaded_from_the_old_cache() {
     let e = precomputed::render(&scene, &accel, &old_cache, &p, &|_, _, _| {}).unwrap_err();
     assert!(e.to_string().contains("emission of static material `light`"), "{e}");
 }
+
+/// Pixels cut from scratch start from regional cuts (Hybrid MDLC's seeding)
+/// by default; from the roots with `socket_regions = (0, 0)`: both match.
+#[test]
+fn socket_pixels_seeded_by_regional_cuts_match_cuts_from_the_roots() {
+    let base = cornell_box_with_sockets();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.lcpc");
+    let p = params(48, 8, 0.005, 16_000, 10_000);
+    precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
+    let scene = filled(&base, VARIANTS[2].1);
+    let accel = Accel::build(&scene).unwrap();
+    let seeded = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
+    let roots = PrecomputeParams {
+        socket_regions: (0, 0),
+        ..p.clone()
+    };
+    let plain = precomputed::render(&scene, &accel, &cache, &roots, &|_, _, _| {}).unwrap();
+    let (mean, p99) = relative_error(&seeded.output, &plain.output);
+    println!(
+        "socket pixels seeded vs from the roots: mean {:.3}%, p99 {:.3}%",
+        mean * 100.0,
+        p99 * 100.0
+    );
+    assert!(seeded.stats.socket_pixel_count + seeded.stats.recut_pixel_count > 100);
+    assert!(mean <= 0.01 && p99 <= 0.05, "mean {mean}, p99 {p99}");
+}

@@ -508,6 +508,103 @@ pub fn render(
     ))
 }
 
+/// The regional light cuts of a `regions.0 × regions.1` grid over the
+/// image of `params` (the reduced image, as `render` makes them), for the
+/// lights and trees of `ctx` (its roots). Precomputed MDLC seeds the pixels it
+/// cuts from scratch with them.
+pub fn grid_cuts(
+    scene: &Scene,
+    accel: &Accel,
+    ctx: &CutContext,
+    params: &RenderParams,
+    (rx, ry): (u32, u32),
+) -> Vec<RegionalCut> {
+    let cut_params = CutParams {
+        error: params.error,
+        max_cut: params.max_cut,
+    };
+    let reduced = PixelSampling {
+        width: rx,
+        height: ry,
+        spp: params.spp,
+        seed: params.seed ^ STREAM_REGIONAL,
+        specular_depth: params.specular_depth,
+        glossy_follow: params.glossy_follow,
+    };
+    (0..rx * ry)
+        .into_par_iter()
+        .map_init(
+            || (Vec::<GatherPoint>::new(), GatherTree::default(), CutScratch::default()),
+            |(points, gt, scratch), r| {
+                points_for_pixel(scene, accel, (r % rx, r / rx), &reduced, points);
+                gt.build(points);
+                let mut rng = Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, r as u64);
+                crate::cut::refine::refine_from(ctx, gt, &cut_params, scratch, &mut rng, Vec3::ZERO, &ctx.roots);
+                or_roots(
+                    ctx,
+                    light_cut_of(ctx, scratch.live_pairs(ctx, gt).map(|p| (p.kind, p.light))),
+                )
+            },
+        )
+        .collect()
+}
+
+/// The region of pixel `(x, y)` in a `regions` grid over a `w × h` image.
+pub fn region_of(w: u32, h: u32, (rx, ry): (u32, u32), x: u32, y: u32) -> usize {
+    // Region i covers [⌊i·w/rx⌋, ⌊(i+1)·w/rx⌋).
+    let pick = |p: u32, size: u32, n: u32| {
+        let i = (p as u64 * n as u64 / size as u64) as u32;
+        if (p as u64) >= (i as u64 + 1) * size as u64 / n as u64 {
+            (i + 1).min(n - 1)
+        } else {
+            i
+        }
+    };
+    (pick(y, h, ry) * rx + pick(x, w, rx)) as usize
+}
+
+/// Refine gather tree `gt`'s cut from `cut` at its gather root, each
+/// regional light's shadow ray traced one by one.
+pub fn refine_from_regional(
+    ctx: &CutContext,
+    gt: &GatherTree,
+    params: &CutParams,
+    scratch: &mut CutScratch,
+    rng: &mut Rng,
+    cut: &RegionalCut,
+) -> crate::cut::refine::CutResult {
+    let mut draws = GoldenSequence::new(rng);
+    if gt.nodes.is_empty() {
+        return refine_seeded(ctx, gt, params, scratch, &mut draws, &[]);
+    }
+    let mut rays = 0;
+    let seeds: Vec<SeedPair> = cut
+        .iter()
+        .map(|&(kind, l)| {
+            let node = ctx.light_tree(kind).node(NodeId(l));
+            let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
+            let gp = &gt.points[grep as usize];
+            let light = &ctx.lights.of(kind)[node.representative.0 as usize];
+            let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
+            let visible = mgv == Vec3::ZERO || {
+                rays += 1;
+                !ctx.occluded(&shadow_segment(gp.position, gp.ng, light, kind))
+            };
+            SeedPair {
+                kind,
+                light: l,
+                grep,
+                mgv,
+                mgv_u,
+                visible,
+            }
+        })
+        .collect();
+    let mut res = refine_seeded(ctx, gt, params, scratch, &mut draws, &seeds);
+    res.shadow_rays += rays;
+    res
+}
+
 /// The roots of every tree when a cut came out empty (no gather point in the region's sample).
 fn or_roots(ctx: &CutContext, cut: RegionalCut) -> RegionalCut {
     if !cut.is_empty() {
@@ -654,6 +751,36 @@ fn adaptive_regions(
     // Deterministic order whatever the threads: by rectangle.
     done.sort_by_key(|&((x0, y0, _, _), _)| (y0, x0));
     done
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn region_of_inverts_region_rect() {
+        for (w, h, r) in [
+            (683, 384, (16, 16)),
+            (10, 7, (3, 2)),
+            (64, 64, (64, 64)),
+            (5, 5, (1, 1)),
+        ] {
+            for j in 0..r.1 {
+                for i in 0..r.0 {
+                    let (x0, y0, x1, y1) = region_rect(w, h, r, i, j);
+                    for y in y0..y1 {
+                        for x in x0..x1 {
+                            assert_eq!(
+                                region_of(w, h, r, x, y),
+                                (j * r.0 + i) as usize,
+                                "{w}x{h} {r:?} ({x},{y})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[derive(Default)]

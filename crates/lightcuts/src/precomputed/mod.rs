@@ -88,6 +88,11 @@ pub struct PrecomputeParams {
     /// block before the pixel is cut again from scratch (see the module doc).
     /// Render-time only. Default 0.1.
     pub recut_drop: f32,
+    /// Pixels cut from scratch at render time (socket and recut pixels) start
+    /// from the regional cut of a grid of this many regions over the image
+    /// (Hybrid MDLC's seeding, over the static and dynamic trees); (0, 0)
+    /// cuts them from the trees' roots. Render-time only. Default 16 × 16.
+    pub socket_regions: (u32, u32),
 }
 
 impl Default for PrecomputeParams {
@@ -99,6 +104,7 @@ impl Default for PrecomputeParams {
             accel: AccelParams::default(),
             tile_size: 32,
             recut_drop: 0.1,
+            socket_regions: (16, 16),
         }
     }
 }

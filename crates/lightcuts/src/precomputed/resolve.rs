@@ -50,6 +50,8 @@ pub struct PmdlcStats {
     pub dynamic_refinement: f64,
     /// Stage (g): pixels cut from scratch over both trees, seconds.
     pub socket_pixels: f64,
+    /// The regional cuts that seed them (`PrecomputeParams::socket_regions`), seconds.
+    pub socket_regional_seconds: f64,
     /// The per-pixel stages together (wall), seconds.
     pub pixels_seconds: f64,
     /// Pixels that see socket content (cut from scratch).
@@ -305,6 +307,16 @@ pub fn render(
         specular_depth: r.specular_depth,
         glossy_follow: r.glossy_follow,
     };
+    // Hybrid seeding of the pixels cut from scratch: regional cuts over both trees.
+    let t_regional = Instant::now();
+    let regional = (params.socket_regions != (0, 0)).then(|| {
+        let (rx, ry) = (
+            params.socket_regions.0.min(r.width),
+            params.socket_regions.1.min(r.height),
+        );
+        crate::hybrid::grid_cuts(scene, accel, &ctx, r, (rx, ry))
+    });
+    stats.socket_regional_seconds = t_regional.elapsed().as_secs_f64();
     let grid = reader.grid();
     let tiles = grid.count();
     let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
@@ -423,7 +435,19 @@ pub fn render(
                             res
                         }
                         None => {
-                            let res = refine_from(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, Vec3::ZERO, &ctx.roots);
+                            let res = match &regional {
+                                Some(cuts) => crate::hybrid::refine_from_regional(
+                                    &ctx,
+                                    &s.tree,
+                                    &cut_params,
+                                    &mut s.cut,
+                                    &mut rng,
+                                    &cuts[crate::hybrid::region_of(r.width, r.height, params.socket_regions, x, y)],
+                                ),
+                                None => {
+                                    refine_from(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, Vec3::ZERO, &ctx.roots)
+                                }
+                            };
                             c.t_socket += lap(&mut clock);
                             res
                         }
