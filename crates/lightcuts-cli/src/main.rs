@@ -199,6 +199,35 @@ fn load_scene(arg: Option<&Path>) -> Result<lightcuts::scene::Scene> {
     }
 }
 
+/// Load the scene of `args`, apply its `--kd` edits (and, if `fill`, its
+/// `--socket` choices), print the loader's warnings and settle the settings
+/// (the scene's `[render]` table is a default; the film takes the resolved
+/// size). Returns the scene, the settings and the load time in seconds.
+fn prepare_scene(args: &RenderArgs, fill: bool) -> Result<(lightcuts::scene::Scene, Config, f64)> {
+    let t = Instant::now();
+    let mut scene = load_scene(args.scene.as_deref())?;
+    for (name, kd) in &args.kd {
+        scene
+            .set_diffuse(name, lightcuts::math::Vec3::from_array(*kd))
+            .context("--kd")?;
+    }
+    if fill && (!scene.sockets.is_empty() || !args.sockets.is_empty()) {
+        scene = scene.with_variants(&args.sockets).context("--socket")?;
+    }
+    let load = seconds(t);
+    if !args.quiet {
+        for w in &scene.warnings {
+            eprintln!("lightcuts: warning: {}", one_line(w));
+        }
+    }
+    let config = Config::resolve(args, &scene)?;
+    scene.film = Film {
+        width: config.width,
+        height: config.height,
+    };
+    Ok((scene, config, load))
+}
+
 /// The cache file inside a `--cache` directory.
 fn cache_file(dir: &Path) -> PathBuf {
     dir.join("precomputed.lcpc")
@@ -256,24 +285,7 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     if let Some(path) = &args.stats {
         check_writable(path).context("--stats: cannot create a file there")?;
     }
-    let t = Instant::now();
-    let mut scene = load_scene(args.scene.as_deref())?;
-    for (name, kd) in &args.kd {
-        scene
-            .set_diffuse(name, lightcuts::math::Vec3::from_array(*kd))
-            .context("--kd")?;
-    }
-    let load = seconds(t);
-    if !args.quiet {
-        for w in &scene.warnings {
-            eprintln!("lightcuts: warning: {}", one_line(w));
-        }
-    }
-    let config = Config::resolve(args, &scene)?;
-    scene.film = Film {
-        width: config.width,
-        height: config.height,
-    };
+    let (scene, config, load) = prepare_scene(args, false)?;
     if dir.exists() && !dir.is_dir() {
         bail!("--cache: {} is not a directory", dir.display());
     }
@@ -349,27 +361,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let mut times = stats::Times::default();
 
     // Load the scene, then settle the settings (the scene's [render] table is a default).
-    let t = Instant::now();
-    let mut scene = load_scene(args.scene.as_deref())?;
-    for (name, kd) in &args.kd {
-        scene
-            .set_diffuse(name, lightcuts::math::Vec3::from_array(*kd))
-            .context("--kd")?;
-    }
-    if !scene.sockets.is_empty() || !args.sockets.is_empty() {
-        scene = scene.with_variants(&args.sockets).context("--socket")?;
-    }
-    times.load = seconds(t);
-    if !args.quiet {
-        for w in &scene.warnings {
-            eprintln!("lightcuts: warning: {}", one_line(w));
-        }
-    }
-    let config = Config::resolve(args, &scene)?;
-    scene.film = Film {
-        width: config.width,
-        height: config.height,
-    };
+    let (scene, config, load) = prepare_scene(args, true)?;
+    times.load = load;
 
     // Rays, lights, trees.
     let t = Instant::now();

@@ -33,7 +33,7 @@ use crate::image::Image;
 use crate::light_tree::{LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
 use crate::math::{luminance, Rng, Vec3};
-use crate::render::{RenderOutput, RenderParams, RenderStats, STREAM_GATHER_TREE};
+use crate::render::{lap, RenderOutput, RenderParams, RenderStats, STREAM_GATHER_TREE};
 use crate::scene::Scene;
 use crate::shade::{eval_mg, shadow_segment};
 use rayon::prelude::*;
@@ -134,7 +134,7 @@ pub fn light_cut_of(ctx: &CutContext, pairs: impl Iterator<Item = (LightKind, u3
     let mut out = Vec::new();
     let mut by_kind: [Vec<u32>; 3] = Default::default();
     for (k, l) in pairs {
-        by_kind[kind_index(k)].push(l);
+        by_kind[k.index()].push(l);
     }
     for (k, kind) in LightKind::ALL.into_iter().enumerate() {
         let nodes = &mut by_kind[k];
@@ -152,14 +152,6 @@ pub fn light_cut_of(ctx: &CutContext, pairs: impl Iterator<Item = (LightKind, u3
         }
     }
     out
-}
-
-fn kind_index(k: LightKind) -> usize {
-    match k {
-        LightKind::Omni => 0,
-        LightKind::Oriented => 1,
-        LightKind::Directional => 2,
-    }
 }
 
 /// A shadow segment traced from its light end: the same points (the
@@ -182,6 +174,17 @@ fn from_the_light(seg: Segment, kind: LightKind) -> Segment {
         origin: seg.origin + seg.dir * seg.tfar,
         dir: -seg.dir,
         tfar: seg.tfar - 1e-4,
+    }
+}
+
+/// The sampling of the reduced image of a `regions` grid: one pixel per
+/// region, the image's samples per pixel, a seed of its own.
+fn reduced_sampling(params: &RenderParams, (rx, ry): (u32, u32)) -> PixelSampling {
+    PixelSampling {
+        width: rx,
+        height: ry,
+        seed: params.seed ^ STREAM_REGIONAL,
+        ..params.sampling()
     }
 }
 
@@ -210,13 +213,6 @@ struct Times {
     rays: u64,
 }
 
-fn lap(t: &mut Instant) -> u64 {
-    let now = Instant::now();
-    let ns = (now - *t).as_nanos() as u64;
-    *t = now;
-    ns
-}
-
 /// Render with Hybrid MDLC over the given lights and trees.
 pub fn render(
     scene: &Scene,
@@ -237,18 +233,7 @@ pub fn render(
     }
     let t_total = Instant::now();
     let ctx = CutContext::new(accel, lights, trees);
-    let cut_params = CutParams {
-        error: params.error,
-        max_cut: params.max_cut,
-    };
-    let sampling = |width, height, seed| PixelSampling {
-        width,
-        height,
-        spp: params.spp,
-        seed,
-        specular_depth: params.specular_depth,
-        glossy_follow: params.glossy_follow,
-    };
+    let cut_params = params.cut_params();
 
     // The regional pass: one cut per region.
     let t = Instant::now();
@@ -256,28 +241,17 @@ pub fn render(
         adaptive_regions(scene, accel, &ctx, params, &cut_params)
     } else {
         // The reduced image: one MDLC pixel per region, its gather points spread over it.
-        let reduced = sampling(rx, ry, params.seed ^ STREAM_REGIONAL);
-        (0..rx * ry)
-            .into_par_iter()
-            .map_init(
-                || (Vec::<GatherPoint>::new(), GatherTree::default(), CutScratch::default()),
-                |(points, gt, scratch), r| {
-                    let (i, j) = (r % rx, r / rx);
-                    points_for_pixel(scene, accel, (i, j), &reduced, points);
-                    gt.build(points);
-                    let mut rng = Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, r as u64);
-                    refine(&ctx, gt, &cut_params, scratch, &mut rng);
-                    let cut = light_cut_of(&ctx, scratch.live_pairs(&ctx, gt).map(|p| (p.kind, p.light)));
-                    (region_rect(w, h, (rx, ry), i, j), or_roots(&ctx, cut))
-                },
-            )
+        grid_cuts(scene, accel, &ctx, params, (rx, ry))
+            .into_iter()
+            .enumerate()
+            .map(|(r, cut)| (region_rect(w, h, (rx, ry), r as u32 % rx, r as u32 / rx), cut))
             .collect()
     };
     let regional_seconds = t.elapsed().as_secs_f64();
     let mut unique: Vec<(usize, u32)> = regions
         .iter()
         .flat_map(|(_, c)| c.iter())
-        .map(|&(k, l)| (kind_index(k), l))
+        .map(|&(k, l)| (k.index(), l))
         .collect();
     unique.sort_unstable();
     unique.dedup();
@@ -295,7 +269,7 @@ pub fn render(
             by += BLOCK;
         }
     }
-    let full = sampling(w, h, params.seed);
+    let full = params.sampling();
     let coherent = hybrid.visibility == Visibility::Coherent;
     let t_pixels = Instant::now();
     type BlockOut = (Vec<(u32, u32, PixelOut)>, Times);
@@ -333,32 +307,18 @@ pub fn render(
                 if gt.nodes.is_empty() {
                     continue;
                 }
-                for (li, &(kind, l)) in cut.iter().enumerate() {
-                    let node = ctx.light_tree(kind).node(NodeId(l));
-                    let grep = gt.sample_member(&gt.nodes[0], s.draws[k].next_u());
-                    let gp = &gt.points[grep as usize];
-                    let light = &lights.of(kind)[node.representative.0 as usize];
-                    let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
-                    let ray = if mgv == Vec3::ZERO {
-                        u32::MAX
-                    } else {
-                        s.segments
-                            .push(from_the_light(shadow_segment(gp.position, gp.ng, light, kind), kind));
-                        (s.segments.len() - 1) as u32
+                for (li, &light) in cut.iter().enumerate() {
+                    let (seed, seg) = seed_at_root(&ctx, gt, light, &mut s.draws[k]);
+                    let ray = match seg {
+                        Some(seg) => {
+                            s.segments.push(from_the_light(seg, seed.kind));
+                            (s.segments.len() - 1) as u32
+                        }
+                        None => u32::MAX,
                     };
                     s.ray_of.push(ray);
                     s.seed_light.push(li as u32);
-                    s.seeds.push((
-                        k as u32,
-                        SeedPair {
-                            kind,
-                            light: l,
-                            grep,
-                            mgv,
-                            mgv_u,
-                            visible: true,
-                        },
-                    ));
+                    s.seeds.push((k as u32, seed));
                 }
             }
             times.recon += lap(&mut clock);
@@ -519,18 +479,8 @@ pub fn grid_cuts(
     params: &RenderParams,
     (rx, ry): (u32, u32),
 ) -> Vec<RegionalCut> {
-    let cut_params = CutParams {
-        error: params.error,
-        max_cut: params.max_cut,
-    };
-    let reduced = PixelSampling {
-        width: rx,
-        height: ry,
-        spp: params.spp,
-        seed: params.seed ^ STREAM_REGIONAL,
-        specular_depth: params.specular_depth,
-        glossy_follow: params.glossy_follow,
-    };
+    let cut_params = params.cut_params();
+    let reduced = reduced_sampling(params, (rx, ry));
     (0..rx * ry)
         .into_par_iter()
         .map_init(
@@ -580,29 +530,45 @@ pub fn refine_from_regional(
     let mut rays = 0;
     let seeds: Vec<SeedPair> = cut
         .iter()
-        .map(|&(kind, l)| {
-            let node = ctx.light_tree(kind).node(NodeId(l));
-            let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
-            let gp = &gt.points[grep as usize];
-            let light = &ctx.lights.of(kind)[node.representative.0 as usize];
-            let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
-            let visible = mgv == Vec3::ZERO || {
+        .map(|&light| {
+            let (mut seed, seg) = seed_at_root(ctx, gt, light, &mut draws);
+            if let Some(seg) = seg {
                 rays += 1;
-                !ctx.occluded(&shadow_segment(gp.position, gp.ng, light, kind))
-            };
-            SeedPair {
-                kind,
-                light: l,
-                grep,
-                mgv,
-                mgv_u,
-                visible,
+                seed.visible = !ctx.occluded(&seg);
             }
+            seed
         })
         .collect();
     let mut res = refine_seeded(ctx, gt, params, scratch, &mut draws, &seeds);
     res.shadow_rays += rays;
     res
+}
+
+/// Regional light `(kind, node)` at the root of gather tree `gt` (not empty):
+/// its gather representative drawn from `draws`, its `M·G`, and its shadow
+/// segment, `None` when `M·G` is zero (no ray needed). The seed says visible
+/// until the caller traces the segment.
+fn seed_at_root(
+    ctx: &CutContext,
+    gt: &GatherTree,
+    (kind, l): (LightKind, u32),
+    draws: &mut GoldenSequence,
+) -> (SeedPair, Option<Segment>) {
+    let node = ctx.light_tree(kind).node(NodeId(l));
+    let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
+    let gp = &gt.points[grep as usize];
+    let light = &ctx.lights.of(kind)[node.representative.0 as usize];
+    let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
+    let seg = (mgv != Vec3::ZERO).then(|| shadow_segment(gp.position, gp.ng, light, kind));
+    let seed = SeedPair {
+        kind,
+        light: l,
+        grep,
+        mgv,
+        mgv_u,
+        visible: true,
+    };
+    (seed, seg)
 }
 
 /// The roots of every tree when a cut came out empty (no gather point in the region's sample).
@@ -629,12 +595,9 @@ fn region_points(
 ) {
     out.clear();
     let one = PixelSampling {
-        width: params.width,
-        height: params.height,
         spp: 1,
         seed: params.seed ^ STREAM_REGIONAL,
-        specular_depth: params.specular_depth,
-        glossy_follow: params.glossy_follow,
+        ..params.sampling()
     };
     let (rw, rh) = ((x1 - x0) as f32, (y1 - y0) as f32);
     for i in 0..params.spp {
@@ -673,28 +636,7 @@ fn adaptive_regions(
                 refine(ctx, &gt, cut_params, &mut scratch, &mut rng);
             }
             Some(cut) if !gt.nodes.is_empty() => {
-                let mut draws = GoldenSequence::new(&mut rng);
-                let seeds: Vec<SeedPair> = cut
-                    .iter()
-                    .map(|&(kind, l)| {
-                        let node = ctx.light_tree(kind).node(NodeId(l));
-                        let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
-                        let gp = &gt.points[grep as usize];
-                        let light = &ctx.lights.of(kind)[node.representative.0 as usize];
-                        let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
-                        let visible =
-                            mgv == Vec3::ZERO || !ctx.occluded(&shadow_segment(gp.position, gp.ng, light, kind));
-                        SeedPair {
-                            kind,
-                            light: l,
-                            grep,
-                            mgv,
-                            mgv_u,
-                            visible,
-                        }
-                    })
-                    .collect();
-                refine_seeded(ctx, &gt, cut_params, &mut scratch, &mut draws, &seeds);
+                refine_from_regional(ctx, &gt, cut_params, &mut scratch, &mut rng, cut);
             }
             Some(cut) => return cut.clone(),
         }

@@ -127,7 +127,7 @@ impl LightTree {
             c2: c * c,
             bins: params.bins.clamp(2, MAX_BINS) as usize,
             seed: params.seed,
-            stream: TREE_STREAM + kind_index(kind),
+            stream: TREE_STREAM + kind.index() as u64,
         };
         let mut nodes = Vec::new();
         nodes.par_extend((0..2 * lights.len() - 1).into_par_iter().map(|_| PLACEHOLDER));
@@ -139,14 +139,6 @@ impl LightTree {
             build_rec::<false>(&ctx, &mut nodes, 0, &mut prims, root, 0, &mut scratch);
         }
         LightTree { nodes }
-    }
-}
-
-fn kind_index(kind: LightKind) -> u64 {
-    match kind {
-        LightKind::Omni => 0,
-        LightKind::Oriented => 1,
-        LightKind::Directional => 2,
     }
 }
 

@@ -27,6 +27,26 @@ pub enum LightKind {
 impl LightKind {
     /// All kinds, in the order trees are stored.
     pub const ALL: [LightKind; 3] = [LightKind::Omni, LightKind::Oriented, LightKind::Directional];
+
+    /// Position in [`LightKind::ALL`]: 0 omni, 1 oriented, 2 directional.
+    #[inline]
+    pub fn index(self) -> usize {
+        match self {
+            LightKind::Omni => 0,
+            LightKind::Oriented => 1,
+            LightKind::Directional => 2,
+        }
+    }
+
+    /// The kind at position `i` of [`LightKind::ALL`] (2 and above: directional).
+    #[inline]
+    pub fn from_index(i: usize) -> LightKind {
+        match i {
+            0 => LightKind::Omni,
+            1 => LightKind::Oriented,
+            _ => LightKind::Directional,
+        }
+    }
 }
 
 /// One point light. Plain `Copy` data (32-byte aligned layout is not needed here).

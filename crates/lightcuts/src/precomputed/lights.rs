@@ -21,8 +21,8 @@
 //! particle paths over all emitters: the same light, different samples).
 
 use super::particles::{
-    continue_particles, socket_emitters, static_counts, static_path_count, static_source_power, trace_socket_emitters,
-    trace_static, SavedParticle,
+    continue_particles, socket_emitters, static_path_count, static_source_power, trace_socket_emitters, trace_static,
+    SavedParticle,
 };
 use crate::accel::Accel;
 use crate::error::Result;
@@ -72,7 +72,8 @@ impl StaticLights {
         saved: Vec<SavedParticle>,
         paths: u64,
     ) -> StaticLights {
-        let (n_tri, n_lights) = static_counts(scene);
+        let part = scene.static_part();
+        let (n_tri, n_lights) = (part.triangles, part.lights);
         let faces: Vec<_> = emitter_faces(scene)
             .into_iter()
             .filter(|f| (f.triangle as usize) < n_tri)

@@ -117,19 +117,14 @@ pub type Progress<'a> = &'a (dyn Fn(&str, u64, u64) + Sync);
 /// environment, socket boxes — the camera, the film size, and every setting
 /// of `params` that changes what is cached.
 pub fn cache_key(scene: &Scene, params: &PrecomputeParams) -> CacheKey {
-    let (n_tri, n_lights) = particles::static_counts(scene);
-    let fills = scene.sockets.iter().filter_map(|s| s.fill.as_ref());
-    let n_vert = fills
-        .clone()
-        .map(|f| f.vertices_start)
-        .min()
-        .unwrap_or(scene.mesh.positions.len());
-    let n_mat = fills
-        .clone()
-        .map(|f| f.materials_start)
-        .min()
-        .unwrap_or(scene.materials.len());
-    let n_tex = fills.map(|f| f.textures_start).min().unwrap_or(scene.textures.len());
+    let part = scene.static_part();
+    let (n_tri, n_vert, n_mat, n_tex, n_lights) = (
+        part.triangles,
+        part.vertices,
+        part.materials,
+        part.textures,
+        part.lights,
+    );
     let m = &scene.mesh;
     let flat = |v: &[crate::math::Vec3]| v.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>();
     let mut geometry = FingerprintBuilder::new()
@@ -225,13 +220,7 @@ const MATERIAL_PART: &str = "material set";
 
 /// The static part's materials (the first materials, before any socket's).
 fn static_materials(scene: &Scene) -> &[crate::scene::Material] {
-    let n = scene
-        .sockets
-        .iter()
-        .filter_map(|s| s.fill.as_ref().map(|f| f.materials_start))
-        .min()
-        .unwrap_or(scene.materials.len());
-    &scene.materials[..n]
+    &scene.materials[..scene.static_part().materials]
 }
 
 fn encode_materials(scene: &Scene) -> Result<Vec<u8>> {

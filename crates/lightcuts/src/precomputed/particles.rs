@@ -351,7 +351,8 @@ pub fn trace_socket_emitters(
 /// Total particle-source power (luminance) of the static part of `scene`
 /// (its emitting static faces, static lights and environment).
 pub fn static_source_power(scene: &Scene, params: &LightParams) -> f32 {
-    let (n_tri, n_lights) = static_counts(scene);
+    let part = scene.static_part();
+    let (n_tri, n_lights) = (part.triangles, part.lights);
     let faces: Vec<_> = crate::lights::direct::emitter_faces(scene)
         .into_iter()
         .filter(|f| (f.triangle as usize) < n_tri)
@@ -365,21 +366,10 @@ pub fn static_source_power(scene: &Scene, params: &LightParams) -> f32 {
     sources + env
 }
 
-/// Static triangle count and static light count of `scene` (content follows them).
-pub(crate) fn static_counts(scene: &Scene) -> (usize, usize) {
-    let n_tri = scene.static_triangles();
-    let n_lights = scene
-        .sockets
-        .iter()
-        .filter_map(|s| s.fill.as_ref().map(|f| f.lights_start))
-        .min()
-        .unwrap_or(scene.lights.len());
-    (n_tri, n_lights)
-}
-
 /// The emitting faces and explicit lights of `scene`'s socket content.
 pub fn socket_emitters(scene: &Scene) -> (Vec<crate::lights::direct::EmitterFace>, Vec<crate::scene::SceneLight>) {
-    let (n_tri, n_lights) = static_counts(scene);
+    let part = scene.static_part();
+    let (n_tri, n_lights) = (part.triangles, part.lights);
     let faces = crate::lights::direct::emitter_faces(scene)
         .into_iter()
         .filter(|f| (f.triangle as usize) >= n_tri)

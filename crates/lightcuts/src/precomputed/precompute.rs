@@ -11,12 +11,10 @@ use super::{
 };
 use crate::accel::Accel;
 use crate::cut::refine::{refine, CutContext, CutScratch, PairVisibility};
-use crate::cut::CutParams;
 use crate::error::{Error, Result};
-use crate::gather::point::{points_for_pixel_watching, PixelSampling};
+use crate::gather::point::points_for_pixel_watching;
 use crate::gather::{GatherPoint, GatherTree};
 use crate::light_tree::LightTrees;
-use crate::lights::LightKind;
 use crate::math::{Rng, Vec3};
 use crate::render::STREAM_GATHER_TREE;
 use crate::scene::Scene;
@@ -64,14 +62,6 @@ pub struct PrecomputeStats {
     pub cache_bytes: u64,
 }
 
-pub(super) fn kind_bits(kind: LightKind) -> u32 {
-    match kind {
-        LightKind::Omni => 0,
-        LightKind::Oriented => 1,
-        LightKind::Directional => 2,
-    }
-}
-
 /// Precompute `scene` (its socket content, if any, is ignored: the static
 /// part is what is cached) for the view and settings of `params` and write
 /// the cache atomically to `path`.
@@ -110,18 +100,8 @@ pub fn precompute(
     let mut ctx = CutContext::new(&accel, &st.set, &trees);
     ctx.unknown_boxes = socket_boxes(&scene);
     let r = &params.render;
-    let cut_params = CutParams {
-        error: r.error,
-        max_cut: r.max_cut,
-    };
-    let sampling = PixelSampling {
-        width: r.width,
-        height: r.height,
-        spp: r.spp,
-        seed: r.seed,
-        specular_depth: r.specular_depth,
-        glossy_follow: r.glossy_follow,
-    };
+    let cut_params = r.cut_params();
+    let sampling = r.sampling();
     let mut writer = CacheWriter::new(key, r.width, r.height, params.tile_size)?;
     let grid = writer.grid();
     let tiles = grid.count();
@@ -159,7 +139,7 @@ pub fn precompute(
                                         p.light
                                     )));
                                 }
-                                let light = (kind_bits(p.kind) << 30) | p.light;
+                                let light = ((p.kind.index() as u32) << 30) | p.light;
                                 nodes.push(CutNode::new(light, p.gather, p.grep, Visibility::Unknown)?);
                             } else {
                                 base += p.estimate;

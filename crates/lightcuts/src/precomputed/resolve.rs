@@ -7,22 +7,20 @@
 
 use super::cache::{CacheReader, PixelRecord};
 use super::lights::StaticLights;
-use super::precompute::kind_bits;
 use super::{
     cache_key, decode_materials, decode_static, points_hash, static_materials, PrecomputeParams, Progress,
     MATERIALS_BLOB, MATERIAL_PART, STATIC_BLOB, STREAM_PMDLC,
 };
 use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
-use crate::cut::CutParams;
 use crate::error::{Error, Result};
-use crate::gather::point::{points_for_pixel, PixelSampling};
+use crate::gather::point::points_for_pixel;
 use crate::gather::{GatherPoint, GatherTree};
 use crate::image::Image;
 use crate::light_tree::{LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
 use crate::math::{luminance, Rng, Vec3};
-use crate::render::{RenderOutput, RenderStats};
+use crate::render::{lap, RenderOutput, RenderStats};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -143,6 +141,8 @@ struct Scratch {
     old_points: Vec<GatherPoint>,
     tree: GatherTree,
     cut: CutScratch,
+    /// A cut record's unknown pairs: their estimate and shadow segment.
+    pairs: Vec<(Vec3, crate::accel::Segment)>,
 }
 
 #[derive(Clone, Copy, Default)]
@@ -190,13 +190,6 @@ impl Counters {
         self.material_recut += o.material_recut;
         self.kept += o.kept;
     }
-}
-
-fn lap(t: &mut Instant) -> u64 {
-    let now = Instant::now();
-    let ns = (now - *t).as_nanos() as u64;
-    *t = now;
-    ns
 }
 
 /// What [`render`] returns.
@@ -295,18 +288,8 @@ pub fn render(
     ctx.roots = roots;
     let ctx = ctx;
 
-    let cut_params = CutParams {
-        error: r.error,
-        max_cut: r.max_cut,
-    };
-    let sampling = PixelSampling {
-        width: r.width,
-        height: r.height,
-        spp: r.spp,
-        seed: r.seed,
-        specular_depth: r.specular_depth,
-        glossy_follow: r.glossy_follow,
-    };
+    let cut_params = r.cut_params();
+    let sampling = r.sampling();
     // Hybrid seeding of the pixels cut from scratch: regional cuts over both trees.
     let t_regional = Instant::now();
     let regional = (params.socket_regions != (0, 0)).then(|| {
@@ -385,17 +368,13 @@ pub fn render(
                             let gt = &s.tree;
                             let mut resolved = Vec3::from_array(base) * f;
                             let mut pre = resolved;
-                            let mut pairs = Vec::with_capacity(nodes.len());
+                            let pairs = &mut s.pairs;
+                            pairs.clear();
                             for n in &nodes {
-                                let kind = match n.light >> 30 {
-                                    0 => LightKind::Omni,
-                                    1 => LightKind::Oriented,
-                                    _ => LightKind::Directional,
-                                };
-                                debug_assert_eq!(kind_bits(kind), n.light >> 30);
+                                let kind = LightKind::from_index((n.light >> 30) as usize);
                                 let node = n.light & ((1 << 30) - 1);
                                 let (g, rep) = (n.gather() as usize, n.representative() as usize);
-                                if node as usize >= static_len[kind as usize]
+                                if node as usize >= static_len[kind.index()]
                                     || g >= gt.nodes.len()
                                     || rep >= gt.points.len()
                                 {
@@ -410,7 +389,7 @@ pub fn render(
                                 pairs.push((value, seg));
                             }
                             c.t_recon += lap(&mut clock);
-                            for (value, seg) in &pairs {
+                            for (value, seg) in pairs.iter() {
                                 c.unknown += 1;
                                 if ctx.occluded(seg) {
                                     c.blocked += 1;

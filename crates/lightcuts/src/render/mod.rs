@@ -143,6 +143,37 @@ impl RenderParams {
     }
 }
 
+impl RenderParams {
+    /// The cut settings (ε and the largest cut).
+    pub fn cut_params(&self) -> CutParams {
+        CutParams {
+            error: self.error,
+            max_cut: self.max_cut,
+        }
+    }
+    /// How the image's pixels are sampled (a reduced image changes the size and seed).
+    pub fn sampling(&self) -> PixelSampling {
+        PixelSampling {
+            width: self.width,
+            height: self.height,
+            spp: self.spp,
+            seed: self.seed,
+            specular_depth: self.specular_depth,
+            glossy_follow: self.glossy_follow,
+        }
+    }
+}
+
+/// Nanoseconds since `*t`, and `*t` set to now: the per-phase thread-time
+/// counters of the hybrid and precomputed drivers.
+#[inline]
+pub(crate) fn lap(t: &mut std::time::Instant) -> u64 {
+    let now = std::time::Instant::now();
+    let ns = (now - *t).as_nanos() as u64;
+    *t = now;
+    ns
+}
+
 /// Counters of one render.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RenderStats {
@@ -233,18 +264,8 @@ fn render_impl(
     let (w, h) = (params.width, params.height);
     let mut ctx = CutContext::new(accel, lights, trees);
     ctx.record = record;
-    let cut_params = CutParams {
-        error: params.error,
-        max_cut: params.max_cut,
-    };
-    let sampling = PixelSampling {
-        width: w,
-        height: h,
-        spp: params.spp,
-        seed: params.seed,
-        specular_depth: params.specular_depth,
-        glossy_follow: params.glossy_follow,
-    };
+    let cut_params = params.cut_params();
+    let sampling = params.sampling();
 
     let rows: Vec<Vec<PixelResult>> = (0..h)
         .into_par_iter()

@@ -18,7 +18,7 @@ pub mod surface;
 pub use camera::{Camera, FovAxis};
 pub use environment::{EnvMapping, Environment};
 pub use material::{Material, MaterialId, Texture, TextureId};
-pub use socket::{Socket, SocketFill, Variant};
+pub use socket::{Socket, SocketFill, StaticPart, Variant};
 
 use crate::math::{Aabb, Vec2, Vec3};
 use serde::{Deserialize, Serialize};

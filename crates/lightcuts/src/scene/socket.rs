@@ -170,14 +170,52 @@ pub fn triangle_overlaps_box(tri: [Vec3; 3], lo: Vec3, hi: Vec3) -> bool {
     !axes.iter().any(|&a| edges.iter().any(|&e| separated(a.cross(e))))
 }
 
+/// How long the static prefix of each of a scene's arrays is: socket content
+/// ([`Scene::with_variants`]) follows it in every array.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StaticPart {
+    /// Triangles (and their material ids).
+    pub triangles: usize,
+    /// Vertices (positions, normals, uvs).
+    pub vertices: usize,
+    /// Materials.
+    pub materials: usize,
+    /// Textures.
+    pub textures: usize,
+    /// Explicit lights.
+    pub lights: usize,
+}
+
 impl Scene {
+    /// The static part's extent in each array: everything before the first
+    /// socket's content (the whole scene when nothing is filled).
+    pub fn static_part(&self) -> StaticPart {
+        match self
+            .sockets
+            .iter()
+            .filter_map(|s| s.fill.as_ref())
+            .min_by_key(|f| f.triangles.start)
+        {
+            Some(f) => StaticPart {
+                triangles: f.triangles.start,
+                vertices: f.vertices_start,
+                materials: f.materials_start,
+                textures: f.textures_start,
+                lights: f.lights_start,
+            },
+            None => StaticPart {
+                triangles: self.mesh.len(),
+                vertices: self.mesh.positions.len(),
+                materials: self.materials.len(),
+                textures: self.textures.len(),
+                lights: self.lights.len(),
+            },
+        }
+    }
+
     /// Number of static triangles: those before the first socket's content.
     pub fn static_triangles(&self) -> usize {
-        self.sockets
-            .iter()
-            .filter_map(|s| s.fill.as_ref().map(|f| f.triangles.start))
-            .min()
-            .unwrap_or(self.mesh.len())
+        self.static_part().triangles
     }
 
     /// Move the static triangles lying wholly inside the box of socket
@@ -321,18 +359,16 @@ impl Scene {
 
         let mut out = self.clone();
         // Drop the content of an earlier fill: it all follows the static part.
-        let fills: Vec<&SocketFill> = self.sockets.iter().filter_map(|s| s.fill.as_ref()).collect();
-        if let Some(first) = fills.iter().min_by_key(|f| f.triangles.start) {
-            let m = &mut out.mesh;
-            m.indices.truncate(first.triangles.start);
-            m.material.truncate(first.triangles.start);
-            m.positions.truncate(first.vertices_start);
-            m.normals.truncate(first.vertices_start);
-            m.uvs.truncate(first.vertices_start);
-            out.materials.truncate(first.materials_start);
-            out.textures.truncate(first.textures_start);
-            out.lights.truncate(first.lights_start);
-        }
+        let part = self.static_part();
+        let m = &mut out.mesh;
+        m.indices.truncate(part.triangles);
+        m.material.truncate(part.triangles);
+        m.positions.truncate(part.vertices);
+        m.normals.truncate(part.vertices);
+        m.uvs.truncate(part.vertices);
+        out.materials.truncate(part.materials);
+        out.textures.truncate(part.textures);
+        out.lights.truncate(part.lights);
 
         for (socket, choice) in out.sockets.iter_mut().zip(chosen) {
             let variant = choice.unwrap_or(0);
