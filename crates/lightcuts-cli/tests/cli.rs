@@ -3,9 +3,12 @@
 //! with small settings, and checks the files it writes, its exit status and
 //! its one-line error messages.
 
+mod common;
+
+use common::Dir;
 use lightcuts::image::read_exr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 /// Small settings that keep every render well under a second.
 const TINY: &[&str] = &[
@@ -58,46 +61,11 @@ fn scene_toml(mesh: &str, extra: &str) -> String {
     format!("{CAMERA_FILM}\n[[mesh]]\nfile = \"{mesh}\"\nmaterial = {{ kd = [0.7, 0.7, 0.7] }}\n{extra}")
 }
 
-/// A temporary directory holding the files of one test.
-struct Dir {
-    tmp: tempfile::TempDir,
-}
-
 impl Dir {
-    fn new() -> Self {
-        Dir {
-            tmp: tempfile::tempdir().unwrap(),
-        }
-    }
-    fn path(&self, name: &str) -> PathBuf {
-        self.tmp.path().join(name)
-    }
-    fn write(&self, name: &str, contents: &str) -> PathBuf {
-        let p = self.path(name);
-        std::fs::write(&p, contents).unwrap();
-        p
-    }
     /// The default valid scene: a floor and a wall lit by a point light.
     fn lit_room(&self) -> PathBuf {
         self.write("room.obj", OBJ_ROOM);
-        self.write("scene.toml", &scene_toml("room.obj", POINT_LIGHT))
-    }
-    /// Names of the files in the directory, sorted.
-    fn files(&self) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(self.tmp.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
-    /// Run `lightcuts` in this directory.
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new(env!("CARGO_BIN_EXE_lightcuts"))
-            .args(args)
-            .current_dir(self.tmp.path())
-            .output()
-            .unwrap()
+        self.write("scene.toml", scene_toml("room.obj", POINT_LIGHT))
     }
     /// Run `lightcuts render <args> <TINY>` and require success.
     fn render_ok(&self, args: &[&str]) -> Output {
@@ -339,7 +307,7 @@ fn scene_render_table_is_a_default_that_flags_override() {
     let d = Dir::new();
     d.write("room.obj", OBJ_ROOM);
     let render = "\n[render]\nmethod = \"lightcuts\"\nspp = 3\nseed = 5\nmax_cut = 50\n";
-    d.write("scene.toml", &scene_toml("room.obj", &format!("{POINT_LIGHT}{render}")));
+    d.write("scene.toml", scene_toml("room.obj", &format!("{POINT_LIGHT}{render}")));
     let base = [
         "render",
         "scene.toml",
@@ -539,7 +507,7 @@ fn unknown_toml_key_is_named() {
 fn malformed_obj() {
     let d = Dir::new();
     d.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 zz 1\nf 1 2 3\n");
-    d.write("scene.toml", &scene_toml("bad.obj", POINT_LIGHT));
+    d.write("scene.toml", scene_toml("bad.obj", POINT_LIGHT));
     assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["bad.obj"]);
 }
 
@@ -547,7 +515,7 @@ fn malformed_obj() {
 fn obj_with_out_of_range_index() {
     let d = Dir::new();
     d.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 7\n");
-    d.write("scene.toml", &scene_toml("bad.obj", POINT_LIGHT));
+    d.write("scene.toml", scene_toml("bad.obj", POINT_LIGHT));
     assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["bad.obj"]);
 }
 
@@ -555,7 +523,7 @@ fn obj_with_out_of_range_index() {
 fn malformed_mtl() {
     let d = Dir::new();
     d.write("bad.mtl", "newmtl grey\nKd 0.5 oops 0.5\n");
-    d.write("m.obj", &format!("mtllib bad.mtl\nusemtl grey\n{OBJ_ROOM}"));
+    d.write("m.obj", format!("mtllib bad.mtl\nusemtl grey\n{OBJ_ROOM}"));
     // No material in the scene file: the MTL's is used.
     let toml = format!("{CAMERA_FILM}\n[[mesh]]\nfile = \"m.obj\"\n{POINT_LIGHT}");
     d.write("scene.toml", &toml);
@@ -569,7 +537,7 @@ fn ply_with_nan_vertex() {
                element face 1\nproperty list uchar int vertex_indices\nend_header\n\
                0 0 0\n1 0 0\n0 nan 1\n3 0 1 2\n";
     d.write("nan.ply", ply);
-    d.write("scene.toml", &scene_toml("nan.ply", POINT_LIGHT));
+    d.write("scene.toml", scene_toml("nan.ply", POINT_LIGHT));
     assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["nan.ply"]);
 }
 
@@ -588,7 +556,7 @@ fn binary_ply_with_nan_vertex() {
         .iter()
         .for_each(|i| ply.extend_from_slice(&i.to_le_bytes()));
     std::fs::write(d.path("nanbin.ply"), ply).unwrap();
-    d.write("scene.toml", &scene_toml("nanbin.ply", POINT_LIGHT));
+    d.write("scene.toml", scene_toml("nanbin.ply", POINT_LIGHT));
     let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["nanbin.ply"]);
     assert!(msg.contains("vertex"), "{msg}");
 }
@@ -597,7 +565,7 @@ fn binary_ply_with_nan_vertex() {
 fn scene_without_light() {
     let d = Dir::new();
     d.write("room.obj", OBJ_ROOM);
-    d.write("scene.toml", &scene_toml("room.obj", ""));
+    d.write("scene.toml", scene_toml("room.obj", ""));
     let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["scene.toml"]);
     assert!(msg.contains("light"), "{msg}");
 }
@@ -608,7 +576,7 @@ fn bad_render_table_method() {
     d.write("room.obj", OBJ_ROOM);
     d.write(
         "scene.toml",
-        &scene_toml(
+        scene_toml(
             "room.obj",
             &format!("{POINT_LIGHT}\n[render]\nmethod = \"pathtrace\"\n"),
         ),

@@ -1,21 +1,15 @@
 //! `lightcuts render --method hybrid`: statistics, both visibility modes and
 //! adaptive regions through the binary, and bad `--regions`.
 
-use std::process::Command;
+mod common;
 
-fn run(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lightcuts"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap()
-}
+use common::Dir;
 
 const SMALL: [&str; 8] = ["--width", "24", "--height", "24", "--spp", "2", "--indirect", "1000"];
 
 #[test]
 fn hybrid_renders_with_its_statistics_in_both_modes() {
-    let d = tempfile::tempdir().unwrap();
+    let d = Dir::new();
     let mut images = Vec::new();
     for (regions, vis) in [("4x3", "coherent"), ("4x3", "incoherent"), ("adaptive", "coherent")] {
         let mut args = vec![
@@ -33,10 +27,10 @@ fn hybrid_renders_with_its_statistics_in_both_modes() {
             "-q",
         ];
         args.extend(SMALL);
-        let out = run(d.path(), &args);
+        let out = d.run(&args);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let stats: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(d.path().join("h.json")).unwrap()).unwrap();
+            serde_json::from_str(&std::fs::read_to_string(d.path("h.json")).unwrap()).unwrap();
         assert_eq!(stats["method"], "hybrid");
         let h = &stats["hybrid"];
         for key in [
@@ -57,7 +51,7 @@ fn hybrid_renders_with_its_statistics_in_both_modes() {
         } else {
             assert_eq!(h["region_count"], 12);
         }
-        images.push(std::fs::read(d.path().join("h.exr")).unwrap());
+        images.push(std::fs::read(d.path("h.exr")).unwrap());
     }
     assert!(
         images[0] == images[1],
@@ -67,37 +61,34 @@ fn hybrid_renders_with_its_statistics_in_both_modes() {
 
 #[test]
 fn bad_regions_are_usage_errors() {
-    let d = tempfile::tempdir().unwrap();
+    let d = Dir::new();
     for bad in ["0x4", "65x1", "4", "axb"] {
         let mut args = vec!["render", "--method", "hybrid", "--regions", bad, "-o", "h.png"];
         args.extend(SMALL);
-        let out = run(d.path(), &args);
+        let out = d.run(&args);
         assert_eq!(out.status.code(), Some(2), "--regions {bad}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
             err.starts_with("lightcuts: error:") && err.contains("--regions"),
             "{err}"
         );
-        assert!(!d.path().join("h.png").exists());
+        assert!(!d.path("h.png").exists());
     }
     // More regions than pixels.
-    let out = run(
-        d.path(),
-        &[
-            "render",
-            "--method",
-            "hybrid",
-            "--regions",
-            "8x8",
-            "--width",
-            "4",
-            "--height",
-            "4",
-            "-o",
-            "h.png",
-        ],
-    );
+    let out = d.run(&[
+        "render",
+        "--method",
+        "hybrid",
+        "--regions",
+        "8x8",
+        "--width",
+        "4",
+        "--height",
+        "4",
+        "-o",
+        "h.png",
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("regions 8x8"));
-    assert!(!d.path().join("h.png").exists());
+    assert!(!d.path("h.png").exists());
 }

@@ -6,8 +6,11 @@
 //! exit status 2 and one line naming the difference; socket content is not
 //! part of the cache; the image does not depend on `--threads`.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use common::Dir;
+use std::path::Path;
+use std::process::Output;
 
 /// Small settings that keep every run well under a second.
 const TINY: &[&str] = &[
@@ -25,42 +28,7 @@ const TINY: &[&str] = &[
 /// The built-in box with the sockets `short` and `tall`.
 const SOCKETS: &str = "builtin:cornell-sockets";
 
-/// A temporary directory holding the files of one test.
-struct Dir {
-    tmp: tempfile::TempDir,
-}
-
 impl Dir {
-    fn new() -> Self {
-        Dir {
-            tmp: tempfile::tempdir().unwrap(),
-        }
-    }
-    fn path(&self, name: &str) -> PathBuf {
-        self.tmp.path().join(name)
-    }
-    fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
-        let p = self.path(name);
-        std::fs::write(&p, contents).unwrap();
-        p
-    }
-    /// Names of the files in the directory, sorted.
-    fn files(&self) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(self.tmp.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
-    /// Run `lightcuts` in this directory.
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new(env!("CARGO_BIN_EXE_lightcuts"))
-            .args(args)
-            .current_dir(self.tmp.path())
-            .output()
-            .unwrap()
-    }
     /// Run `lightcuts <args> <extra>` with [`TINY`] and require success.
     fn run_ok(&self, args: &[&str], extra: &[&str]) -> Output {
         let mut all = with_tiny(args);

@@ -3,43 +3,9 @@
 //! with the empty and the "blocks" variants, the stats report the choice, and
 //! a bad choice exits with status 2 and one line listing the valid names.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-struct Dir {
-    tmp: tempfile::TempDir,
-}
-
-impl Dir {
-    fn new() -> Self {
-        Dir {
-            tmp: tempfile::tempdir().unwrap(),
-        }
-    }
-    fn path(&self, name: &str) -> PathBuf {
-        self.tmp.path().join(name)
-    }
-    fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
-        let p = self.path(name);
-        std::fs::write(&p, contents).unwrap();
-        p
-    }
-    fn files(&self) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(self.tmp.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new(env!("CARGO_BIN_EXE_lightcuts"))
-            .args(args)
-            .current_dir(self.tmp.path())
-            .output()
-            .unwrap()
-    }
-}
+use common::Dir;
 
 /// Exit status 2, one line `lightcuts: error: ...` containing every needle, no new file.
 fn assert_fails(dir: &Dir, args: &[&str], needles: &[&str]) -> String {

@@ -4,28 +4,10 @@
 
 mod common;
 
-use common::{run, setup};
+use common::{relative_error, run, setup};
 use lightcuts::hybrid::{self, HybridParams, Visibility};
-use lightcuts::math::luminance;
-use lightcuts::render::{Method, RenderOutput, RenderParams};
+use lightcuts::render::{Method, RenderParams};
 use lightcuts::scene::cornell::cornell_box;
-
-fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64) {
-    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    let mut errs: Vec<f64> = test
-        .image
-        .pixels
-        .iter()
-        .zip(&lum)
-        .filter(|(_, &r)| r > 0.01 * mean)
-        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
-        .collect();
-    errs.sort_by(f64::total_cmp);
-    let m = errs.iter().sum::<f64>() / errs.len() as f64;
-    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
-    (m, p99)
-}
 
 fn params(size: u32, error: f32, max_cut: u32) -> RenderParams {
     RenderParams {
@@ -51,7 +33,7 @@ fn hybrid_matches_mdlc_on_the_cornell_box() {
             adaptive,
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
-        let (mean, p99) = relative_error(&out, &mdlc);
+        let (mean, p99, _) = relative_error(&out, &mdlc);
         println!(
             "hybrid {regions:?} (adaptive {adaptive}) vs MDLC (64x64, 8 spp, eps 0.5%): mean {:.3}%, p99 {:.3}%; final cut {:.0} vs MDLC {:.0}; {st:?}",
             mean * 100.0,
@@ -118,7 +100,7 @@ fn one_pixel_regions_match_per_pixel_mdlc() {
         adaptive: false,
     };
     let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
-    let (mean, p99) = relative_error(&out, &mdlc);
+    let (mean, p99, _) = relative_error(&out, &mdlc);
     let ratio = out.stats.cut_mean / mdlc.stats.cut_mean;
     println!(
         "1-pixel regions vs MDLC (32x32, eps 0.5%): mean {:.3}%, p99 {:.3}%, cut {:.0} vs {:.0}; regional cut {:.0}",

@@ -5,31 +5,16 @@
 //! trees were built from different seeds), so the test holds Hybrid MDLC to
 //! that spread. Run with `--nocapture` for the figures.
 
+mod common;
+
+use common::relative_error;
 use lightcuts::accel::Accel;
 use lightcuts::hybrid::{self, HybridParams, Visibility};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightParams, LightSet};
-use lightcuts::math::luminance;
-use lightcuts::render::{render, Method, RenderOutput, RenderParams};
+use lightcuts::render::{render, Method, RenderParams};
 use lightcuts::scene::load::load;
 use std::path::PathBuf;
-
-fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64) {
-    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    let mut errs: Vec<f64> = test
-        .image
-        .pixels
-        .iter()
-        .zip(&lum)
-        .filter(|(_, &r)| r > 0.01 * mean)
-        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
-        .collect();
-    errs.sort_by(f64::total_cmp);
-    let m = errs.iter().sum::<f64>() / errs.len() as f64;
-    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
-    (m, p99)
-}
 
 #[test]
 fn hybrid_matches_mdlc_on_the_country_kitchen() {
@@ -61,7 +46,7 @@ fn hybrid_matches_mdlc_on_the_country_kitchen() {
         },
     );
     let mdlc7 = render(&scene, &accel, &lights, &trees7, &p, &|_| {}).unwrap();
-    let (s_mean, s_p99) = relative_error(&mdlc7, &mdlc);
+    let (s_mean, s_p99, _) = relative_error(&mdlc7, &mdlc);
     println!(
         "kitchen 128x72, eps 0.5%: MDLC (tree seed 7) vs MDLC mean {:.3}%, p99 {:.3}%",
         s_mean * 100.0,
@@ -74,7 +59,7 @@ fn hybrid_matches_mdlc_on_the_country_kitchen() {
             adaptive,
         };
         let (out, st) = hybrid::render(&scene, &accel, &lights, &trees, &p, &h, &|_| {}).unwrap();
-        let (mean, p99) = relative_error(&out, &mdlc);
+        let (mean, p99, _) = relative_error(&out, &mdlc);
         println!(
             "kitchen hybrid {regions:?} adaptive {adaptive}: vs MDLC mean {:.3}%, p99 {:.3}%; cut {:.0} vs {:.0}; {} regions",
             mean * 100.0,

@@ -13,58 +13,49 @@
 //! spread between two MDLC trees, plus 0.2%) and to brute force (no worse than
 //! MDLC's error plus 0.3%).
 
+mod common;
+
+use common::relative_error;
 use lightcuts::accel::Accel;
 use lightcuts::light_tree::{LightTrees, TreeParams};
-use lightcuts::math::luminance;
 use lightcuts::precomputed::{self, PrecomputeParams};
-use lightcuts::render::{render, Method, RenderOutput, RenderParams};
+use lightcuts::render::{render, Method, RenderParams};
 use lightcuts::scene::load::load;
+use lightcuts::scene::Scene;
 use std::path::PathBuf;
 
-fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64) {
-    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    let mut errs: Vec<f64> = test
-        .image
-        .pixels
-        .iter()
-        .zip(&lum)
-        .filter(|(_, &r)| r > 0.01 * mean)
-        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
-        .collect();
-    errs.sort_by(f64::total_cmp);
-    let m = errs.iter().sum::<f64>() / errs.len() as f64;
-    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
-    (m, p99)
-}
-
-#[test]
-fn pmdlc_matches_mdlc_on_the_country_kitchen_with_sockets() {
+/// `scenes/country-kitchen-sockets.toml`, or `None` (saying so) without `../shared/scenes`.
+fn kitchen_with_sockets() -> Option<Scene> {
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
     if !root
         .join("../shared/scenes/country-kitchen/pbrt/scene-v4.pbrt")
         .is_file()
     {
         println!("skipped: ../shared/scenes/country-kitchen is absent");
-        return;
+        return None;
     }
-    let base = load(&root.join("scenes/country-kitchen-sockets.toml")).unwrap();
-    let d = PrecomputeParams::default();
-    let p = PrecomputeParams {
+    Some(load(&root.join("scenes/country-kitchen-sockets.toml")).unwrap())
+}
+
+/// ε = 0.5% (max cut 16,000) at the given size and gather points, other settings the defaults.
+fn params(width: u32, height: u32, spp: u32) -> PrecomputeParams {
+    PrecomputeParams {
         render: RenderParams {
-            width: 128,
-            height: 72,
-            spp: 8,
+            width,
+            height,
+            spp,
             error: 0.005,
             max_cut: 16_000,
             ..RenderParams::default()
         },
-        recut_drop: std::env::var("RECUT")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(d.recut_drop),
-        ..d
-    };
+        ..PrecomputeParams::default()
+    }
+}
+
+#[test]
+fn pmdlc_matches_mdlc_on_the_country_kitchen_with_sockets() {
+    let Some(base) = kitchen_with_sockets() else { return };
+    let p = params(128, 72, 8);
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("kitchen.lcpc");
     let pre = precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
@@ -93,8 +84,8 @@ fn pmdlc_matches_mdlc_on_the_country_kitchen_with_sockets() {
             },
         );
         let mdlc2 = render(&scene, &accel, &lights, &trees2, &rp, &|_| {}).unwrap();
-        let (mean, p99) = relative_error(&out.output, &mdlc);
-        let (s_mean, s_p99) = relative_error(&mdlc2, &mdlc);
+        let (mean, p99, _) = relative_error(&out.output, &mdlc);
+        let (s_mean, s_p99, _) = relative_error(&mdlc2, &mdlc);
         println!(
             "kitchen {choice:?}: pmdlc vs MDLC mean rel. error {:.3}%, p99 {:.3}%; MDLC (tree seed 7) vs MDLC \
              {:.3}%, p99 {:.3}%; {:?}",
@@ -113,27 +104,8 @@ fn pmdlc_matches_mdlc_on_the_country_kitchen_with_sockets() {
 
 #[test]
 fn pmdlc_is_as_close_to_brute_force_as_mdlc_on_the_kitchen() {
-    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    if !root
-        .join("../shared/scenes/country-kitchen/pbrt/scene-v4.pbrt")
-        .is_file()
-    {
-        println!("skipped: ../shared/scenes/country-kitchen is absent");
-        return;
-    }
-    let base = load(&root.join("scenes/country-kitchen-sockets.toml")).unwrap();
-    let d = PrecomputeParams::default();
-    let p = PrecomputeParams {
-        render: RenderParams {
-            width: 48,
-            height: 27,
-            spp: 4,
-            error: 0.005,
-            max_cut: 16_000,
-            ..RenderParams::default()
-        },
-        ..d
-    };
+    let Some(base) = kitchen_with_sockets() else { return };
+    let p = params(48, 27, 4);
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("kitchen.lcpc");
     precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
@@ -152,8 +124,8 @@ fn pmdlc_is_as_close_to_brute_force_as_mdlc_on_the_kitchen() {
     };
     let mdlc = render(&scene, &accel, &lights, &trees, &mk(Method::Mdlc), &|_| {}).unwrap();
     let brute = render(&scene, &accel, &lights, &trees, &mk(Method::Brute), &|_| {}).unwrap();
-    let (pm, pp) = relative_error(&out.output, &brute);
-    let (mm, mp) = relative_error(&mdlc, &brute);
+    let (pm, pp, _) = relative_error(&out.output, &brute);
+    let (mm, mp, _) = relative_error(&mdlc, &brute);
     println!(
         "kitchen 48x27, 4 spp, eps 0.5%, vs brute force: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%",
         pm * 100.0,

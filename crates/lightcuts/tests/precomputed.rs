@@ -5,6 +5,9 @@
 //!
 //! Run with `--nocapture` to see the figures.
 
+mod common;
+
+use common::relative_error;
 use lightcuts::accel::{thread_pool, Accel};
 use lightcuts::light_tree::LightTrees;
 use lightcuts::math::luminance;
@@ -31,24 +34,6 @@ fn params(size: u32, spp: u32, error: f32, max_cut: u32, indirect: u32) -> Preco
         tile_size: 16,
         ..d
     }
-}
-
-/// (mean, 99th percentile) of the relative luminance error over pixels brighter than 1% of the mean.
-fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64) {
-    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    let mut errs: Vec<f64> = test
-        .image
-        .pixels
-        .iter()
-        .zip(&lum)
-        .filter(|(_, &r)| r > 0.01 * mean)
-        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
-        .collect();
-    errs.sort_by(f64::total_cmp);
-    let m = errs.iter().sum::<f64>() / errs.len() as f64;
-    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
-    (m, p99)
 }
 
 fn filled(scene: &Scene, choice: &[(&str, &str)]) -> Scene {
@@ -87,7 +72,7 @@ fn pmdlc_matches_mdlc_on_the_cornell_box_with_sockets() {
         let accel = Accel::build(&scene).unwrap();
         let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
         let reference = scratch(&scene, &accel, &p, Method::Mdlc);
-        let (mean, p99) = relative_error(&out.output, &reference);
+        let (mean, p99, _) = relative_error(&out.output, &reference);
         println!(
             "{name}: pmdlc vs MDLC (64x64, 8 spp, eps 0.5%): mean rel. error {:.3}%, p99 {:.3}%; {:?}",
             mean * 100.0,
@@ -118,8 +103,8 @@ fn pmdlc_and_mdlc_match_brute_force_at_small_size() {
         let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
         let brute = scratch(&scene, &accel, &p, Method::Brute);
         let mdlc = scratch(&scene, &accel, &p, Method::Mdlc);
-        let (pm, pp) = relative_error(&out.output, &brute);
-        let (mm, mp) = relative_error(&mdlc, &brute);
+        let (pm, pp, _) = relative_error(&out.output, &brute);
+        let (mm, mp, _) = relative_error(&mdlc, &brute);
         println!(
             "{name} (24x24, 4 spp, eps 0.5%) vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%",
             pm * 100.0,
@@ -174,7 +159,7 @@ fn a_static_material_edit_is_reshaded_from_the_old_cache() {
     let accel = Accel::build(&scene).unwrap();
     let from_old = precomputed::render(&scene, &accel, &old_cache, &p, &|_, _, _| {}).unwrap();
     let from_new = precomputed::render(&scene, &accel, &new_cache, &p, &|_, _, _| {}).unwrap();
-    let (mean, p99) = relative_error(&from_old.output, &from_new.output);
+    let (mean, p99, _) = relative_error(&from_old.output, &from_new.output);
     let s = &from_old.stats;
     println!(
         "material edit (red x0.8): re-shaded {} pixels, cut again {}; vs a fresh precompute: mean {:.3}%, p99 {:.3}%",
@@ -233,7 +218,7 @@ fn socket_pixels_seeded_by_regional_cuts_match_cuts_from_the_roots() {
         ..p.clone()
     };
     let plain = precomputed::render(&scene, &accel, &cache, &roots, &|_, _, _| {}).unwrap();
-    let (mean, p99) = relative_error(&seeded.output, &plain.output);
+    let (mean, p99, _) = relative_error(&seeded.output, &plain.output);
     println!(
         "socket pixels seeded vs from the roots: mean {:.3}%, p99 {:.3}%",
         mean * 100.0,

@@ -15,8 +15,7 @@
 
 mod common;
 
-use common::{setup, Setup};
-use lightcuts::math::luminance;
+use common::{relative_error, setup, Setup};
 use lightcuts::render::{render, Method, RenderOutput, RenderParams};
 use lightcuts::scene::cornell::cornell_box;
 
@@ -39,24 +38,6 @@ fn run_capped(s: &Setup, method: Method, size: u32, spp: u32, error: f32, max_cu
         ..RenderParams::default()
     };
     render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &|_| {}).unwrap()
-}
-
-/// (mean, 99th percentile) of the relative luminance error over pixels brighter than 1% of the mean.
-fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64, usize) {
-    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    let mut errs: Vec<f64> = test
-        .image
-        .pixels
-        .iter()
-        .zip(&lum)
-        .filter(|(_, &r)| r > 0.01 * mean)
-        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
-        .collect();
-    errs.sort_by(f64::total_cmp);
-    let m = errs.iter().sum::<f64>() / errs.len() as f64;
-    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
-    (m, p99, errs.len())
 }
 
 fn compare(s: &Setup, method: Method, spp: u32, accept_eps: f32, accept_max_cut: u32) {

@@ -4,7 +4,7 @@
 use lightcuts::accel::Accel;
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightParams, LightSet};
-use lightcuts::math::Vec3;
+use lightcuts::math::{luminance, Vec3};
 use lightcuts::render::{render, RenderOutput, RenderParams};
 use lightcuts::scene::{MaterialId, Scene, TriangleMesh};
 
@@ -39,4 +39,24 @@ pub fn run(s: &Setup, p: &RenderParams) -> RenderOutput {
 /// Append the quad `q` as two triangles whose CCW normals point along `facing`.
 pub fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) {
     mesh.push_quad_facing(q, facing, MaterialId(mat));
+}
+
+/// Mean and 99th percentile of the relative luminance error of `test` against
+/// `reference` over the pixels brighter than 1% of the reference's mean, and
+/// how many pixels that is.
+pub fn relative_error(test: &RenderOutput, reference: &RenderOutput) -> (f64, f64, usize) {
+    let lum: Vec<f64> = reference.image.pixels.iter().map(|&p| luminance(p) as f64).collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    let mut errs: Vec<f64> = test
+        .image
+        .pixels
+        .iter()
+        .zip(&lum)
+        .filter(|(_, &r)| r > 0.01 * mean)
+        .map(|(&t, &r)| (luminance(t) as f64 - r).abs() / r)
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    let m = errs.iter().sum::<f64>() / errs.len() as f64;
+    let p99 = errs[((errs.len() as f64 * 0.99) as usize).min(errs.len() - 1)];
+    (m, p99, errs.len())
 }
