@@ -177,6 +177,18 @@ fn from_the_light(seg: Segment, kind: LightKind) -> Segment {
     }
 }
 
+/// Interleave the bits of `x` and `y` (< 2¹⁶): the Morton (Z-order) index.
+fn morton(x: u32, y: u32) -> u64 {
+    let spread = |v: u32| -> u64 {
+        let mut v = v as u64 & 0xffff;
+        v = (v | (v << 8)) & 0x00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333;
+        (v | (v << 1)) & 0x5555_5555
+    };
+    spread(x) | (spread(y) << 1)
+}
+
 /// The sampling of the reduced image of a `regions` grid: one pixel per
 /// region, the image's samples per pixel, a seed of its own.
 fn reduced_sampling(params: &RenderParams, (rx, ry): (u32, u32)) -> PixelSampling {
@@ -296,13 +308,20 @@ pub fn render(
                 )));
             }
             times.gather += lap(&mut clock);
+            // Pixels in Morton order: a packet of consecutive rays to one
+            // light covers a square of pixels, not a row.
+            s.order_px.clear();
+            s.order_px.extend(0..n);
+            let bw = (x1 - x0) as usize;
+            s.order_px
+                .sort_unstable_by_key(|&k| morton((k % bw) as u32, (k / bw) as u32));
 
             // Evaluate every regional light at every pixel's gather root.
             s.seeds.clear();
             s.segments.clear();
             s.ray_of.clear();
             s.seed_light.clear();
-            for k in 0..n {
+            for &k in &s.order_px {
                 let gt = &s.trees[k];
                 if gt.nodes.is_empty() {
                     continue;
@@ -364,7 +383,8 @@ pub fn render(
             // Per pixel: the regional pairs, then refinement.
             let mut px = Vec::with_capacity(n);
             let mut si = 0;
-            for (k, (x, y)) in (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).enumerate() {
+            for &k in &s.order_px {
+                let (x, y) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
                 s.pixel_seeds.clear();
                 while si < s.seeds.len() && s.seeds[si].0 == k as u32 {
                     let mut seed = s.seeds[si].1;
@@ -727,6 +747,7 @@ mod tests {
 
 #[derive(Default)]
 struct BlockScratch {
+    order_px: Vec<usize>,
     points: Vec<GatherPoint>,
     trees: Vec<GatherTree>,
     draws: Vec<GoldenSequence>,
