@@ -213,8 +213,9 @@ pub struct RenderArgs {
     #[arg(long, value_name = "NxM", value_parser = parse_regions)]
     pub regions: Option<(u32, u32)>,
 
-    /// hybrid: how the regional lights' shadow rays are traced: coherent (one Embree stream
-    /// per block of pixels, light by light) or incoherent (one ray at a time) [default: coherent]
+    /// hybrid: how the regional lights' shadow rays are traced: coherent (a block of pixels'
+    /// rays light by light, as Embree 16-wide packets) or incoherent (one ray at a time)
+    /// [default: coherent]
     #[arg(long, value_enum, value_name = "MODE")]
     pub visibility: Option<VisibilityArg>,
 
@@ -249,7 +250,7 @@ fn parse_socket_regions(s: &str) -> Result<(u32, u32), String> {
 /// `--visibility` of the hybrid method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum VisibilityArg {
-    /// One Embree stream per block of pixels, ordered light by light.
+    /// A block of pixels' rays ordered light by light, as Embree 16-wide packets.
     Coherent,
     /// One shadow ray at a time, pixel by pixel.
     Incoherent,

@@ -10,8 +10,9 @@
 //! per block of pixels inside a region:
 //!     gather points and gather trees of every pixel
 //!     for every pixel and regional light: gather representative, M·G, shadow segment
-//!     visibility: all segments of the block in one Embree stream, ordered
-//!                 light by light (coherent), or one by one pixel by pixel (incoherent)
+//!     visibility: all segments of the block ordered light by light, pixels in
+//!                 Morton order, traced as Embree 16-wide packets (coherent), or
+//!                 one by one pixel by pixel (incoherent)
 //!     per pixel: the regional pairs (gather root, light) with their estimates
 //!                and bounds on the heap, then MDLC refinement to the threshold
 //! ```
@@ -49,7 +50,7 @@ const STREAM_REGIONAL: u64 = 11;
 /// How the regional lights' shadow rays are traced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Visibility {
-    /// All of a block's segments in one Embree stream call, light by light.
+    /// A block's segments ordered light by light (pixels in Morton order), as Embree 16-wide packets.
     Coherent,
     /// One ray at a time, pixel by pixel (the paper's implementation).
     Incoherent,
@@ -157,7 +158,7 @@ pub fn light_cut_of(ctx: &CutContext, pairs: impl Iterator<Item = (LightKind, u3
 /// A shadow segment traced from its light end: the same points (the
 /// segment's parameter range mirrored), but every segment to one light now
 /// starts at the same point, which is what makes a block's rays to one light
-/// coherent for Embree's stream traversal. Directional segments (to infinity)
+/// coherent for Embree's packet traversal. Directional segments (to infinity)
 /// stay as they are.
 #[inline]
 fn from_the_light(seg: Segment, kind: LightKind) -> Segment {
