@@ -219,6 +219,12 @@ pub struct RenderArgs {
     #[arg(long, value_enum, value_name = "MODE")]
     pub visibility: Option<VisibilityArg>,
 
+    /// hybrid: where the regional pass of a grid samples each region: `pixel` (the region's
+    /// central pixel, so the regional cut fits one pixel) or `region` (gather points spread over
+    /// the whole region, the reduced image's pixel) [default: pixel]
+    #[arg(long = "regional-footprint", value_enum, value_name = "FOOTPRINT")]
+    pub regional_footprint: Option<FootprintArg>,
+
     /// Precomputed MDLC cache directory: `precompute` writes it, `render` renders the
     /// scene's socket filling from it (method pmdlc) [default: none]
     #[arg(long, value_name = "DIR")]
@@ -245,6 +251,15 @@ fn parse_socket_regions(s: &str) -> Result<(u32, u32), String> {
         (0, 0) => Err("`adaptive` is not available here (NxM or none)".into()),
         r => Ok(r),
     }
+}
+
+/// `--regional-footprint` of the hybrid method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FootprintArg {
+    /// The region's central pixel, sampled as the image's pixels are.
+    Pixel,
+    /// Gather points spread over the whole region.
+    Region,
 }
 
 /// `--visibility` of the hybrid method.
@@ -412,9 +427,11 @@ impl Config {
                 .or(scene_method.filter(|&m| m != MethodArg::Pmdlc))
                 .unwrap_or(MethodArg::Mdlc),
         };
-        if method != MethodArg::Hybrid && (args.regions.is_some() || args.visibility.is_some()) {
+        if method != MethodArg::Hybrid
+            && (args.regions.is_some() || args.visibility.is_some() || args.regional_footprint.is_some())
+        {
             bail!(
-                "--regions and --visibility apply to --method hybrid, not {}",
+                "--regions, --visibility and --regional-footprint apply to --method hybrid, not {}",
                 method.name()
             );
         }

@@ -417,6 +417,10 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
                     Some(args::VisibilityArg::Incoherent) => lightcuts::hybrid::Visibility::Incoherent,
                     _ => lightcuts::hybrid::Visibility::Coherent,
                 },
+                footprint: match args.regional_footprint {
+                    Some(args::FootprintArg::Region) => lightcuts::hybrid::Footprint::Region,
+                    _ => lightcuts::hybrid::Footprint::Pixel,
+                },
             };
             bar.set_length(config.width as u64 * config.height as u64);
             let progress = |pixels: u64| bar.inc(pixels);

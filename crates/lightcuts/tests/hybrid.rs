@@ -5,7 +5,7 @@
 mod common;
 
 use common::{relative_error, run, setup};
-use lightcuts::hybrid::{self, HybridParams, Visibility};
+use lightcuts::hybrid::{self, Footprint, HybridParams, Visibility};
 use lightcuts::render::{Method, RenderParams};
 use lightcuts::scene::cornell::cornell_box;
 
@@ -26,16 +26,24 @@ fn hybrid_matches_mdlc_on_the_cornell_box() {
     let s = setup(cornell_box(), 20_000);
     let p = params(64, 0.005, 16_000);
     let mdlc = run(&s, &p);
-    for (regions, adaptive) in [((1, 1), false), ((4, 4), false), ((16, 16), false), ((1, 1), true)] {
+    for (regions, adaptive, footprint) in [
+        ((1, 1), false, Footprint::Pixel),
+        ((4, 4), false, Footprint::Pixel),
+        ((16, 16), false, Footprint::Pixel),
+        ((4, 4), false, Footprint::Region),
+        ((16, 16), false, Footprint::Region),
+        ((1, 1), true, Footprint::Region),
+    ] {
         let h = HybridParams {
             regions,
             visibility: Visibility::Coherent,
             adaptive,
+            footprint,
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
         let (mean, p99, _) = relative_error(&out, &mdlc);
         println!(
-            "hybrid {regions:?} (adaptive {adaptive}) vs MDLC (64x64, 8 spp, eps 0.5%): mean {:.3}%, p99 {:.3}%; final cut {:.0} vs MDLC {:.0}; {st:?}",
+            "hybrid {regions:?} (adaptive {adaptive}, {footprint:?}) vs MDLC (64x64, 8 spp, eps 0.5%): mean {:.3}%, p99 {:.3}%; final cut {:.0} vs MDLC {:.0}; {st:?}",
             mean * 100.0,
             p99 * 100.0,
             out.stats.cut_mean,
@@ -54,7 +62,7 @@ fn coherent_and_incoherent_visibility_give_the_same_image() {
         let h = HybridParams {
             regions: (3, 2),
             visibility,
-            adaptive: false,
+            ..HybridParams::default()
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
         images.push((
@@ -83,27 +91,47 @@ fn hybrid_is_the_same_at_one_and_two_threads() {
     assert!(images[0] == images[1]);
 }
 
-/// Regions of one pixel: each regional cut is refined at a sample of its own
-/// pixel, so the pixel phase starts from a cut that nearly fits. The pixel's
-/// pairs are re-evaluated at its gather root (the regional pairs' gather
-/// nodes belong to the regional sample), so the final cut is not the
-/// per-pixel MDLC cut itself, but it matches MDLC's image and is about as
-/// large.
+/// Regions of one pixel, regional pass at the region's central pixel (the
+/// default footprint): the regional pass renders each pixel as MDLC does —
+/// the same gather points, random streams and refinement — and the pixel
+/// phase keeps that result, so image and cuts are per-pixel MDLC's exactly.
 #[test]
-fn one_pixel_regions_match_per_pixel_mdlc() {
+fn one_pixel_regions_give_the_per_pixel_cuts() {
     let s = setup(cornell_box(), 5000);
     let p = params(32, 0.005, 16_000);
     let mdlc = run(&s, &p);
     let h = HybridParams {
         regions: (32, 32),
-        visibility: Visibility::Coherent,
-        adaptive: false,
+        ..HybridParams::default()
+    };
+    assert_eq!(h.footprint, Footprint::Pixel);
+    let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
+    assert_eq!(st.region_count, 32 * 32);
+    assert_eq!(out.cut_size, mdlc.cut_size, "cut sizes differ from per-pixel MDLC");
+    assert_eq!(out.image.pixels, mdlc.image.pixels, "image differs from per-pixel MDLC");
+    assert_eq!(out.stats.shadow_rays, mdlc.stats.shadow_rays);
+}
+
+/// Regions of one pixel sampled over the region (`Footprint::Region`): each
+/// regional cut is refined at a sample of its own pixel with a random stream
+/// of its own, and the pixel's pairs are re-evaluated at its gather root, so
+/// the final cut is not MDLC's own, but the image matches MDLC's and the cut
+/// is about as large.
+#[test]
+fn one_pixel_regions_sampled_over_the_region_match_mdlc() {
+    let s = setup(cornell_box(), 5000);
+    let p = params(32, 0.005, 16_000);
+    let mdlc = run(&s, &p);
+    let h = HybridParams {
+        regions: (32, 32),
+        footprint: Footprint::Region,
+        ..HybridParams::default()
     };
     let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
     let (mean, p99, _) = relative_error(&out, &mdlc);
     let ratio = out.stats.cut_mean / mdlc.stats.cut_mean;
     println!(
-        "1-pixel regions vs MDLC (32x32, eps 0.5%): mean {:.3}%, p99 {:.3}%, cut {:.0} vs {:.0}; regional cut {:.0}",
+        "1-pixel regions (footprint region) vs MDLC (32x32, eps 0.5%): mean {:.3}%, p99 {:.3}%, cut {:.0} vs {:.0}; regional cut {:.0}",
         mean * 100.0,
         p99 * 100.0,
         out.stats.cut_mean,

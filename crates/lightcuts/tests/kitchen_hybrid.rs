@@ -9,7 +9,7 @@ mod common;
 
 use common::relative_error;
 use lightcuts::accel::Accel;
-use lightcuts::hybrid::{self, HybridParams, Visibility};
+use lightcuts::hybrid::{self, Footprint, HybridParams, Visibility};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightParams, LightSet};
 use lightcuts::render::{render, Method, RenderParams};
@@ -52,16 +52,22 @@ fn hybrid_matches_mdlc_on_the_country_kitchen() {
         s_mean * 100.0,
         s_p99 * 100.0
     );
-    for (regions, adaptive) in [((4, 4), false), ((16, 16), false), ((1, 1), true)] {
+    for (regions, adaptive, footprint) in [
+        ((4, 4), false, Footprint::Pixel),
+        ((16, 16), false, Footprint::Pixel),
+        ((16, 16), false, Footprint::Region),
+        ((1, 1), true, Footprint::Region),
+    ] {
         let h = HybridParams {
             regions,
             visibility: Visibility::Coherent,
             adaptive,
+            footprint,
         };
         let (out, st) = hybrid::render(&scene, &accel, &lights, &trees, &p, &h, &|_| {}).unwrap();
         let (mean, p99, _) = relative_error(&out, &mdlc);
         println!(
-            "kitchen hybrid {regions:?} adaptive {adaptive}: vs MDLC mean {:.3}%, p99 {:.3}%; cut {:.0} vs {:.0}; {} regions",
+            "kitchen hybrid {regions:?} adaptive {adaptive} {footprint:?}: vs MDLC mean {:.3}%, p99 {:.3}%; cut {:.0} vs {:.0}; {} regions",
             mean * 100.0,
             p99 * 100.0,
             out.stats.cut_mean,

@@ -3,8 +3,9 @@
 //! visibility tested coherently.
 //!
 //! ```text
-//! regional pass: render the reduced image (one MDLC pixel per region, its
-//!                gather points spread over the region); keep each cut's light
+//! regional pass: render the reduced image (one MDLC pixel per region: by
+//!                default the region's central pixel, or gather points spread
+//!                over the region — `Footprint`); keep each cut's light
 //!                nodes as a cut of the light trees (the deepest node of every
 //!                light: the common refinement of its gather nodes' cuts)
 //! per block of pixels inside a region:
@@ -47,6 +48,20 @@ pub const BLOCK: u32 = 16;
 /// Random stream of the regional pass's pixel samples (apart from the image's).
 const STREAM_REGIONAL: u64 = 11;
 
+/// Where the regional pass of a grid takes a region's gather points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Footprint {
+    /// The region's central pixel, sampled as the pixel phase samples every
+    /// pixel: the regional cut is one pixel's cut, which is what it seeds.
+    Pixel,
+    /// The reduced image's pixel: gather points spread over the whole
+    /// region. Its cut is the common refinement of what every part of the
+    /// region needed, bounded over region-sized gather clusters, and holds
+    /// more lights than most of the region's pixels need (Country Kitchen,
+    /// 16×16 regions: 460 seeds where half the pixels need ≈ 305 pairs).
+    Region,
+}
+
 /// How the regional lights' shadow rays are traced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Visibility {
@@ -69,6 +84,10 @@ pub struct HybridParams {
     /// than [`ADAPTIVE_GROWTH`] over it, down to [`ADAPTIVE_MIN_SIDE`] pixels
     /// a side; `regions` is then ignored. Default false.
     pub adaptive: bool,
+    /// Where a grid's regional pass samples each region (hierarchical
+    /// regions always sample the whole region: their split test compares a
+    /// region's cut with its quadrants'). Default [`Footprint::Pixel`].
+    pub footprint: Footprint,
 }
 
 /// A region is split when a quadrant's cut, seeded with the region's, grows
@@ -84,6 +103,7 @@ impl Default for HybridParams {
             regions: (8, 8),
             visibility: Visibility::Coherent,
             adaptive: false,
+            footprint: Footprint::Pixel,
         }
     }
 }
@@ -250,20 +270,23 @@ pub fn render(
 
     // The regional pass: one cut per region.
     let t = Instant::now();
-    let regions: Vec<((u32, u32, u32, u32), RegionalCut)> = if hybrid.adaptive {
+    let regions: Vec<(Rect, RegionalCut, Rendered)> = if hybrid.adaptive {
         adaptive_regions(scene, accel, &ctx, params, &cut_params)
+            .into_iter()
+            .map(|(rect, cut)| (rect, cut, None))
+            .collect()
     } else {
-        // The reduced image: one MDLC pixel per region, its gather points spread over it.
-        grid_cuts(scene, accel, &ctx, params, (rx, ry))
+        // The reduced image: one MDLC pixel per region.
+        grid_pass(scene, accel, &ctx, params, (rx, ry), hybrid.footprint)
             .into_iter()
             .enumerate()
-            .map(|(r, cut)| (region_rect(w, h, (rx, ry), r as u32 % rx, r as u32 / rx), cut))
+            .map(|(r, (cut, rendered))| (region_rect(w, h, (rx, ry), r as u32 % rx, r as u32 / rx), cut, rendered))
             .collect()
     };
     let regional_seconds = t.elapsed().as_secs_f64();
     let mut unique: Vec<(usize, u32)> = regions
         .iter()
-        .flat_map(|(_, c)| c.iter())
+        .flat_map(|(_, c, _)| c.iter())
         .map(|&(k, l)| (k.index(), l))
         .collect();
     unique.sort_unstable();
@@ -271,7 +294,7 @@ pub fn render(
 
     // Blocks of at most BLOCK² pixels, each inside one region.
     let mut blocks = Vec::new();
-    for (r, &((x0, y0, x1, y1), _)) in regions.iter().enumerate() {
+    for (r, &((x0, y0, x1, y1), _, _)) in regions.iter().enumerate() {
         let mut by = y0;
         while by < y1 {
             let mut bx = x0;
@@ -289,7 +312,11 @@ pub fn render(
     let out: Vec<BlockOut> = blocks
         .par_iter()
         .map_init(BlockScratch::default, |s, &(region, (x0, y0, x1, y1))| {
-            let cut = &regions[region].1;
+            let (cut, rendered) = (&regions[region].1, regions[region].2);
+            // The block's pixel the regional pass rendered, if any (local index).
+            let done = rendered
+                .filter(|&(x, y, _)| (x0..x1).contains(&x) && (y0..y1).contains(&y))
+                .map(|(x, y, _)| ((y - y0) * (x1 - x0) + (x - x0)) as usize);
             let mut times = Times::default();
             let mut clock = Instant::now();
             let n = ((x1 - x0) * (y1 - y0)) as usize;
@@ -324,7 +351,7 @@ pub fn render(
             s.seed_light.clear();
             for &k in &s.order_px {
                 let gt = &s.trees[k];
-                if gt.nodes.is_empty() {
+                if gt.nodes.is_empty() || done == Some(k) {
                     continue;
                 }
                 for (li, &light) in cut.iter().enumerate() {
@@ -386,6 +413,10 @@ pub fn render(
             let mut si = 0;
             for &k in &s.order_px {
                 let (x, y) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
+                if let Some((_, _, out)) = rendered.filter(|_| done == Some(k)) {
+                    px.push((x, y, out));
+                    continue;
+                }
                 s.pixel_seeds.clear();
                 while si < s.seeds.len() && s.seeds[si].0 == k as u32 {
                     let mut seed = s.seeds[si].1;
@@ -470,7 +501,7 @@ pub fn render(
         total_seconds,
         visibility_share: visibility_seconds / total_seconds.max(1e-12),
         unique_lights: unique.len() as u64,
-        regional_cut_mean: regions.iter().map(|(_, c)| c.len()).sum::<usize>() as f64 / regions.len() as f64,
+        regional_cut_mean: regions.iter().map(|(_, c, _)| c.len()).sum::<usize>() as f64 / regions.len() as f64,
         final_cut_mean: rs.cut_mean,
         visibility_rays: t.rays,
         visibility_rays_per_second: t.rays as f64 / visibility_seconds.max(1e-12),
@@ -490,31 +521,88 @@ pub fn render(
 }
 
 /// The regional light cuts of a `regions.0 × regions.1` grid over the
-/// image of `params` (the reduced image, as `render` makes them), for the
-/// lights and trees of `ctx` (its roots). Precomputed MDLC seeds the pixels it
-/// cuts from scratch with them.
+/// image of `params` (the reduced image, as `render` makes them), each
+/// region sampled as `footprint` says, for the lights and trees of `ctx` (its
+/// roots). Precomputed MDLC seeds the pixels it cuts from scratch with them.
 pub fn grid_cuts(
     scene: &Scene,
     accel: &Accel,
     ctx: &CutContext,
     params: &RenderParams,
-    (rx, ry): (u32, u32),
+    regions: (u32, u32),
+    footprint: Footprint,
 ) -> Vec<RegionalCut> {
+    grid_pass(scene, accel, ctx, params, regions, footprint)
+        .into_iter()
+        .map(|(cut, _)| cut)
+        .collect()
+}
+
+/// A pixel rectangle `(x0, y0, x1, y1)`, end exclusive.
+type Rect = (u32, u32, u32, u32);
+
+/// A pixel the regional pass rendered in full (a region's central pixel):
+/// the pixel phase keeps its result.
+type Rendered = Option<(u32, u32, PixelOut)>;
+
+/// [`grid_cuts`], and with [`Footprint::Pixel`] each region's central pixel
+/// rendered: its MDLC cut is the one the image's MDLC would make (the same
+/// gather points and random streams), so its result is final.
+fn grid_pass(
+    scene: &Scene,
+    accel: &Accel,
+    ctx: &CutContext,
+    params: &RenderParams,
+    (rx, ry): (u32, u32),
+    footprint: Footprint,
+) -> Vec<(RegionalCut, Rendered)> {
     let cut_params = params.cut_params();
     let reduced = reduced_sampling(params, (rx, ry));
+    let full = params.sampling();
     (0..rx * ry)
         .into_par_iter()
         .map_init(
             || (Vec::<GatherPoint>::new(), GatherTree::default(), CutScratch::default()),
             |(points, gt, scratch), r| {
-                points_for_pixel(scene, accel, (r % rx, r / rx), &reduced, points);
+                let center = match footprint {
+                    Footprint::Region => {
+                        points_for_pixel(scene, accel, (r % rx, r / rx), &reduced, points);
+                        None
+                    }
+                    Footprint::Pixel => {
+                        let (x0, y0, x1, y1) = region_rect(params.width, params.height, (rx, ry), r % rx, r / rx);
+                        let (x, y) = ((x0 + x1) / 2, (y0 + y1) / 2);
+                        points_for_pixel(scene, accel, (x, y), &full, points);
+                        Some((x, y))
+                    }
+                };
                 gt.build(points);
-                let mut rng = Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, r as u64);
-                crate::cut::refine::refine_from(ctx, gt, &cut_params, scratch, &mut rng, Vec3::ZERO, &ctx.roots);
-                or_roots(
+                let mut rng = match center {
+                    None => Rng::new(params.seed ^ STREAM_REGIONAL, STREAM_GATHER_TREE, r as u64),
+                    // The stream the image's MDLC refines this pixel with.
+                    Some((x, y)) => Rng::new(
+                        params.seed,
+                        STREAM_GATHER_TREE,
+                        y as u64 * params.width as u64 + x as u64,
+                    ),
+                };
+                let res = refine(ctx, gt, &cut_params, scratch, &mut rng);
+                let cut = or_roots(
                     ctx,
                     light_cut_of(ctx, scratch.live_pairs(ctx, gt).map(|p| (p.kind, p.light))),
-                )
+                );
+                let rendered = center.map(|(x, y)| {
+                    let emitted: Vec3 = points.iter().map(|p| p.emitted * p.strength).sum();
+                    let out = PixelOut {
+                        radiance: res.radiance + emitted,
+                        unclamped: res.radiance_unclamped + emitted,
+                        cut: res.cut_size,
+                        rays: res.shadow_rays,
+                        capped: (res.cut_size >= cut_params.max_cut) as u32,
+                    };
+                    (x, y, out)
+                });
+                (cut, rendered)
             },
         )
         .collect()

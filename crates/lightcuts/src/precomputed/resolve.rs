@@ -297,7 +297,7 @@ pub fn render(
             params.socket_regions.0.min(r.width),
             params.socket_regions.1.min(r.height),
         );
-        crate::hybrid::grid_cuts(scene, accel, &ctx, r, (rx, ry))
+        crate::hybrid::grid_cuts(scene, accel, &ctx, r, (rx, ry), crate::hybrid::Footprint::Region)
     });
     stats.socket_regional_seconds = t_regional.elapsed().as_secs_f64();
     let grid = reader.grid();
