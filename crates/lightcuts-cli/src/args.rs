@@ -220,8 +220,9 @@ pub struct RenderArgs {
     pub visibility: Option<VisibilityArg>,
 
     /// hybrid: where the regional pass of a grid samples each region: `pixel` (the region's
-    /// central pixel, so the regional cut fits one pixel) or `region` (gather points spread over
-    /// the whole region, the reduced image's pixel) [default: pixel]
+    /// central pixel, so the regional cut fits one pixel), `region` (gather points spread over
+    /// the whole region, the reduced image's pixel) or `auto` (`pixel` for regions up to 192
+    /// pixels a side, else `region`) [default: auto]
     #[arg(long = "regional-footprint", value_enum, value_name = "FOOTPRINT")]
     pub regional_footprint: Option<FootprintArg>,
 
@@ -260,6 +261,8 @@ pub enum FootprintArg {
     Pixel,
     /// Gather points spread over the whole region.
     Region,
+    /// `pixel` for regions up to 192 pixels a side, else `region`.
+    Auto,
 }
 
 /// `--visibility` of the hybrid method.

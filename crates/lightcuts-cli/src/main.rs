@@ -419,7 +419,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
                 },
                 footprint: match args.regional_footprint {
                     Some(args::FootprintArg::Region) => lightcuts::hybrid::Footprint::Region,
-                    _ => lightcuts::hybrid::Footprint::Pixel,
+                    Some(args::FootprintArg::Pixel) => lightcuts::hybrid::Footprint::Pixel,
+                    _ => lightcuts::hybrid::Footprint::Auto,
                 },
             };
             bar.set_length(config.width as u64 * config.height as u64);

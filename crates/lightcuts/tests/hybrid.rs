@@ -104,9 +104,10 @@ fn one_pixel_regions_give_the_per_pixel_cuts() {
         regions: (32, 32),
         ..HybridParams::default()
     };
-    assert_eq!(h.footprint, Footprint::Pixel);
+    assert_eq!(h.footprint, Footprint::Auto);
     let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
     assert_eq!(st.region_count, 32 * 32);
+    assert_eq!(st.central_pixel_regions, 32 * 32);
     assert_eq!(out.cut_size, mdlc.cut_size, "cut sizes differ from per-pixel MDLC");
     assert_eq!(out.image.pixels, mdlc.image.pixels, "image differs from per-pixel MDLC");
     assert_eq!(out.stats.shadow_rays, mdlc.stats.shadow_rays);
@@ -141,4 +142,27 @@ fn one_pixel_regions_sampled_over_the_region_match_mdlc() {
     assert_eq!(st.region_count, 32 * 32);
     assert!(mean <= 0.01 && p99 <= 0.05, "mean {mean}, p99 {p99}");
     assert!((0.8..1.6).contains(&ratio), "cut ratio {ratio}");
+}
+
+/// The automatic footprint samples small regions at their central pixel and
+/// regions longer than `AUTO_PIXEL_SIDE` over the whole region.
+#[test]
+fn auto_footprint_follows_the_region_size() {
+    let s = setup(cornell_box(), 500);
+    let side = hybrid::AUTO_PIXEL_SIDE;
+    let mut p = params(8, 0.02, 1000);
+    p.width = 2 * side + 2;
+    p.height = 4;
+    for (regions, expect) in [((1, 1), 0), ((2, 1), 0), ((3, 1), 3), ((8, 2), 16)] {
+        let h = HybridParams {
+            regions,
+            ..HybridParams::default()
+        };
+        let (_, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
+        assert_eq!(
+            st.central_pixel_regions, expect,
+            "{regions:?} over {}x{}",
+            p.width, p.height
+        );
+    }
 }

@@ -60,7 +60,19 @@ pub enum Footprint {
     /// more lights than most of the region's pixels need (Country Kitchen,
     /// 16×16 regions: 460 seeds where half the pixels need ≈ 305 pairs).
     Region,
+    /// `Pixel` for regions whose longer side is at most
+    /// [`AUTO_PIXEL_SIDE`] pixels, `Region` for larger ones: one pixel's cut
+    /// stops fitting a region that is a large part of the image (Cornell box
+    /// 512², one region: its central pixel's cut had 998 lights, at the cut
+    /// cap, and left every pixel no room to refine — 2.7% error, 0.77× MDLC;
+    /// with `Region` 0.5% and 1.06×).
+    Auto,
 }
+
+/// Longest region side, in pixels, that [`Footprint::Auto`] samples at the
+/// central pixel (measured: `Pixel` won at regions of 171×96 and 128² px and
+/// lost at 342×192 and 256², on the kitchen and the Cornell box).
+pub const AUTO_PIXEL_SIDE: u32 = 192;
 
 /// How the regional lights' shadow rays are traced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -86,7 +98,7 @@ pub struct HybridParams {
     pub adaptive: bool,
     /// Where a grid's regional pass samples each region (hierarchical
     /// regions always sample the whole region: their split test compares a
-    /// region's cut with its quadrants'). Default [`Footprint::Pixel`].
+    /// region's cut with its quadrants'). Default [`Footprint::Auto`].
     pub footprint: Footprint,
 }
 
@@ -103,7 +115,7 @@ impl Default for HybridParams {
             regions: (8, 8),
             visibility: Visibility::Coherent,
             adaptive: false,
-            footprint: Footprint::Pixel,
+            footprint: Footprint::Auto,
         }
     }
 }
@@ -139,6 +151,8 @@ pub struct HybridStats {
     pub regional_cut_mean: f64,
     /// Mean final cut size per pixel (pairs).
     pub final_cut_mean: f64,
+    /// Regions whose regional pass sampled their central pixel ([`Footprint`]).
+    pub central_pixel_regions: u64,
     /// Regional lights' shadow rays traced.
     pub visibility_rays: u64,
     /// Of those, per second of visibility time.
@@ -503,6 +517,7 @@ pub fn render(
         unique_lights: unique.len() as u64,
         regional_cut_mean: regions.iter().map(|(_, c, _)| c.len()).sum::<usize>() as f64 / regions.len() as f64,
         final_cut_mean: rs.cut_mean,
+        central_pixel_regions: regions.iter().filter(|r| r.2.is_some()).count() as u64,
         visibility_rays: t.rays,
         visibility_rays_per_second: t.rays as f64 / visibility_seconds.max(1e-12),
     };
@@ -564,13 +579,18 @@ fn grid_pass(
         .map_init(
             || (Vec::<GatherPoint>::new(), GatherTree::default(), CutScratch::default()),
             |(points, gt, scratch), r| {
+                let (x0, y0, x1, y1) = region_rect(params.width, params.height, (rx, ry), r % rx, r / rx);
+                let footprint = match footprint {
+                    Footprint::Auto if (x1 - x0).max(y1 - y0) <= AUTO_PIXEL_SIDE => Footprint::Pixel,
+                    Footprint::Auto => Footprint::Region,
+                    f => f,
+                };
                 let center = match footprint {
-                    Footprint::Region => {
+                    Footprint::Region | Footprint::Auto => {
                         points_for_pixel(scene, accel, (r % rx, r / rx), &reduced, points);
                         None
                     }
                     Footprint::Pixel => {
-                        let (x0, y0, x1, y1) = region_rect(params.width, params.height, (rx, ry), r % rx, r / rx);
                         let (x, y) = ((x0 + x1) / 2, (y0 + y1) / 2);
                         points_for_pixel(scene, accel, (x, y), &full, points);
                         Some((x, y))
