@@ -209,7 +209,8 @@ pub struct RenderArgs {
     pub kd: Vec<(String, [f32; 3])>,
 
     /// hybrid: regions across and down, NxM with 1 to 64 each, or `adaptive` (hierarchical:
-    /// quadrants split while the region's cut does not fit them) [default: 8x8]
+    /// quadrants split while the region's cut does not fit them) [default: 32x32, at most the
+    /// image size]
     #[arg(long, value_name = "NxM", value_parser = parse_regions)]
     pub regions: Option<(u32, u32)>,
 

@@ -407,9 +407,11 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         };
         let t = Instant::now();
         let out = if config.method == args::MethodArg::Hybrid {
-            let regions = args
-                .regions
-                .unwrap_or(lightcuts::hybrid::HybridParams::default().regions);
+            // The default grid, at most one region per pixel on small images.
+            let regions = args.regions.unwrap_or_else(|| {
+                let (rx, ry) = lightcuts::hybrid::HybridParams::default().regions;
+                (rx.min(config.width), ry.min(config.height))
+            });
             let h = lightcuts::hybrid::HybridParams {
                 adaptive: regions == (0, 0),
                 regions: if regions == (0, 0) { (1, 1) } else { regions },

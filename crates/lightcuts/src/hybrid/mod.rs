@@ -86,7 +86,7 @@ pub enum Visibility {
 /// Settings of Hybrid MDLC.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HybridParams {
-    /// Regions across and down, 1 to 64 each. Default 8 × 8.
+    /// Regions across and down, 1 to 64 each. Default 32 × 32 (the fastest grid but one on both benchmark scenes; 64 × 64 gains 1–3% more for a regional pass four times as long).
     pub regions: (u32, u32),
     /// Visibility mode. Default coherent.
     pub visibility: Visibility,
@@ -112,7 +112,7 @@ pub const ADAPTIVE_MIN_SIDE: u32 = 4;
 impl Default for HybridParams {
     fn default() -> Self {
         HybridParams {
-            regions: (8, 8),
+            regions: (32, 32),
             visibility: Visibility::Coherent,
             adaptive: false,
             footprint: Footprint::Auto,
