@@ -191,6 +191,17 @@ impl<'a> CutContext<'a> {
         (mg, shadow_segment(gp.position, gp.ng, light, kind))
     }
 
+    /// `M·G` of light `index` of `kind` at gather point `gp`, clamped and
+    /// unclamped, and the pair's shadow segment — `None` when `M·G` is zero
+    /// (no ray needed).
+    #[inline]
+    pub fn eval_at(&self, kind: LightKind, gp: &GatherPoint, index: u32) -> (Vec3, Vec3, Option<Segment>) {
+        let light = &self.lights.of(kind)[index as usize];
+        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, self.clamp2);
+        let seg = (mg != Vec3::ZERO).then(|| shadow_segment(gp.position, gp.ng, light, kind));
+        (mg, mgu, seg)
+    }
+
     /// The light tree of `kind`.
     #[inline]
     pub fn light_tree(&self, kind: LightKind) -> &LightTree {
@@ -396,14 +407,11 @@ fn refine_impl(
     let mut live = 0u32;
 
     let eval = |kind: LightKind, g: u32, l: u32, rays: &mut u32| -> (Vec3, Vec3, PairVisibility) {
-        let gp = &gt.points[g as usize];
-        let light = &ctx.lights.of(kind)[l as usize];
-        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
-        if mg == Vec3::ZERO {
+        let (mg, mgu, seg) = ctx.eval_at(kind, &gt.points[g as usize], l);
+        let Some(seg) = seg else {
             return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
-        }
+        };
         *rays += 1;
-        let seg = shadow_segment(gp.position, gp.ng, light, kind);
         if ctx.occluded(&seg) {
             (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
         } else if ctx.unknown_boxes.iter().any(|b| segment_meets_box(&seg, b)) {
@@ -436,35 +444,27 @@ fn refine_impl(
         entries.push(e);
     };
 
+    // A starting pair: the gather root and a light node, evaluated.
+    let at_root = |kind, light, grep, (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility)| Entry {
+        kind,
+        light,
+        gather: 0,
+        grep,
+        mgv,
+        mgv_u,
+        vis,
+        refined: false,
+    };
     let roots = match start {
         Start::Roots(r) => r,
         Start::Seeds(seeds) => {
             for s in seeds {
-                let vis = if s.visible {
-                    PairVisibility::Visible
+                let outcome = if s.visible {
+                    (s.mgv, s.mgv_u, PairVisibility::Visible)
                 } else {
-                    PairVisibility::Occluded
+                    (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
                 };
-                let (mgv, mgv_u) = if s.visible {
-                    (s.mgv, s.mgv_u)
-                } else {
-                    (Vec3::ZERO, Vec3::ZERO)
-                };
-                push(
-                    Entry {
-                        kind: s.kind,
-                        light: s.light,
-                        gather: 0,
-                        grep: s.grep,
-                        mgv,
-                        mgv_u,
-                        vis,
-                        refined: false,
-                    },
-                    &mut res,
-                    entries,
-                    heap,
-                );
+                push(at_root(s.kind, s.light, s.grep, outcome), &mut res, entries, heap);
                 live += 1;
             }
             &[Vec::new(), Vec::new(), Vec::new()]
@@ -476,22 +476,8 @@ fn refine_impl(
         for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
             let l_rep = tree.node(root).representative.0;
-            let (mgv, mgv_u, vis) = eval(kind, grep, l_rep, &mut res.shadow_rays);
-            push(
-                Entry {
-                    kind,
-                    light: root.0,
-                    gather: 0,
-                    grep,
-                    mgv,
-                    mgv_u,
-                    vis,
-                    refined: false,
-                },
-                &mut res,
-                entries,
-                heap,
-            );
+            let outcome = eval(kind, grep, l_rep, &mut res.shadow_rays);
+            push(at_root(kind, root.0, grep, outcome), &mut res, entries, heap);
             live += 1;
         }
     }

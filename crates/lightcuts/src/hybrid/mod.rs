@@ -37,7 +37,6 @@ use crate::lights::{LightKind, LightSet};
 use crate::math::{luminance, Rng, Vec3};
 use crate::render::{lap, RenderOutput, RenderParams, RenderStats, STREAM_GATHER_TREE};
 use crate::scene::Scene;
-use crate::shade::{eval_mg, shadow_segment};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -685,10 +684,7 @@ fn seed_at_root(
 ) -> (SeedPair, Option<Segment>) {
     let node = ctx.light_tree(kind).node(NodeId(l));
     let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
-    let gp = &gt.points[grep as usize];
-    let light = &ctx.lights.of(kind)[node.representative.0 as usize];
-    let (mgv, mgv_u) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
-    let seg = (mgv != Vec3::ZERO).then(|| shadow_segment(gp.position, gp.ng, light, kind));
+    let (mgv, mgv_u, seg) = ctx.eval_at(kind, &gt.points[grep as usize], node.representative.0);
     let seed = SeedPair {
         kind,
         light: l,
