@@ -51,6 +51,12 @@ pub struct GatherPoint {
     pub emitted: Vec3,
 }
 
+/// The light a pixel's camera paths saw directly: the points' emission,
+/// weighted by strength.
+pub fn emitted(points: &[GatherPoint]) -> Vec3 {
+    points.iter().map(|p| p.emitted * p.strength).sum()
+}
+
 impl GatherPoint {
     /// True if the BSDF can reflect anything (points that cannot only add emission).
     pub fn reflects(&self) -> bool {

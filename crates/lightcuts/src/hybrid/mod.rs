@@ -29,13 +29,12 @@ use crate::accel::{Accel, Segment};
 use crate::cut::refine::{refine, refine_seeded, CutContext, CutScratch, GoldenSequence, SeedPair};
 use crate::cut::CutParams;
 use crate::error::{Error, Result};
-use crate::gather::point::{points_for_pixel, PixelSampling};
+use crate::gather::point::{emitted, points_for_pixel, PixelSampling};
 use crate::gather::{GatherPoint, GatherTree};
-use crate::image::Image;
 use crate::light_tree::{LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Rng, Vec3};
-use crate::render::{lap, RenderOutput, RenderParams, RenderStats, STREAM_GATHER_TREE};
+use crate::math::{Rng, Vec3};
+use crate::render::{lap, Assembly, PixelResult, RenderOutput, RenderParams, STREAM_GATHER_TREE};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -242,15 +241,6 @@ fn region_rect(w: u32, h: u32, (rx, ry): (u32, u32), i: u32, j: u32) -> (u32, u3
 }
 
 #[derive(Clone, Copy, Default)]
-struct PixelOut {
-    radiance: Vec3,
-    unclamped: Vec3,
-    cut: u32,
-    rays: u32,
-    capped: u32,
-}
-
-#[derive(Clone, Copy, Default)]
 struct Times {
     gather: u64,
     recon: u64,
@@ -321,7 +311,7 @@ pub fn render(
     let full = params.sampling();
     let coherent = hybrid.visibility == Visibility::Coherent;
     let t_pixels = Instant::now();
-    type BlockOut = (Vec<(u32, u32, PixelOut)>, Times);
+    type BlockOut = (Vec<(u32, u32, PixelResult)>, Times);
     let out: Vec<BlockOut> = blocks
         .par_iter()
         .map_init(BlockScratch::default, |s, &(region, (x0, y0, x1, y1))| {
@@ -339,8 +329,7 @@ pub fn render(
             for (k, (x, y)) in (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).enumerate() {
                 points_for_pixel(scene, accel, (x, y), &full, &mut s.points);
                 s.trees[k].build(&s.points);
-                s.emitted
-                    .push(s.points.iter().map(|p| p.emitted * p.strength).sum::<Vec3>());
+                s.emitted.push(emitted(&s.points));
                 let pixel = y as u64 * w as u64 + x as u64;
                 s.draws.push(GoldenSequence::new(&mut Rng::new(
                     params.seed,
@@ -449,13 +438,7 @@ pub fn render(
                 px.push((
                     x,
                     y,
-                    PixelOut {
-                        radiance: res.radiance + s.emitted[k],
-                        unclamped: res.radiance_unclamped + s.emitted[k],
-                        cut: res.cut_size,
-                        rays: res.shadow_rays,
-                        capped: (res.cut_size >= cut_params.max_cut) as u32,
-                    },
+                    PixelResult::of_cut(&res, cut_params.max_cut).with_emission(s.emitted[k], 0),
                 ));
             }
             times.refine += lap(&mut clock);
@@ -465,39 +448,20 @@ pub fn render(
         .collect();
     let pixels_wall = t_pixels.elapsed().as_secs_f64();
 
-    let mut image = vec![Vec3::ZERO; (w * h) as usize];
-    let mut cut_size = vec![0.0f32; (w * h) as usize];
-    let mut rs = RenderStats {
-        camera_rays: w as u64 * h as u64 * params.spp as u64,
-        ..Default::default()
-    };
+    let mut assembly = Assembly::new(w, h, params.spp);
     let mut t = Times::default();
-    let (mut clamped, mut unclamped, mut cut_sum) = (0.0f64, 0.0f64, 0u64);
     for (px, bt) in &out {
         t.gather += bt.gather;
         t.recon += bt.recon;
         t.vis += bt.vis;
         t.refine += bt.refine;
         t.rays += bt.rays;
-        for &(x, y, p) in px {
-            let idx = (y * w + x) as usize;
-            image[idx] = p.radiance;
-            cut_size[idx] = p.cut as f32;
-            cut_sum += p.cut as u64;
-            rs.cut_max = rs.cut_max.max(p.cut as u64);
-            rs.shadow_rays += p.rays as u64;
-            rs.cut_capped += p.capped as u64;
-            clamped += luminance(p.radiance) as f64;
-            unclamped += luminance(p.unclamped) as f64;
+        for (x, y, p) in px {
+            assembly.set(*x, *y, p);
         }
     }
-    rs.shadow_rays += t.rays;
-    rs.cut_mean = cut_sum as f64 / (w as f64 * h as f64);
-    rs.clamp_removed_fraction = if unclamped > 0.0 {
-        ((unclamped - clamped) / unclamped).max(0.0)
-    } else {
-        0.0
-    };
+    let mut output = assembly.finish();
+    output.stats.shadow_rays += t.rays;
     let thread_ns = (t.gather + t.recon + t.vis + t.refine).max(1) as f64;
     let share = |ns: u64| pixels_wall * ns as f64 / thread_ns;
     let total_seconds = t_total.elapsed().as_secs_f64();
@@ -515,23 +479,12 @@ pub fn render(
         visibility_share: visibility_seconds / total_seconds.max(1e-12),
         unique_lights: unique.len() as u64,
         regional_cut_mean: regions.iter().map(|(_, c, _)| c.len()).sum::<usize>() as f64 / regions.len() as f64,
-        final_cut_mean: rs.cut_mean,
+        final_cut_mean: output.stats.cut_mean,
         central_pixel_regions: regions.iter().filter(|r| r.2.is_some()).count() as u64,
         visibility_rays: t.rays,
         visibility_rays_per_second: t.rays as f64 / visibility_seconds.max(1e-12),
     };
-    Ok((
-        RenderOutput {
-            image: Image {
-                width: w,
-                height: h,
-                pixels: image,
-            },
-            cut_size,
-            stats: rs,
-        },
-        stats,
-    ))
+    Ok((output, stats))
 }
 
 /// The regional light cuts of a `regions.0 × regions.1` grid over the
@@ -557,7 +510,7 @@ type Rect = (u32, u32, u32, u32);
 
 /// A pixel the regional pass rendered in full (a region's central pixel):
 /// the pixel phase keeps its result.
-type Rendered = Option<(u32, u32, PixelOut)>;
+type Rendered = Option<(u32, u32, PixelResult)>;
 
 /// [`grid_cuts`], and with [`Footprint::Pixel`] each region's central pixel
 /// rendered: its MDLC cut is the one the image's MDLC would make (the same
@@ -611,15 +564,11 @@ fn grid_pass(
                     light_cut_of(ctx, scratch.live_pairs(ctx, gt).map(|p| (p.kind, p.light))),
                 );
                 let rendered = center.map(|(x, y)| {
-                    let emitted: Vec3 = points.iter().map(|p| p.emitted * p.strength).sum();
-                    let out = PixelOut {
-                        radiance: res.radiance + emitted,
-                        unclamped: res.radiance_unclamped + emitted,
-                        cut: res.cut_size,
-                        rays: res.shadow_rays,
-                        capped: (res.cut_size >= cut_params.max_cut) as u32,
-                    };
-                    (x, y, out)
+                    (
+                        x,
+                        y,
+                        PixelResult::of_cut(&res, cut_params.max_cut).with_emission(emitted(points), 0),
+                    )
                 });
                 (cut, rendered)
             },

@@ -14,13 +14,12 @@ use super::{
 use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
 use crate::error::{Error, Result};
-use crate::gather::point::points_for_pixel;
+use crate::gather::point::{emitted, points_for_pixel};
 use crate::gather::{GatherPoint, GatherTree};
-use crate::image::Image;
 use crate::light_tree::{LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
 use crate::math::{luminance, Rng, Vec3};
-use crate::render::{lap, RenderOutput, RenderStats};
+use crate::render::{lap, Assembly, PixelResult, RenderOutput};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -143,15 +142,6 @@ struct Scratch {
     cut: CutScratch,
     /// A cut record's unknown pairs: their estimate and shadow segment.
     pairs: Vec<(Vec3, crate::accel::Segment)>,
-}
-
-#[derive(Clone, Copy, Default)]
-struct PixelOut {
-    radiance: Vec3,
-    cut: u32,
-    rays: u32,
-    gather: u32,
-    capped: u32,
 }
 
 /// Thread-time counters of one tile, nanoseconds and counts.
@@ -305,7 +295,7 @@ pub fn render(
     let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
     progress("pixels", 0, tiles);
     let t_pixels = Instant::now();
-    type TileOut = (Vec<PixelOut>, Counters);
+    type TileOut = (Vec<PixelResult>, Counters);
     let out: Vec<Result<TileOut>> = (0..tiles as usize)
         .into_par_iter()
         .map_init(Scratch::default, |s, i| {
@@ -323,7 +313,7 @@ pub fn render(
                     let pixel = y as u64 * r.width as u64 + x as u64;
                     points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
                     s.tree.build(&s.points);
-                    let emitted: Vec3 = s.points.iter().map(|p| p.emitted * p.strength).sum();
+                    let emitted = emitted(&s.points);
                     let gather = s.tree.points.len() as u32;
                     c.t_gather += lap(&mut clock);
                     let mut rng = Rng::new(r.seed, STREAM_PMDLC, pixel);
@@ -431,8 +421,11 @@ pub fn render(
                             res
                         }
                     };
-                    px.push(PixelOut {
-                        radiance: res.radiance.max(Vec3::ZERO) + emitted,
+                    // The clamp's share is not tracked here: unclamped = clamped.
+                    let radiance = res.radiance.max(Vec3::ZERO) + emitted;
+                    px.push(PixelResult {
+                        radiance,
+                        unclamped: radiance,
                         cut: res.cut_size,
                         rays: res.shadow_rays,
                         gather,
@@ -447,33 +440,19 @@ pub fn render(
     let pixels_wall = t_pixels.elapsed().as_secs_f64();
 
     let (w, h) = (r.width, r.height);
-    let mut image = vec![Vec3::ZERO; (w * h) as usize];
-    let mut cut_size = vec![0.0f32; (w * h) as usize];
-    let mut rs = RenderStats {
-        camera_rays: w as u64 * h as u64 * r.spp as u64,
-        ..Default::default()
-    };
+    let mut assembly = Assembly::new(w, h, r.spp);
     let mut c = Counters::default();
-    let mut cut_sum = 0u64;
     for (i, o) in out.into_iter().enumerate() {
         let (px, tc) = o?;
         c.add(&tc);
         let (x0, y0, x1, _) = grid.rect(i);
-        let tw = (x1 - x0) as usize;
+        let tw = x1 - x0;
         for (k, p) in px.iter().enumerate() {
-            let (x, y) = (x0 as usize + k % tw, y0 as usize + k / tw);
-            let idx = y * w as usize + x;
-            image[idx] = p.radiance;
-            cut_size[idx] = p.cut as f32;
-            cut_sum += p.cut as u64;
-            rs.cut_max = rs.cut_max.max(p.cut as u64);
-            rs.shadow_rays += p.rays as u64;
-            rs.gather_points += p.gather as u64;
-            rs.cut_capped += p.capped as u64;
+            assembly.set(x0 + k as u32 % tw, y0 + k as u32 / tw, p);
         }
     }
-    rs.shadow_rays += c.unknown;
-    rs.cut_mean = cut_sum as f64 / (w as f64 * h as f64);
+    let mut output = assembly.finish();
+    output.stats.shadow_rays += c.unknown;
     let thread_ns = (c.t_gather + c.t_recon + c.t_vis + c.t_dyn + c.t_socket).max(1) as f64;
     let share = |ns: u64| pixels_wall * ns as f64 / thread_ns;
     stats.gather_points = share(c.t_gather);
@@ -492,17 +471,5 @@ pub fn render(
     stats.conditional_kept_count = c.kept;
     stats.material_recut_pixel_count = c.material_recut;
     drop(ctx);
-    Ok(PmdlcOutput {
-        output: RenderOutput {
-            image: Image {
-                width: w,
-                height: h,
-                pixels: image,
-            },
-            cut_size,
-            stats: rs,
-        },
-        stats,
-        lights,
-    })
+    Ok(PmdlcOutput { output, stats, lights })
 }

@@ -15,10 +15,10 @@
 pub mod brute;
 
 use crate::accel::{Accel, Segment};
-use crate::cut::refine::{refine, CutContext, CutScratch};
+use crate::cut::refine::{refine, CutContext, CutResult, CutScratch};
 use crate::cut::CutParams;
 use crate::error::{Error, Result};
-use crate::gather::point::{points_for_pixel, PixelSampling};
+use crate::gather::point::{emitted, points_for_pixel, PixelSampling};
 use crate::gather::{GatherPoint, GatherTree};
 use crate::image::Image;
 use crate::light_tree::LightTrees;
@@ -206,15 +206,110 @@ pub struct RenderOutput {
     pub stats: RenderStats,
 }
 
-/// Result of shading one pixel.
-#[derive(Clone, Copy, Default)]
-struct PixelResult {
-    radiance: Vec3,
-    unclamped: Vec3,
-    cut: u32,
-    rays: u32,
-    gather: u32,
-    capped: u32,
+/// Result of shading one pixel (every method's).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PixelResult {
+    /// Radiance, emission included.
+    pub(crate) radiance: Vec3,
+    /// The same without the VPL clamp.
+    pub(crate) unclamped: Vec3,
+    /// Cut size.
+    pub(crate) cut: u32,
+    /// Shadow rays traced.
+    pub(crate) rays: u32,
+    /// Gather points (those that reflect).
+    pub(crate) gather: u32,
+    /// Cuts that reached the size limit.
+    pub(crate) capped: u32,
+}
+
+impl PixelResult {
+    /// The pixel one cut shaded (`max_cut`: the cut size limit), before emission.
+    pub(crate) fn of_cut(c: &CutResult, max_cut: u32) -> Self {
+        PixelResult {
+            radiance: c.radiance,
+            unclamped: c.radiance_unclamped,
+            cut: c.cut_size,
+            rays: c.shadow_rays,
+            gather: 0,
+            capped: (c.cut_size >= max_cut) as u32,
+        }
+    }
+
+    /// Add the light the camera paths saw directly, and set the gather-point count.
+    pub(crate) fn with_emission(mut self, emitted: Vec3, gather: u32) -> Self {
+        self.radiance += emitted;
+        self.unclamped += emitted;
+        self.gather = gather;
+        self
+    }
+}
+
+/// The image and counters of a render, assembled from its pixels' results.
+/// Sums run in the order pixels are added, so a fixed order gives the same
+/// counters at any thread count.
+pub(crate) struct Assembly {
+    width: u32,
+    height: u32,
+    pixels: Vec<Vec3>,
+    cut_size: Vec<f32>,
+    stats: RenderStats,
+    cut_sum: u64,
+    clamped: f64,
+    unclamped: f64,
+}
+
+impl Assembly {
+    /// An empty `w × h` image rendered at `spp` camera samples per pixel.
+    pub(crate) fn new(w: u32, h: u32, spp: u32) -> Self {
+        Assembly {
+            width: w,
+            height: h,
+            pixels: vec![Vec3::ZERO; (w * h) as usize],
+            cut_size: vec![0.0; (w * h) as usize],
+            stats: RenderStats {
+                camera_rays: w as u64 * h as u64 * spp as u64,
+                ..Default::default()
+            },
+            cut_sum: 0,
+            clamped: 0.0,
+            unclamped: 0.0,
+        }
+    }
+
+    /// Pixel `(x, y)`'s result.
+    pub(crate) fn set(&mut self, x: u32, y: u32, r: &PixelResult) {
+        let idx = (y * self.width + x) as usize;
+        self.pixels[idx] = r.radiance;
+        self.cut_size[idx] = r.cut as f32;
+        self.cut_sum += r.cut as u64;
+        self.stats.cut_max = self.stats.cut_max.max(r.cut as u64);
+        self.stats.shadow_rays += r.rays as u64;
+        self.stats.gather_points += r.gather as u64;
+        self.stats.cut_capped += r.capped as u64;
+        self.clamped += luminance(r.radiance) as f64;
+        self.unclamped += luminance(r.unclamped) as f64;
+    }
+
+    /// The image, its cut sizes and counters (mean cut, clamped energy).
+    pub(crate) fn finish(mut self) -> RenderOutput {
+        let (w, h) = (self.width, self.height);
+        self.stats.cut_mean = self.cut_sum as f64 / (w as f64 * h as f64);
+        self.stats.clamp_removed_fraction = if self.unclamped > 0.0 {
+            ((self.unclamped - self.clamped) / self.unclamped).max(0.0)
+        } else {
+            0.0
+        };
+        RenderOutput {
+            image: Image {
+                width: w,
+                height: h,
+                pixels: self.pixels,
+            },
+            cut_size: self.cut_size,
+            stats: self.stats,
+        }
+    }
 }
 
 #[derive(Default)]
@@ -274,8 +369,7 @@ fn render_impl(
                 .map(|x| {
                     let pixel = y as u64 * w as u64 + x as u64;
                     points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
-                    let emitted: Vec3 = s.points.iter().map(|p| p.emitted * p.strength).sum();
-                    let mut r = match params.method {
+                    let r = match params.method {
                         Method::Brute => brute::shade_pixel(&ctx, &s.points),
                         Method::Lightcuts => {
                             let mut acc = PixelResult::default();
@@ -295,20 +389,11 @@ fn render_impl(
                             let mut rng = Rng::new(params.seed, STREAM_GATHER_TREE, pixel);
                             s.tree.build(&s.points);
                             let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng);
-                            PixelResult {
-                                radiance: c.radiance,
-                                unclamped: c.radiance_unclamped,
-                                cut: c.cut_size,
-                                rays: c.shadow_rays,
-                                gather: 0,
-                                capped: (c.cut_size >= cut_params.max_cut) as u32,
-                            }
+                            PixelResult::of_cut(&c, cut_params.max_cut)
                         }
                     };
-                    r.radiance += emitted;
-                    r.unclamped += emitted;
-                    r.gather = s.points.iter().filter(|p| p.reflects()).count() as u32;
-                    r
+                    let gather = s.points.iter().filter(|p| p.reflects()).count() as u32;
+                    r.with_emission(emitted(&s.points), gather)
                 })
                 .collect();
             progress(1);
@@ -317,38 +402,11 @@ fn render_impl(
         .collect();
 
     // Assemble the image and the counters (in pixel order: deterministic sums).
-    let mut pixels = Vec::with_capacity((w * h) as usize);
-    let mut cut_size = Vec::with_capacity((w * h) as usize);
-    let mut stats = RenderStats {
-        camera_rays: w as u64 * h as u64 * params.spp as u64,
-        ..Default::default()
-    };
-    let (mut clamped, mut unclamped) = (0.0f64, 0.0f64);
-    let mut cut_sum = 0u64;
-    for r in rows.iter().flatten() {
-        pixels.push(r.radiance);
-        cut_size.push(r.cut as f32);
-        cut_sum += r.cut as u64;
-        stats.cut_max = stats.cut_max.max(r.cut as u64);
-        stats.shadow_rays += r.rays as u64;
-        stats.gather_points += r.gather as u64;
-        stats.cut_capped += r.capped as u64;
-        clamped += luminance(r.radiance) as f64;
-        unclamped += luminance(r.unclamped) as f64;
+    let mut out = Assembly::new(w, h, params.spp);
+    for (y, row) in rows.iter().enumerate() {
+        for (x, r) in row.iter().enumerate() {
+            out.set(x as u32, y as u32, r);
+        }
     }
-    stats.cut_mean = cut_sum as f64 / (w as f64 * h as f64);
-    stats.clamp_removed_fraction = if unclamped > 0.0 {
-        ((unclamped - clamped) / unclamped).max(0.0)
-    } else {
-        0.0
-    };
-    Ok(RenderOutput {
-        image: Image {
-            width: w,
-            height: h,
-            pixels,
-        },
-        cut_size,
-        stats,
-    })
+    Ok(out.finish())
 }
