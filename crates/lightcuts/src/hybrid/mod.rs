@@ -327,7 +327,12 @@ pub fn render(
             s.draws.clear();
             s.emitted.clear();
             for (k, (x, y)) in (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).enumerate() {
-                points_for_pixel(scene, accel, (x, y), &full, &mut s.points);
+                if done == Some(k) {
+                    // Rendered by the regional pass: nothing to gather again.
+                    s.points.clear();
+                } else {
+                    points_for_pixel(scene, accel, (x, y), &full, &mut s.points);
+                }
                 s.trees[k].build(&s.points);
                 s.emitted.push(emitted(&s.points));
                 let pixel = y as u64 * w as u64 + x as u64;
