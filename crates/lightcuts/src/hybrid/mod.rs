@@ -443,7 +443,8 @@ pub fn render(
                 px.push((
                     x,
                     y,
-                    PixelResult::of_cut(&res, cut_params.max_cut).with_emission(s.emitted[k], 0),
+                    PixelResult::of_cut(&res, cut_params.max_cut)
+                        .with_emission(s.emitted[k], s.trees[k].points.len() as u32),
                 ));
             }
             times.refine += lap(&mut clock);
@@ -572,7 +573,8 @@ fn grid_pass(
                     (
                         x,
                         y,
-                        PixelResult::of_cut(&res, cut_params.max_cut).with_emission(emitted(points), 0),
+                        PixelResult::of_cut(&res, cut_params.max_cut)
+                            .with_emission(emitted(points), gt.points.len() as u32),
                     )
                 });
                 (cut, rendered)
