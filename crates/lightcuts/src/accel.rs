@@ -67,11 +67,6 @@ struct AlignedRay(sys::RTCRay);
 #[repr(C, align(16))]
 struct AlignedRayHit(sys::RTCRayHit);
 
-thread_local! {
-    /// [`Accel::occluded_batch`]'s rays, reused from call to call.
-    static RAY_BUFFER: std::cell::RefCell<Vec<AlignedRay>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
 #[inline]
 fn make_ray(origin: Vec3, dir: Vec3, tnear: f32, tfar: f32) -> sys::RTCRay {
     sys::RTCRay {
@@ -402,32 +397,25 @@ impl Accel {
             self.occluded_packets(segments, out);
             return;
         }
-        // The rays go in a buffer kept per thread: a batch of the hybrid
-        // method is megabytes, and allocating it anew for every call made the
-        // kernel clear fresh pages for about 3% of a hybrid render.
-        RAY_BUFFER.with_borrow_mut(|rays| {
-            rays.clear();
-            rays.extend(
-                segments
-                    .iter()
-                    .map(|s| AlignedRay(make_ray(s.origin, s.dir, 0.0, s.tfar))),
-            );
-            let mut ctx = context(coherent);
-            for chunk in rays.chunks_mut(u32::MAX as usize) {
-                // SAFETY: the rays are contiguous, 16-byte aligned, with a stride of
-                // size_of::<AlignedRay>() (48 bytes) and live for the call.
-                unsafe {
-                    sys::rtcOccluded1M(
-                        self.shadow,
-                        &mut ctx,
-                        chunk.as_mut_ptr() as *mut sys::RTCRay,
-                        chunk.len() as u32,
-                        std::mem::size_of::<AlignedRay>(),
-                    )
-                };
-            }
-            out.extend(rays.iter().map(|r| r.0.tfar < 0.0));
-        });
+        let mut rays: Vec<AlignedRay> = segments
+            .iter()
+            .map(|s| AlignedRay(make_ray(s.origin, s.dir, 0.0, s.tfar)))
+            .collect();
+        let mut ctx = context(false);
+        for chunk in rays.chunks_mut(u32::MAX as usize) {
+            // SAFETY: the rays are contiguous, 16-byte aligned, with a stride of
+            // size_of::<AlignedRay>() (48 bytes) and live for the call.
+            unsafe {
+                sys::rtcOccluded1M(
+                    self.shadow,
+                    &mut ctx,
+                    chunk.as_mut_ptr() as *mut sys::RTCRay,
+                    chunk.len() as u32,
+                    std::mem::size_of::<AlignedRay>(),
+                )
+            };
+        }
+        out.extend(rays.iter().map(|r| r.0.tfar < 0.0));
     }
 }
 
