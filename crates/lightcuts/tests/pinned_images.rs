@@ -1,0 +1,184 @@
+//! Every method's output at a small size, hashed and pinned: refactoring
+//! must keep images bit-identical.
+//!
+//! The pinned values are those of revision 0d32ca6 (before the session
+//! refactor). **When an engine change alters images on purpose** (new bounds,
+//! a new refinement order), run
+//! `cargo test --release -p lightcuts --test pinned_images -- --nocapture`,
+//! check the change is intended (the other tests compare the images with
+//! brute force), and paste the printed table over [`PINNED`], saying so in
+//! the commit message.
+
+use lightcuts::accel::{thread_pool, Accel};
+use lightcuts::light_tree::{LightTrees, TreeParams};
+use lightcuts::lights::{LightParams, LightSet};
+use lightcuts::precomputed::{self, PrecomputeParams};
+use lightcuts::render::{Method, RenderOutput, RenderParams};
+use lightcuts::scene::cornell::cornell_box_with_sockets;
+use lightcuts::scene::Scene;
+
+/// THE PINNED TABLE: (case, hash of image + cut sizes + counters). Update
+/// only for an intended image change (see the module doc).
+const PINNED: &[(&str, &str)] = &[
+    ("brute", "46b56266dee5051c"),
+    ("lightcuts", "3a1b4b995ad96e0c"),
+    ("mdlc", "9a8a9109a5fc1026"),
+    ("hybrid-4x3", "09e2d3004624db01"),
+    ("hybrid-4x3-incoherent-region", "fda4755eeb08324d"),
+    ("hybrid-adaptive", "30c36a76a539efe7"),
+    ("pmdlc-empty", "ee303747ba42b869"),
+    ("pmdlc-filled", "aa27d3f293a8e92c"),
+    ("pmdlc-kd", "254fbad5fa7d10f3"),
+];
+
+/// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray
+/// and cut counters.
+fn hash(out: &RenderOutput) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    eat(&out.image.width.to_le_bytes());
+    eat(&out.image.height.to_le_bytes());
+    for p in &out.image.pixels {
+        for c in p.to_array() {
+            eat(&c.to_bits().to_le_bytes());
+        }
+    }
+    for c in &out.cut_size {
+        eat(&c.to_bits().to_le_bytes());
+    }
+    eat(&out.stats.shadow_rays.to_le_bytes());
+    eat(&out.stats.gather_points.to_le_bytes());
+    eat(&out.stats.cut_max.to_le_bytes());
+    format!("{h:016x}")
+}
+
+const FILLING: [(&str, &str); 2] = [("short", "lamp"), ("tall", "block")];
+
+fn filling() -> Vec<(String, String)> {
+    FILLING.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect()
+}
+
+fn render_params(method: Method) -> RenderParams {
+    RenderParams {
+        method,
+        width: 24,
+        height: 18,
+        spp: if method == Method::Lightcuts { 1 } else { 4 },
+        error: 0.02,
+        max_cut: 1000,
+        seed: 3,
+        ..RenderParams::default()
+    }
+}
+
+fn light_params() -> LightParams {
+    LightParams {
+        indirect: 400,
+        seed: 3,
+        ..LightParams::default()
+    }
+}
+
+/// The filled box with its accel, lights and trees.
+fn filled() -> (Scene, Accel, LightSet, LightTrees) {
+    let scene = cornell_box_with_sockets().with_variants(&filling()).unwrap();
+    let accel = Accel::build(&scene).unwrap();
+    let lights = LightSet::generate(&scene, &accel, &light_params()).unwrap();
+    let trees = LightTrees::build(
+        &lights,
+        &TreeParams {
+            seed: 3,
+            ..TreeParams::default()
+        },
+    );
+    (scene, accel, lights, trees)
+}
+
+/// Every case's output, in the order of the table.
+fn outputs() -> Vec<(&'static str, RenderOutput)> {
+    let (scene, accel, lights, trees) = filled();
+    let mut out = Vec::new();
+    for (name, m) in [
+        ("brute", Method::Brute),
+        ("lightcuts", Method::Lightcuts),
+        ("mdlc", Method::Mdlc),
+    ] {
+        let o = lightcuts::render::render(&scene, &accel, &lights, &trees, &render_params(m), &|_| {}).unwrap();
+        out.push((name, o));
+    }
+    let p = render_params(Method::Mdlc);
+    for (name, h) in [
+        (
+            "hybrid-4x3",
+            lightcuts::hybrid::HybridParams {
+                regions: (4, 3),
+                ..Default::default()
+            },
+        ),
+        (
+            "hybrid-4x3-incoherent-region",
+            lightcuts::hybrid::HybridParams {
+                regions: (4, 3),
+                visibility: lightcuts::hybrid::Visibility::Incoherent,
+                footprint: lightcuts::hybrid::Footprint::Region,
+                ..Default::default()
+            },
+        ),
+        (
+            "hybrid-adaptive",
+            lightcuts::hybrid::HybridParams {
+                regions: (1, 1),
+                adaptive: true,
+                ..Default::default()
+            },
+        ),
+    ] {
+        let (o, _) = lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &p, &h, &|_| {}).unwrap();
+        out.push((name, o));
+    }
+    // Precomputed MDLC: the cache of the empty box, then two fillings and a kd edit.
+    let pp = PrecomputeParams {
+        render: p.clone(),
+        lights: light_params(),
+        tree: TreeParams {
+            seed: 3,
+            ..TreeParams::default()
+        },
+        tile_size: 8,
+        socket_regions: (4, 4),
+        ..PrecomputeParams::default()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.lcpc");
+    let base = cornell_box_with_sockets();
+    precomputed::precompute(&base, &pp, &cache, &|_, _, _| {}).unwrap();
+    let empty = base.with_variants(&[]).unwrap();
+    let mut edited = scene.clone();
+    edited
+        .set_diffuse("white", lightcuts::math::Vec3::new(0.5, 0.6, 0.7))
+        .unwrap();
+    for (name, s) in [("pmdlc-empty", &empty), ("pmdlc-filled", &scene), ("pmdlc-kd", &edited)] {
+        let a = Accel::build(s).unwrap();
+        let o = precomputed::render(s, &a, &cache, &pp, &|_, _, _| {}).unwrap();
+        out.push((name, o.output));
+    }
+    out
+}
+
+#[test]
+fn every_method_renders_the_pinned_image() {
+    let pool = thread_pool(2).unwrap();
+    let got: Vec<(&str, String)> = pool.install(outputs).iter().map(|(n, o)| (*n, hash(o))).collect();
+    println!("const PINNED: &[(&str, &str)] = &[");
+    for (n, h) in &got {
+        println!("    (\"{n}\", \"{h}\"),");
+    }
+    println!("];");
+    let want: Vec<(&str, String)> = PINNED.iter().map(|(n, h)| (*n, h.to_string())).collect();
+    assert_eq!(got, want, "images changed: see the module doc before updating PINNED");
+}
