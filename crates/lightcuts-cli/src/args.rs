@@ -1,19 +1,17 @@
-//! Command-line flags (clap derive) and their resolution into a validated
-//! render configuration.
+//! Command-line flags (clap derive) and the library's render request they make.
 //!
 //! Precedence, lowest first: the built-in defaults, the scene file's `[render]`
-//! table, the flags. Every range is checked before any work is done: the flags
-//! by clap's value parsers (a usage error), the scene file's values by
-//! [`Config::resolve`] right after loading.
+//! table, the flags; the library resolves them ([`lightcuts::session::Resolved`]).
+//! Every range is checked before any work is done: the flags by clap's value
+//! parsers (a usage error), the scene file's values by the library right after
+//! loading.
 
 use anyhow::{bail, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use lightcuts::render::Method;
-use lightcuts::scene::Scene;
+use lightcuts::hybrid::{Coherence, Footprint, HybridParams, Regions};
+use lightcuts::method::{Method, PmdlcParams};
+use lightcuts::session::{RenderRequest, Session, Settings, MAX_SIDE};
 use std::path::PathBuf;
-
-/// Largest accepted image side, in pixels (keeps memory use bounded).
-pub const MAX_SIDE: u32 = 16_384;
 /// Largest accepted `--threads`.
 pub const MAX_THREADS: usize = 1024;
 
@@ -74,16 +72,6 @@ pub enum MethodArg {
     /// Hybrid MDLC: regional cuts (`--regions`) refined per pixel, regional visibility
     /// traced coherently (`--visibility`).
     Hybrid,
-}
-
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Method {
-        match m {
-            MethodArg::Brute => Method::Brute,
-            MethodArg::Lightcuts => Method::Lightcuts,
-            MethodArg::Mdlc | MethodArg::Pmdlc | MethodArg::Hybrid => Method::Mdlc,
-        }
-    }
 }
 
 impl MethodArg {
@@ -212,7 +200,7 @@ pub struct RenderArgs {
     /// quadrants split while the region's cut does not fit them) [default: 32x32, at most the
     /// image size]
     #[arg(long, value_name = "NxM", value_parser = parse_regions)]
-    pub regions: Option<(u32, u32)>,
+    pub regions: Option<Regions>,
 
     /// hybrid: how the regional lights' shadow rays are traced: coherent (a block of pixels'
     /// rays light by light, as Embree 16-wide packets) or incoherent (one ray at a time)
@@ -241,17 +229,21 @@ pub struct RenderArgs {
     /// cut of an NxM grid (Hybrid MDLC's seeding), or from the trees' roots with `none`
     /// [default: 16x16]
     #[arg(long = "socket-regions", value_name = "NxM|none", value_parser = parse_socket_regions)]
-    pub socket_regions: Option<(u32, u32)>,
+    pub socket_regions: Option<SocketRegions>,
 }
 
-/// `NxM` or `none` (0x0) of `--socket-regions`.
-fn parse_socket_regions(s: &str) -> Result<(u32, u32), String> {
+/// `--socket-regions`: a grid, or `none` (from the trees' roots).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SocketRegions(pub Option<(u32, u32)>);
+
+/// `NxM` or `none` of `--socket-regions`.
+fn parse_socket_regions(s: &str) -> Result<SocketRegions, String> {
     if s.trim().eq_ignore_ascii_case("none") {
-        return Ok((0, 0));
+        return Ok(SocketRegions(None));
     }
     match parse_regions(s)? {
-        (0, 0) => Err("`adaptive` is not available here (NxM or none)".into()),
-        r => Ok(r),
+        Regions::Grid(x, y) => Ok(SocketRegions(Some((x, y)))),
+        _ => Err("`adaptive` is not available here (NxM or none)".into()),
     }
 }
 
@@ -275,10 +267,10 @@ pub enum VisibilityArg {
     Incoherent,
 }
 
-/// `NxM` of `--regions`, or `adaptive` (returned as 0x0).
-fn parse_regions(s: &str) -> Result<(u32, u32), String> {
+/// `NxM` of `--regions`, or `adaptive`.
+fn parse_regions(s: &str) -> Result<Regions, String> {
     if s.trim().eq_ignore_ascii_case("adaptive") {
-        return Ok((0, 0));
+        return Ok(Regions::Adaptive);
     }
     let (a, b) = s
         .split_once(['x', 'X'])
@@ -287,7 +279,7 @@ fn parse_regions(s: &str) -> Result<(u32, u32), String> {
     if !(1..=64).contains(&a) || !(1..=64).contains(&b) {
         return Err("regions must be 1 to 64 a side".into());
     }
-    Ok((a, b))
+    Ok(Regions::Grid(a, b))
 }
 
 /// `NAME=R,G,B` (or `NAME=V`) of `--kd`.
@@ -377,171 +369,78 @@ fn parse_error_ratio(s: &str) -> Result<f32, String> {
     }
 }
 
-/// The settings of one render, after applying defaults and the scene's `[render]` table.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Config {
-    /// Shading method.
-    pub method: MethodArg,
-    /// Image width in pixels.
-    pub width: u32,
-    /// Image height in pixels.
-    pub height: u32,
-    /// Gather points per pixel.
-    pub spp: u32,
-    /// Indirect VPLs.
-    pub indirect: u32,
-    /// Relative error threshold.
-    pub error: f32,
-    /// Maximum cut size.
-    pub max_cut: u32,
-    /// Random seed.
-    pub seed: u64,
-    /// Oriented lights for area lights.
-    pub area_samples: u32,
-    /// VPL clamp, fraction of the scene diagonal.
-    pub clamp: f32,
-    /// Directional lights for an environment map.
-    pub env_lights: u32,
-    /// Specular bounces of camera paths.
-    pub specular_depth: u32,
-}
+impl RenderArgs {
+    /// The settings the flags give (`None` where a flag is absent).
+    pub fn settings(&self) -> Settings {
+        Settings {
+            width: self.width,
+            height: self.height,
+            spp: self.spp,
+            indirect: self.indirect,
+            error: self.error,
+            max_cut: self.max_cut,
+            seed: self.seed,
+            area_samples: self.area_samples,
+            clamp: self.clamp,
+            env_lights: self.env_lights,
+            specular_depth: self.specular_depth,
+            fast_rays: self.fast_rays,
+        }
+    }
 
-impl Config {
-    /// Combine built-in defaults, `scene.render` and the flags; check the scene's values.
-    pub fn resolve(args: &RenderArgs, scene: &Scene) -> Result<Config> {
-        let file = &scene.name;
-        let r = &scene.render;
-        let light_defaults = lightcuts::lights::LightParams::default();
-
-        // Method first: the default spp depends on it.
-        let scene_method = match r.method.as_deref() {
-            None => None,
-            Some(name) => match MethodArg::from_str(name.trim(), true) {
-                Ok(m) => Some(m),
-                Err(_) => bail!("{file}: [render] method `{name}` is not one of brute, lightcuts, mdlc, hybrid"),
-            },
-        };
-        let method = match (&args.cache, args.method) {
-            (Some(_), None | Some(MethodArg::Pmdlc)) => MethodArg::Pmdlc,
+    /// The library's request for these flags over `session`'s scene: the
+    /// method (`--cache` means pmdlc) with its own flags, the settings, the
+    /// sockets and the `--kd` edits. Flags that do not apply to the method
+    /// are refused.
+    pub fn request(&self, session: &Session) -> Result<RenderRequest> {
+        let method = match (&self.cache, self.method) {
+            (Some(_), None | Some(MethodArg::Pmdlc)) => Some(MethodArg::Pmdlc),
             (Some(_), Some(m)) => bail!("--cache renders with method pmdlc, not {}", m.name()),
             (None, Some(MethodArg::Pmdlc)) => {
                 bail!("method pmdlc needs the cache of `lightcuts precompute` (--cache DIR)")
             }
-            (None, m) => m
-                .or(scene_method.filter(|&m| m != MethodArg::Pmdlc))
-                .unwrap_or(MethodArg::Mdlc),
+            (None, m) => m,
         };
-        if method != MethodArg::Hybrid
-            && (args.regions.is_some() || args.visibility.is_some() || args.regional_footprint.is_some())
+        let mut request = RenderRequest {
+            method: method.map(|m| m.name().parse()).transpose()?,
+            settings: self.settings(),
+            sockets: self.sockets.clone(),
+            kd: self.kd.clone(),
+            camera: None,
+        };
+        // The method the scene's [render] table gives when no flag names one.
+        let resolved = session.resolve(&request)?.method;
+        let name = resolved.name();
+        if !matches!(resolved, Method::Hybrid(_))
+            && (self.regions.is_some() || self.visibility.is_some() || self.regional_footprint.is_some())
         {
-            bail!(
-                "--regions, --visibility and --regional-footprint apply to --method hybrid, not {}",
-                method.name()
-            );
+            bail!("--regions, --visibility and --regional-footprint apply to --method hybrid, not {name}");
         }
-        if method != MethodArg::Pmdlc && (args.recut_drop.is_some() || args.socket_regions.is_some()) {
+        if !matches!(resolved, Method::Pmdlc(_)) && (self.recut_drop.is_some() || self.socket_regions.is_some()) {
             bail!("--recut-drop and --socket-regions apply to rendering from a --cache (method pmdlc)");
         }
-        let default_spp = if method == MethodArg::Lightcuts { 1 } else { 8 };
-
-        let config = Config {
-            method,
-            width: args.width.unwrap_or(scene.film.width),
-            height: args.height.unwrap_or(scene.film.height),
-            spp: args.spp.or(r.spp).unwrap_or(default_spp),
-            indirect: args.indirect.or(r.indirect).unwrap_or(20_000),
-            error: args.error.or(r.error).unwrap_or(0.02),
-            max_cut: args.max_cut.or(r.max_cut).unwrap_or(1000),
-            seed: args.seed.or(r.seed).unwrap_or(1),
-            area_samples: args.area_samples.unwrap_or(light_defaults.area_samples),
-            clamp: args.clamp.unwrap_or(light_defaults.clamp_distance),
-            env_lights: args.env_lights.unwrap_or(light_defaults.environment_lights),
-            specular_depth: args
-                .specular_depth
-                .unwrap_or(lightcuts::render::RenderParams::default().specular_depth),
-        };
-
-        // The flags were checked by clap; what is still out of range came from the scene file.
-        if !(1..=MAX_SIDE).contains(&config.width) || !(1..=MAX_SIDE).contains(&config.height) {
-            bail!(
-                "{file}: image size {}x{} must be between 1 and {MAX_SIDE} pixels a side",
-                config.width,
-                config.height
-            );
-        }
-        if config.spp == 0 {
-            bail!("{file}: [render] spp must be at least 1");
-        }
-        if !(config.error > 0.0 && config.error < 1.0) {
-            bail!(
-                "{file}: [render] error {} must be strictly between 0 and 1",
-                config.error
-            );
-        }
-        if config.max_cut == 0 {
-            bail!("{file}: [render] max_cut must be at least 1");
-        }
-        Ok(config)
-    }
-
-    /// The renderer's parameters.
-    pub fn render_params(&self) -> lightcuts::render::RenderParams {
-        // Every field is set; the update keeps this compiling if fields are added.
-        #[allow(clippy::needless_update)]
-        lightcuts::render::RenderParams {
-            method: self.method.into(),
-            width: self.width,
-            height: self.height,
-            spp: self.spp,
-            error: self.error,
-            max_cut: self.max_cut,
-            seed: self.seed,
-            specular_depth: self.specular_depth,
-            ..Default::default()
-        }
-    }
-
-    /// The settings of Precomputed MDLC (`fast_rays`: `--fast-rays`).
-    pub fn precompute_params(
-        &self,
-        fast_rays: bool,
-        recut_drop: Option<f32>,
-        socket_regions: Option<(u32, u32)>,
-    ) -> lightcuts::precomputed::PrecomputeParams {
-        let defaults = lightcuts::precomputed::PrecomputeParams::default();
-        lightcuts::precomputed::PrecomputeParams {
-            render: self.render_params(),
-            lights: self.light_params(),
-            tree: self.tree_params(),
-            accel: lightcuts::accel::AccelParams {
-                robust: !fast_rays,
-                ..Default::default()
-            },
-            recut_drop: recut_drop.unwrap_or(defaults.recut_drop),
-            socket_regions: socket_regions.unwrap_or(defaults.socket_regions),
-            ..defaults
-        }
-    }
-
-    /// The light generator's parameters.
-    pub fn light_params(&self) -> lightcuts::lights::LightParams {
-        lightcuts::lights::LightParams {
-            indirect: self.indirect,
-            area_samples: self.area_samples,
-            clamp_distance: self.clamp,
-            environment_lights: self.env_lights,
-            seed: self.seed,
-            ..Default::default()
-        }
-    }
-
-    /// The light tree builder's parameters.
-    pub fn tree_params(&self) -> lightcuts::light_tree::TreeParams {
-        #[allow(clippy::needless_update)]
-        lightcuts::light_tree::TreeParams {
-            seed: self.seed,
-            ..Default::default()
-        }
+        request.method = Some(match resolved {
+            Method::Hybrid(d) => Method::Hybrid(HybridParams {
+                regions: self.regions.unwrap_or(d.regions),
+                coherence: match self.visibility {
+                    Some(VisibilityArg::Incoherent) => Coherence::Incoherent,
+                    Some(VisibilityArg::Coherent) => Coherence::Coherent,
+                    None => d.coherence,
+                },
+                footprint: match self.regional_footprint {
+                    Some(FootprintArg::Region) => Footprint::Region,
+                    Some(FootprintArg::Pixel) => Footprint::Pixel,
+                    Some(FootprintArg::Auto) => Footprint::Auto,
+                    None => d.footprint,
+                },
+            }),
+            Method::Pmdlc(d) => Method::Pmdlc(PmdlcParams {
+                recut_drop: self.recut_drop.unwrap_or(d.recut_drop),
+                socket_regions: self.socket_regions.map_or(d.socket_regions, |s| s.0),
+            }),
+            m => m,
+        });
+        Ok(request)
     }
 }
 
@@ -558,34 +457,65 @@ mod tests {
         })
     }
 
+    fn resolve(args: &[&str], scene: lightcuts::scene::Scene) -> Result<lightcuts::session::Resolved> {
+        let session = Session::new(scene);
+        let request = parse(args).unwrap().request(&session)?;
+        Ok(session.resolve(&request)?)
+    }
+
     #[test]
     fn defaults_then_scene_then_flags() {
         let mut scene = lightcuts::scene::cornell::cornell_box();
-        let c = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap();
-        assert_eq!((c.method, c.width, c.height, c.spp), (MethodArg::Mdlc, 512, 512, 8));
-        assert_eq!((c.indirect, c.error, c.max_cut, c.seed), (20_000, 0.02, 1000, 1));
-        assert_eq!((c.area_samples, c.clamp), (1024, 0.05));
+        let c = resolve(&[], scene.clone()).unwrap();
+        assert_eq!(
+            (c.method, c.render.width, c.render.height, c.render.spp),
+            (Method::Mdlc, 512, 512, 8)
+        );
+        assert_eq!(
+            (c.lights.indirect, c.render.error, c.render.max_cut, c.render.seed),
+            (20_000, 0.02, 1000, 1)
+        );
+        assert_eq!((c.lights.area_samples, c.lights.clamp_distance), (1024, 0.05));
 
         scene.render.method = Some("Lightcuts".into());
         scene.render.seed = Some(4);
         scene.render.indirect = Some(10);
-        let c = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap();
-        assert_eq!((c.method, c.spp, c.seed, c.indirect), (MethodArg::Lightcuts, 1, 4, 10));
-
-        let args = parse(&["--method", "brute", "--seed", "3", "--width", "10", "--clamp", "0"]).unwrap();
-        let c = Config::resolve(&args, &scene).unwrap();
+        let c = resolve(&[], scene.clone()).unwrap();
         assert_eq!(
-            (c.method, c.spp, c.seed, c.width, c.height, c.clamp),
-            (MethodArg::Brute, 8, 3, 10, 512, 0.0)
+            (c.method, c.render.spp, c.render.seed, c.lights.indirect),
+            (Method::Lightcuts, 1, 4, 10)
         );
-        assert_eq!(c.render_params().method, Method::Brute);
-        assert_eq!((c.light_params().seed, c.light_params().indirect), (3, 10));
+
+        let c = resolve(
+            &["--method", "brute", "--seed", "3", "--width", "10", "--clamp", "0"],
+            scene.clone(),
+        )
+        .unwrap();
+        assert_eq!(
+            (
+                c.method,
+                c.render.spp,
+                c.render.seed,
+                c.render.width,
+                c.render.height,
+                c.lights.clamp_distance
+            ),
+            (Method::Brute, 8, 3, 10, 512, 0.0)
+        );
+        assert_eq!(c.render.method, Method::Brute);
+        assert_eq!((c.lights.seed, c.lights.indirect), (3, 10));
+
+        // The hybrid's and pmdlc's own flags.
+        let c = resolve(&["--method", "hybrid", "--regions", "adaptive"], scene.clone()).unwrap();
+        assert!(matches!(c.method, Method::Hybrid(h) if h.regions == Regions::Adaptive));
+        let e = resolve(&["--regions", "4x4"], scene).unwrap_err().to_string();
+        assert!(e.contains("apply to --method hybrid, not lightcuts"), "{e}");
     }
 
     #[test]
     fn bad_scene_render_values_name_the_scene() {
         let base = lightcuts::scene::cornell::cornell_box();
-        let cases: [fn(&mut Scene); 4] = [
+        let cases: [fn(&mut lightcuts::scene::Scene); 4] = [
             |s| s.render.method = Some("path".into()),
             |s| s.render.spp = Some(0),
             |s| s.render.error = Some(1.5),
@@ -594,16 +524,14 @@ mod tests {
         for (i, edit) in cases.iter().enumerate() {
             let mut scene = base.clone();
             edit(&mut scene);
-            let err = Config::resolve(&parse(&[]).unwrap(), &scene).unwrap_err().to_string();
-            assert!(err.contains(&scene.name), "case {i}: {err}");
+            let name = scene.name.clone();
+            let err = resolve(&[], scene).unwrap_err().to_string();
+            assert!(err.contains(&name), "case {i}: {err}");
         }
         // A flag replaces a bad scene value.
         let mut scene = base.clone();
         scene.render.spp = Some(0);
-        assert_eq!(
-            Config::resolve(&parse(&["--spp", "2"]).unwrap(), &scene).unwrap().spp,
-            2
-        );
+        assert_eq!(resolve(&["--spp", "2"], scene).unwrap().render.spp, 2);
     }
 
     #[test]

@@ -10,14 +10,15 @@
 //! stream, against the render's own ray count and time (share of render time
 //! spent tracing).
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
-use lightcuts::accel::{Accel, AccelParams};
-use lightcuts::light_tree::{LightTree, LightTrees, TreeParams};
-use lightcuts::lights::{Light, LightKind, LightParams, LightSet};
+use lightcuts::control::CancelToken;
+use lightcuts::light_tree::{LightTree, TreeParams};
+use lightcuts::lights::{Light, LightKind};
 use lightcuts::math::{Rng, Vec3};
-use lightcuts::render::{render, render_recording_rays, Method, RenderOutput, RenderParams};
+use lightcuts::render::{render_recording_rays, Method};
 use lightcuts::scene::cornell::cornell_box;
+use lightcuts::session::{RenderRequest, RenderResult, Session, Settings};
 use rayon::prelude::*;
 use serde_json::json;
 use std::path::PathBuf;
@@ -75,48 +76,42 @@ fn timed<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<(f64, T)>
 /// Run the benchmark (inside the worker pool).
 pub fn run(args: &BenchArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
-    let scene = cornell_box();
-    let t = Instant::now();
-    let accel = Accel::build(&scene).context("building the BVH")?;
-    let bvh_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let lp = LightParams {
-        indirect: args.indirect,
-        ..LightParams::default()
+    // Every render goes through one session: the BVH, lights and trees are
+    // made by the first request and kept.
+    let mut session = Session::new(cornell_box());
+    let params = |method, size, spp| RenderRequest {
+        method: Some(method),
+        settings: Settings {
+            width: Some(size),
+            height: Some(size),
+            spp: Some(spp),
+            error: Some(args.error),
+            indirect: Some(args.indirect),
+            ..Settings::default()
+        },
+        ..RenderRequest::default()
     };
-    let lights = LightSet::generate(&scene, &accel, &lp)?;
-    let lights_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let trees = LightTrees::build(&lights, &TreeParams::default());
-    let tree_s = t.elapsed().as_secs_f64();
+    let setup = session.prepare(&params(Method::Lightcuts, args.size, 1))?;
+    let (bvh_s, lights_s, tree_s) = (setup.times.bvh, setup.times.lights, setup.times.tree);
+    let (n_lights, n_vpls) = (setup.lights.len(), setup.lights.vpl_count);
     eprintln!(
-        "cornell box: {} lights ({} VPLs), {threads} threads; bvh {bvh_s:.3} s, lights {lights_s:.3} s, tree {tree_s:.3} s",
-        lights.len(),
-        lights.vpl_count
+        "cornell box: {n_lights} lights ({n_vpls} VPLs), {threads} threads; bvh {bvh_s:.3} s, lights {lights_s:.3} s, tree {tree_s:.3} s"
     );
 
-    let params = |method, size, spp| RenderParams {
-        method,
-        width: size,
-        height: size,
-        spp,
-        error: args.error,
-        ..RenderParams::default()
-    };
-    let go = |p: &RenderParams| -> Result<RenderOutput> { Ok(render(&scene, &accel, &lights, &trees, p, &|_| {})?) };
-    let line = |name: &str, p: &RenderParams, secs: f64, o: &RenderOutput| {
+    let cancel = CancelToken::new();
+    let mut go = |p: &RenderRequest| -> Result<RenderResult> { Ok(session.render(p, &|_, _, _| {}, &cancel)?) };
+    let line = |name: &str, p: &RenderRequest, secs: f64, o: &RenderResult| {
         eprintln!(
             "{name:<28} {:>4}x{:<4} spp {:>2}: {secs:8.3} s  mean cut {:7.1}  shadow rays {:>12}  ({:.2} M rays/s)",
-            p.width,
-            p.height,
-            p.spp,
+            p.settings.width.unwrap_or(0),
+            p.settings.height.unwrap_or(0),
+            p.settings.spp.unwrap_or(0),
             o.stats.cut_mean,
             o.stats.shadow_rays,
             o.stats.shadow_rays as f64 / secs / 1e6
         );
     };
 
-    // Full-size lightcuts and MDLC.
     let p_lc = params(Method::Lightcuts, args.size, 1);
     let (lc_s, lc) = timed(args.repeat, || go(&p_lc))?;
     line("lightcuts", &p_lc, lc_s, &lc);
@@ -146,16 +141,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
 
     // The cost of watertight (robust) ray tests: the same render on a non-robust BVH.
-    let fast_accel = Accel::build_with(
-        &scene,
-        &AccelParams {
-            robust: false,
-            ..AccelParams::default()
+    // Non-robust rays: the session builds another BVH (and lights over it).
+    let p_lc_fast = RenderRequest {
+        settings: Settings {
+            fast_rays: true,
+            ..p_lc_small.settings.clone()
         },
-    )?;
-    let (lc_fast_s, lc_fast) = timed(args.repeat, || {
-        Ok(render(&scene, &fast_accel, &lights, &trees, &p_lc_small, &|_| {})?)
-    })?;
+        ..p_lc_small.clone()
+    };
+    go(&p_lc_fast)?;
+    let (lc_fast_s, lc_fast) = timed(args.repeat, || go(&p_lc_fast))?;
     line("lightcuts (non-robust rays)", &p_lc_small, lc_fast_s, &lc_fast);
 
     // Light tree build.
@@ -181,7 +176,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
 
     // The rays of a real render (lightcuts at the small size), traced alone.
-    let (_, rays) = render_recording_rays(&scene, &accel, &lights, &trees, &p_lc_small)?;
+    let render_params = session.resolve(&p_lc_small)?.render;
+    let prepared = session.prepare(&p_lc_small)?;
+    let accel = prepared.accel;
+    let (_, rays) = render_recording_rays(prepared.scene, accel, prepared.lights, prepared.trees, &render_params)?;
     let (single_s, blocked1) = timed(args.repeat, || {
         Ok(rays
             .par_chunks(4096)
@@ -222,8 +220,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
 
     let report = json!({
         "threads": threads,
-        "lights": lights.len(),
-        "vpls": lights.vpl_count,
+        "lights": n_lights,
+        "vpls": n_vpls,
         "setup_s": {"bvh": bvh_s, "lights": lights_s, "tree": tree_s},
         "lightcuts": {"size": args.size, "spp": 1, "render_s": lc_s, "cut_mean": lc.stats.cut_mean, "shadow_rays": lc.stats.shadow_rays},
         "mdlc": {"size": args.size, "spp": 8, "render_s": md_s, "cut_mean": md.stats.cut_mean, "shadow_rays": md.stats.shadow_rays},

@@ -1,6 +1,6 @@
-//! The `lightcuts` command-line renderer: a thin front end over the library
-//! that reads like the pipeline (scene → accel → lights → light trees →
-//! render → image) and holds no algorithm code.
+//! The `lightcuts` command-line renderer: a thin front end over the library's
+//! session — parse the flags, build a render request, render, write the
+//! files — holding no algorithm code and no rendering policy.
 //!
 //! ```text
 //! lightcuts render [SCENE] [--method brute|lightcuts|mdlc|hybrid] [--cache DIR] [-o out.exr] [--stats stats.json] ...
@@ -17,17 +17,14 @@
 mod args;
 mod bench;
 mod compare;
-mod stats;
 
 use anyhow::{bail, Context, Result};
-use args::{Cli, Command, Config, RenderArgs};
+use args::{Cli, Command, RenderArgs};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use lightcuts::accel::{Accel, AccelParams};
+use lightcuts::control::CancelToken;
 use lightcuts::image::{check_writable, false_colour, write_file_atomic, write_image, ImageFormat};
-use lightcuts::light_tree::LightTrees;
-use lightcuts::lights::LightSet;
-use lightcuts::scene::Film;
+use lightcuts::session::{peak_rss_bytes, Session};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -185,47 +182,24 @@ fn seconds(t: Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
-/// The scene named on the command line: a file, or a built-in scene
-/// (`builtin:cornell-box`, the default, or `builtin:cornell-sockets`, the box
-/// with two sockets under the light for Precomputed MDLC).
-fn load_scene(arg: Option<&Path>) -> Result<lightcuts::scene::Scene> {
-    match arg.map(|p| (p, p.to_str())) {
-        None | Some((_, Some("builtin:cornell-box"))) => Ok(lightcuts::scene::cornell::cornell_box()),
-        Some((_, Some("builtin:cornell-sockets"))) => Ok(lightcuts::scene::cornell::cornell_box_with_sockets()),
-        Some((_, Some(s))) if s.starts_with("builtin:") => {
-            bail!("unknown built-in scene `{s}` (built-in: builtin:cornell-box, builtin:cornell-sockets)")
-        }
-        Some((path, _)) => lightcuts::scene::load::load(path).context("cannot load the scene"),
-    }
-}
-
-/// Load the scene of `args`, apply its `--kd` edits (and, if `fill`, its
-/// `--socket` choices), print the loader's warnings and settle the settings
-/// (the scene's `[render]` table is a default; the film takes the resolved
-/// size). Returns the scene, the settings and the load time in seconds.
-fn prepare_scene(args: &RenderArgs, fill: bool) -> Result<(lightcuts::scene::Scene, Config, f64)> {
-    let t = Instant::now();
-    let mut scene = load_scene(args.scene.as_deref())?;
-    for (name, kd) in &args.kd {
-        scene
-            .set_diffuse(name, lightcuts::math::Vec3::from_array(*kd))
-            .context("--kd")?;
-    }
-    if fill && (!scene.sockets.is_empty() || !args.sockets.is_empty()) {
-        scene = scene.with_variants(&args.sockets).context("--socket")?;
-    }
-    let load = seconds(t);
+/// The session over the scene named on the command line (a file, or a
+/// built-in scene: `builtin:cornell-box`, the default, or
+/// `builtin:cornell-sockets`), the loader's warnings printed.
+fn open_session(args: &RenderArgs) -> Result<Session> {
+    let spec = args
+        .scene
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("builtin:cornell-box"));
+    let session = Session::load(&spec).map_err(|e| match e {
+        lightcuts::Error::InvalidParam(msg) => anyhow::anyhow!(msg),
+        e => anyhow::Error::new(e).context("cannot load the scene"),
+    })?;
     if !args.quiet {
-        for w in &scene.warnings {
+        for w in &session.scene().warnings {
             eprintln!("lightcuts: warning: {}", one_line(w));
         }
     }
-    let config = Config::resolve(args, &scene)?;
-    scene.film = Film {
-        width: config.width,
-        height: config.height,
-    };
-    Ok((scene, config, load))
+    Ok(session)
 }
 
 /// The cache file inside a `--cache` directory.
@@ -246,7 +220,7 @@ impl StageBars {
             current: std::sync::Mutex::new(None),
         }
     }
-    fn report(&self, stage: &str, inc: u64, total: u64) {
+    fn report(&self, stage: &str, done: u64, total: u64) {
         if self.quiet {
             return;
         }
@@ -265,7 +239,8 @@ impl StageBars {
             *cur = Some((stage.to_string(), bar));
         }
         if let Some((_, bar)) = cur.as_ref() {
-            bar.inc(inc);
+            bar.set_length(total);
+            bar.set_position(done);
         }
     }
     fn finish(&self) {
@@ -285,38 +260,46 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     if let Some(path) = &args.stats {
         check_writable(path).context("--stats: cannot create a file there")?;
     }
-    let (scene, config, load) = prepare_scene(args, false)?;
+    let t = Instant::now();
+    let mut session = open_session(args)?;
+    let load = seconds(t);
+    let mut request = args.request(&session)?;
+    // The static part is what is cached: no filling.
+    request.sockets.clear();
     if dir.exists() && !dir.is_dir() {
         bail!("--cache: {} is not a directory", dir.display());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("--cache: cannot create the directory {}", dir.display()))?;
     let file = cache_file(dir);
     check_writable(&file).context("--cache: cannot create the cache there")?;
-    let params = config.precompute_params(args.fast_rays, args.recut_drop, args.socket_regions);
     let bars = StageBars::new(args.quiet);
-    let progress = |stage: &str, inc: u64, total: u64| bars.report(stage, inc, total);
-    let st = lightcuts::precomputed::precompute(&scene, &params, &file, &progress).context("precomputation failed");
+    let progress = |stage: &str, done: u64, total: u64| bars.report(stage, done, total);
+    let res = session
+        .precompute(&file, &request, &progress, &CancelToken::new())
+        .context("precomputation failed");
     bars.finish();
-    let st = st?;
+    let (st, config) = res?;
+    let scene = session.scene();
+    let r = &config.render;
     let total = seconds(start);
     if let Some(path) = &args.stats {
         let report = serde_json::json!({
             "scene": scene.name,
             "method": "precompute",
-            "width": config.width,
-            "height": config.height,
-            "spp": config.spp,
-            "error": config.error,
-            "max_cut": config.max_cut,
-            "seed": config.seed,
-            "indirect": config.indirect,
+            "width": r.width,
+            "height": r.height,
+            "spp": r.spp,
+            "error": r.error,
+            "max_cut": r.max_cut,
+            "seed": r.seed,
+            "indirect": config.lights.indirect,
             "threads": threads,
             "triangles": scene.mesh.len(),
             "sockets": scene.sockets.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
             "cache": file,
             "time_s": { "load": load, "total": total },
             "precompute": st,
-            "peak_rss_bytes": stats::peak_rss_bytes(),
+            "peak_rss_bytes": peak_rss_bytes(),
         });
         let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;
         json.push('\n');
@@ -331,9 +314,9 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
              pixels {} colour-only, {} with {} unknown pairs, {} conditional (camera paths cross a socket box); mean static cut {:.1}; \
              particles {:.2} s, tree {:.2} s, cuts {:.2} s, write {:.2} s, total {:.2} s; cache {:.1} MiB, \
              peak memory {} -> {}",
-            config.width,
-            config.height,
-            config.spp,
+            r.width,
+            r.height,
+            r.spp,
             scene.sockets.len(),
             st.static_lights,
             st.static_vpls,
@@ -349,98 +332,26 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             st.write_seconds,
             total,
             st.cache_bytes as f64 / 1048576.0,
-            stats::peak_rss_bytes().map_or("unknown".to_string(), |b| format!("{:.0} MiB", b as f64 / 1048576.0)),
+            peak_rss_bytes().map_or("unknown".to_string(), |b| format!("{:.0} MiB", b as f64 / 1048576.0)),
             file.display()
         );
     }
     Ok(())
 }
 
-/// The pipeline, inside the worker pool.
-fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
-    let mut times = stats::Times::default();
-
-    // Load the scene, then settle the settings (the scene's [render] table is a default).
-    let (scene, config, load) = prepare_scene(args, true)?;
-    times.load = load;
-
-    // Rays, lights, trees.
-    let t = Instant::now();
-    let accel_params = AccelParams {
-        robust: !args.fast_rays,
-        ..AccelParams::default()
-    };
-    let accel = Accel::build_with(&scene, &accel_params).context("cannot build the ray-tracing structure")?;
-    times.bvh = seconds(t);
-
-    let mut hybrid_stats = None;
-    let (out, lights, pmdlc) = if let Some(dir) = &args.cache {
-        // Precomputed MDLC: lights, trees and pixels come from the cache and the filling.
-        let file = cache_file(dir);
-        let params = config.precompute_params(args.fast_rays, args.recut_drop, args.socket_regions);
-        let bars = StageBars::new(args.quiet);
-        let progress = |stage: &str, inc: u64, total: u64| bars.report(stage, inc, total);
-        let t = Instant::now();
-        let res = lightcuts::precomputed::render(&scene, &accel, &file, &params, &progress);
-        bars.finish();
-        let res = res.context("precomputed rendering failed")?;
-        times.render = seconds(t) - res.stats.dynamic_lights_seconds - res.stats.trees_seconds;
-        times.lights = res.stats.dynamic_lights_seconds;
-        times.tree = res.stats.trees_seconds;
-        (res.output, res.lights, Some(res.stats))
-    } else {
-        let t = Instant::now();
-        let lights = LightSet::generate(&scene, &accel, &config.light_params()).context("cannot make the lights")?;
-        times.lights = seconds(t);
-        let t = Instant::now();
-        let trees = LightTrees::build(&lights, &config.tree_params());
-        times.tree = seconds(t);
-
-        // Render, with a progress bar in rows.
-        let bar = if args.quiet {
-            ProgressBar::hidden()
-        } else {
-            let style = ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> ");
-            ProgressBar::with_draw_target(Some(config.height as u64), ProgressDrawTarget::stderr()).with_style(style)
-        };
-        let t = Instant::now();
-        let out = if config.method == args::MethodArg::Hybrid {
-            // The default grid, at most one region per pixel on small images.
-            let regions = args.regions.unwrap_or_else(|| {
-                let (rx, ry) = lightcuts::hybrid::HybridParams::default().regions;
-                (rx.min(config.width), ry.min(config.height))
-            });
-            let h = lightcuts::hybrid::HybridParams {
-                adaptive: regions == (0, 0),
-                regions: if regions == (0, 0) { (1, 1) } else { regions },
-                visibility: match args.visibility {
-                    Some(args::VisibilityArg::Incoherent) => lightcuts::hybrid::Visibility::Incoherent,
-                    _ => lightcuts::hybrid::Visibility::Coherent,
-                },
-                footprint: match args.regional_footprint {
-                    Some(args::FootprintArg::Region) => lightcuts::hybrid::Footprint::Region,
-                    Some(args::FootprintArg::Pixel) => lightcuts::hybrid::Footprint::Pixel,
-                    _ => lightcuts::hybrid::Footprint::Auto,
-                },
-            };
-            bar.set_length(config.width as u64 * config.height as u64);
-            let progress = |pixels: u64| bar.inc(pixels);
-            let (out, st) =
-                lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &config.render_params(), &h, &progress)
-                    .context("rendering failed")?;
-            hybrid_stats = Some(st);
-            out
-        } else {
-            let progress = |rows: u64| bar.inc(rows);
-            lightcuts::render::render(&scene, &accel, &lights, &trees, &config.render_params(), &progress)
-                .context("rendering failed")?
-        };
-        times.render = seconds(t);
-        bar.finish_and_clear();
-        (out, lights, None)
-    };
+/// `lightcuts render`, inside the worker pool: a session, one request, the files.
+fn render(args: &RenderArgs, _threads: usize, start: Instant) -> Result<()> {
+    let mut session = open_session(args)?;
+    let request = args.request(&session)?;
+    session.set_cache(args.cache.as_deref().map(cache_file));
+    let bars = StageBars::new(args.quiet);
+    let progress = |stage: &str, done: u64, total: u64| bars.report(stage, done, total);
+    let res = session.render(&request, &progress, &CancelToken::new());
+    bars.finish();
+    let out = res.with_context(|| match request.method {
+        Some(lightcuts::Method::Pmdlc(_)) => "precomputed rendering failed",
+        _ => "rendering failed",
+    })?;
 
     // Write the outputs; a later failure removes the earlier ones.
     let t = Instant::now();
@@ -453,49 +364,19 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         write_image(path, &heat, 0.0, &aovs).context("cannot write the cut-size image")?;
         written.0.push(path.clone());
     }
-    times.write = seconds(t);
-
-    let rs = &out.stats;
-    times.total = seconds(start);
+    let mut report = out.report.clone();
+    report.time_s.write = seconds(t);
+    report.time_s.total = seconds(start);
     if let Some(path) = &args.stats {
-        let report = stats::Stats {
-            scene: scene.name.clone(),
-            method: config.method.name(),
-            width: config.width,
-            height: config.height,
-            spp: config.spp,
-            error: config.error,
-            max_cut: config.max_cut,
-            seed: config.seed,
-            indirect: config.indirect,
-            area_samples: config.area_samples,
-            clamp: config.clamp,
-            env_lights: config.env_lights,
-            specular_depth: config.specular_depth,
-            triangles: scene.mesh.len(),
-            threads,
-            lights: stats::LightCounts::of(&lights),
-            time_s: times.clone(),
-            cut_size: stats::CutSize {
-                mean: rs.cut_mean,
-                max: rs.cut_max,
-            },
-            shadow_rays: rs.shadow_rays,
-            peak_rss_bytes: stats::peak_rss_bytes(),
-            skipped_degenerate_triangles: scene.skipped_degenerate,
-            warnings: scene.warnings.clone(),
-            sockets: stats::socket_choice(&scene),
-            render_stats: rs.clone(),
-            pmdlc: pmdlc.clone(),
-            hybrid: hybrid_stats.clone(),
-        };
         let mut json = serde_json::to_string_pretty(&report).context("cannot encode the statistics")?;
         json.push('\n');
         write_file_atomic(path, json.as_bytes()).context("cannot write the statistics")?;
     }
     written.keep();
+    let (hybrid_stats, pmdlc) = (&out.hybrid, &out.pmdlc);
+    let (rs, times, config) = (&out.stats, &report.time_s, &out.settings.render);
 
-    if let (Some(h), false) = (&hybrid_stats, args.quiet) {
+    if let (Some(h), false) = (hybrid_stats, args.quiet) {
         eprintln!(
             "lightcuts: hybrid {}x{} regions ({} in all), {:?} visibility: regional pass {:.2} s, gather points {:.2} s, \
              reconstruction {:.2} s (visibility {:.2} s, {:.1}% of the total, {:.3e} rays at {:.2} M rays/s), \
@@ -503,7 +384,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             h.regions.0,
             h.regions.1,
             h.region_count,
-            h.visibility.unwrap_or(lightcuts::hybrid::Visibility::Coherent),
+            h.visibility.unwrap_or(lightcuts::hybrid::Coherence::Coherent),
             h.regional_seconds,
             h.gather_seconds,
             h.reconstruction_seconds,
@@ -517,7 +398,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             h.final_cut_mean
         );
     }
-    if let (Some(p), false) = (&pmdlc, args.quiet) {
+    if let (Some(p), false) = (pmdlc, args.quiet) {
         if p.materials_edited > 0 {
             eprintln!(
                 "lightcuts: warning: {} static material(s) changed since the precomputation: {} cached pixels \
@@ -557,10 +438,10 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
              peak memory {} -> {}",
             config.width,
             config.height,
-            config.method.name(),
+            report.method,
             config.spp,
-            lights.len(),
-            lights.vpl_count,
+            report.lights.total,
+            report.lights.vpl,
             rs.cut_mean,
             rs.cut_max,
             rs.shadow_rays as f64,
@@ -570,7 +451,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             times.tree,
             times.render,
             times.total,
-            stats::peak_rss_bytes().map_or("unknown".to_string(), |b| format!("{:.0} MiB", b as f64 / 1048576.0)),
+            peak_rss_bytes().map_or("unknown".to_string(), |b| format!("{:.0} MiB", b as f64 / 1048576.0)),
             args.output.display()
         );
     }

@@ -51,6 +51,10 @@ pub enum Error {
         /// What was wrong, naming the part that differs.
         msg: String,
     },
+    /// The operation was cancelled through its [`crate::control::CancelToken`]
+    /// (no partial result is returned).
+    #[error("cancelled")]
+    Cancelled,
     /// An image could not be encoded or written.
     #[error("{path}: {msg}")]
     Image {

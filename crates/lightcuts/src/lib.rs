@@ -22,6 +22,7 @@
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod control;
 pub mod cut;
 pub mod error;
 pub mod gather;
@@ -30,9 +31,13 @@ pub mod image;
 pub mod light_tree;
 pub mod lights;
 pub mod math;
+pub mod method;
 pub mod precomputed;
+pub mod regional;
 pub mod render;
 pub mod scene;
+pub mod session;
 pub mod shade;
 
 pub use error::{Error, Result};
+pub use method::Method;

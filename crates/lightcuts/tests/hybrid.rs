@@ -5,7 +5,7 @@
 mod common;
 
 use common::{relative_error, run, setup};
-use lightcuts::hybrid::{self, Footprint, HybridParams, Visibility};
+use lightcuts::hybrid::{self, Coherence, Footprint, HybridParams, Regions};
 use lightcuts::render::{Method, RenderParams};
 use lightcuts::scene::cornell::cornell_box;
 
@@ -35,9 +35,12 @@ fn hybrid_matches_mdlc_on_the_cornell_box() {
         ((1, 1), true, Footprint::Region),
     ] {
         let h = HybridParams {
-            regions,
-            visibility: Visibility::Coherent,
-            adaptive,
+            regions: if adaptive {
+                Regions::Adaptive
+            } else {
+                Regions::Grid(regions.0, regions.1)
+            },
+            coherence: Coherence::Coherent,
             footprint,
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
@@ -58,10 +61,10 @@ fn coherent_and_incoherent_visibility_give_the_same_image() {
     let s = setup(cornell_box(), 5000);
     let p = params(40, 0.02, 1000);
     let mut images = Vec::new();
-    for visibility in [Visibility::Coherent, Visibility::Incoherent] {
+    for coherence in [Coherence::Coherent, Coherence::Incoherent] {
         let h = HybridParams {
-            regions: (3, 2),
-            visibility,
+            regions: Regions::Grid(3, 2),
+            coherence,
             ..HybridParams::default()
         };
         let (out, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();
@@ -101,7 +104,7 @@ fn one_pixel_regions_give_the_per_pixel_cuts() {
     let p = params(32, 0.005, 16_000);
     let mdlc = run(&s, &p);
     let h = HybridParams {
-        regions: (32, 32),
+        regions: Regions::Grid(32, 32),
         ..HybridParams::default()
     };
     assert_eq!(h.footprint, Footprint::Auto);
@@ -124,7 +127,7 @@ fn one_pixel_regions_sampled_over_the_region_match_mdlc() {
     let p = params(32, 0.005, 16_000);
     let mdlc = run(&s, &p);
     let h = HybridParams {
-        regions: (32, 32),
+        regions: Regions::Grid(32, 32),
         footprint: Footprint::Region,
         ..HybridParams::default()
     };
@@ -155,7 +158,7 @@ fn auto_footprint_follows_the_region_size() {
     p.height = 4;
     for (regions, expect) in [((1, 1), 0), ((2, 1), 0), ((3, 1), 3), ((8, 2), 16)] {
         let h = HybridParams {
-            regions,
+            regions: Regions::Grid(regions.0, regions.1),
             ..HybridParams::default()
         };
         let (_, st) = hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &h, &|_| {}).unwrap();

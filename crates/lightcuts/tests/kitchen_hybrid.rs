@@ -9,7 +9,7 @@ mod common;
 
 use common::relative_error;
 use lightcuts::accel::Accel;
-use lightcuts::hybrid::{self, Footprint, HybridParams, Visibility};
+use lightcuts::hybrid::{self, Coherence, Footprint, HybridParams, Regions};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightParams, LightSet};
 use lightcuts::render::{render, Method, RenderParams};
@@ -59,9 +59,12 @@ fn hybrid_matches_mdlc_on_the_country_kitchen() {
         ((1, 1), true, Footprint::Region),
     ] {
         let h = HybridParams {
-            regions,
-            visibility: Visibility::Coherent,
-            adaptive,
+            regions: if adaptive {
+                Regions::Adaptive
+            } else {
+                Regions::Grid(regions.0, regions.1)
+            },
+            coherence: Coherence::Coherent,
             footprint,
         };
         let (out, st) = hybrid::render(&scene, &accel, &lights, &trees, &p, &h, &|_| {}).unwrap();

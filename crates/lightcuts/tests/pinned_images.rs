@@ -10,12 +10,16 @@
 //! the commit message.
 
 use lightcuts::accel::{thread_pool, Accel};
+use lightcuts::control::CancelToken;
+use lightcuts::hybrid::{Coherence, Footprint, HybridParams, Regions};
 use lightcuts::light_tree::{LightTrees, TreeParams};
 use lightcuts::lights::{LightParams, LightSet};
+use lightcuts::method::PmdlcParams;
 use lightcuts::precomputed::{self, PrecomputeParams};
 use lightcuts::render::{Method, RenderOutput, RenderParams};
 use lightcuts::scene::cornell::cornell_box_with_sockets;
 use lightcuts::scene::Scene;
+use lightcuts::session::{RenderRequest, Session, Settings};
 
 /// THE PINNED TABLE: (case, hash of image + cut sizes + counters). Update
 /// only for an intended image change (see the module doc).
@@ -99,6 +103,28 @@ fn filled() -> (Scene, Accel, LightSet, LightTrees) {
     (scene, accel, lights, trees)
 }
 
+fn hybrid_4x3() -> HybridParams {
+    HybridParams {
+        regions: Regions::Grid(4, 3),
+        ..Default::default()
+    }
+}
+
+fn hybrid_incoherent() -> HybridParams {
+    HybridParams {
+        regions: Regions::Grid(4, 3),
+        coherence: Coherence::Incoherent,
+        footprint: Footprint::Region,
+    }
+}
+
+fn hybrid_adaptive() -> HybridParams {
+    HybridParams {
+        regions: Regions::Adaptive,
+        ..Default::default()
+    }
+}
+
 /// Every case's output, in the order of the table.
 fn outputs() -> Vec<(&'static str, RenderOutput)> {
     let (scene, accel, lights, trees) = filled();
@@ -113,30 +139,9 @@ fn outputs() -> Vec<(&'static str, RenderOutput)> {
     }
     let p = render_params(Method::Mdlc);
     for (name, h) in [
-        (
-            "hybrid-4x3",
-            lightcuts::hybrid::HybridParams {
-                regions: (4, 3),
-                ..Default::default()
-            },
-        ),
-        (
-            "hybrid-4x3-incoherent-region",
-            lightcuts::hybrid::HybridParams {
-                regions: (4, 3),
-                visibility: lightcuts::hybrid::Visibility::Incoherent,
-                footprint: lightcuts::hybrid::Footprint::Region,
-                ..Default::default()
-            },
-        ),
-        (
-            "hybrid-adaptive",
-            lightcuts::hybrid::HybridParams {
-                regions: (1, 1),
-                adaptive: true,
-                ..Default::default()
-            },
-        ),
+        ("hybrid-4x3", hybrid_4x3()),
+        ("hybrid-4x3-incoherent-region", hybrid_incoherent()),
+        ("hybrid-adaptive", hybrid_adaptive()),
     ] {
         let (o, _) = lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &p, &h, &|_| {}).unwrap();
         out.push((name, o));
@@ -150,7 +155,7 @@ fn outputs() -> Vec<(&'static str, RenderOutput)> {
             ..TreeParams::default()
         },
         tile_size: 8,
-        socket_regions: (4, 4),
+        socket_regions: Some((4, 4)),
         ..PrecomputeParams::default()
     };
     let dir = tempfile::tempdir().unwrap();
@@ -158,16 +163,98 @@ fn outputs() -> Vec<(&'static str, RenderOutput)> {
     let base = cornell_box_with_sockets();
     precomputed::precompute(&base, &pp, &cache, &|_, _, _| {}).unwrap();
     let empty = base.with_variants(&[]).unwrap();
-    let mut edited = scene.clone();
+    // The edit before the filling, as the CLI's --kd (and the session) make it.
+    let mut edited = base.clone();
     edited
         .set_diffuse("white", lightcuts::math::Vec3::new(0.5, 0.6, 0.7))
         .unwrap();
+    let edited = edited.with_variants(&filling()).unwrap();
     for (name, s) in [("pmdlc-empty", &empty), ("pmdlc-filled", &scene), ("pmdlc-kd", &edited)] {
         let a = Accel::build(s).unwrap();
         let o = precomputed::render(s, &a, &cache, &pp, &|_, _, _| {}).unwrap();
         out.push((name, o.output));
     }
     out
+}
+
+/// The same cases through the session: one session, every method in turn
+/// (the pmdlc cache of its own precomputation).
+fn session_outputs() -> Vec<(&'static str, String)> {
+    let mut session = Session::new(cornell_box_with_sockets());
+    let settings = Settings {
+        width: Some(24),
+        height: Some(18),
+        spp: Some(4),
+        indirect: Some(400),
+        seed: Some(3),
+        ..Settings::default()
+    };
+    let request = |m: Method, spp: u32| RenderRequest {
+        method: Some(m),
+        settings: Settings {
+            spp: Some(spp),
+            ..settings.clone()
+        },
+        sockets: filling(),
+        ..RenderRequest::default()
+    };
+    let pmdlc = Method::Pmdlc(PmdlcParams {
+        socket_regions: Some((4, 4)),
+        ..PmdlcParams::default()
+    });
+    let cases = [
+        ("brute", request(Method::Brute, 4)),
+        ("lightcuts", request(Method::Lightcuts, 1)),
+        ("mdlc", request(Method::Mdlc, 4)),
+        ("hybrid-4x3", request(Method::Hybrid(hybrid_4x3()), 4)),
+        (
+            "hybrid-4x3-incoherent-region",
+            request(Method::Hybrid(hybrid_incoherent()), 4),
+        ),
+        ("hybrid-adaptive", request(Method::Hybrid(hybrid_adaptive()), 4)),
+        (
+            "pmdlc-empty",
+            RenderRequest {
+                sockets: Vec::new(),
+                ..request(pmdlc, 4)
+            },
+        ),
+        ("pmdlc-filled", request(pmdlc, 4)),
+        (
+            "pmdlc-kd",
+            RenderRequest {
+                kd: vec![("white".into(), [0.5, 0.6, 0.7])],
+                ..request(pmdlc, 4)
+            },
+        ),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.lcpc");
+    let cancel = CancelToken::new();
+    session
+        .precompute(&cache, &request(Method::Mdlc, 4), &|_, _, _| {}, &cancel)
+        .unwrap();
+    session.set_cache(Some(cache));
+    cases
+        .iter()
+        .map(|(name, req)| {
+            let r = session.render(req, &|_, _, _| {}, &cancel).unwrap();
+            let out = RenderOutput {
+                image: r.image,
+                cut_size: r.cut_size,
+                stats: r.stats,
+            };
+            (*name, hash(&out))
+        })
+        .collect()
+}
+
+#[test]
+fn every_method_renders_the_pinned_image_through_the_session() {
+    let pool = thread_pool(2).unwrap();
+    let got = pool.install(session_outputs);
+    let want: Vec<(&str, String)> = PINNED.iter().map(|(n, h)| (*n, h.to_string())).collect();
+    assert_eq!(got, want, "images changed: see the module doc before updating PINNED");
 }
 
 #[test]

@@ -214,7 +214,7 @@ fn socket_pixels_seeded_by_regional_cuts_match_cuts_from_the_roots() {
     let accel = Accel::build(&scene).unwrap();
     let seeded = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
     let roots = PrecomputeParams {
-        socket_regions: (0, 0),
+        socket_regions: None,
         ..p.clone()
     };
     let plain = precomputed::render(&scene, &accel, &cache, &roots, &|_, _, _| {}).unwrap();

@@ -54,7 +54,7 @@ mod precompute;
 mod resolve;
 
 pub use precompute::{precompute, PrecomputeStats};
-pub use resolve::{filled_lights, render, PmdlcOutput, PmdlcStats};
+pub use resolve::{filled_lights, render, OpenCache, PmdlcOutput, PmdlcStats};
 
 use crate::accel::AccelParams;
 use crate::error::{Error, Result};
@@ -90,9 +90,9 @@ pub struct PrecomputeParams {
     pub recut_drop: f32,
     /// Pixels cut from scratch at render time (socket and recut pixels) start
     /// from the regional cut of a grid of this many regions over the image
-    /// (Hybrid MDLC's seeding, over the static and dynamic trees); (0, 0)
+    /// (Hybrid MDLC's seeding, over the static and dynamic trees); `None`
     /// cuts them from the trees' roots. Render-time only. Default 16 × 16.
-    pub socket_regions: (u32, u32),
+    pub socket_regions: Option<(u32, u32)>,
 }
 
 impl Default for PrecomputeParams {
@@ -104,7 +104,7 @@ impl Default for PrecomputeParams {
             accel: AccelParams::default(),
             tile_size: 32,
             recut_drop: 0.1,
-            socket_regions: (16, 16),
+            socket_regions: Some((16, 16)),
         }
     }
 }

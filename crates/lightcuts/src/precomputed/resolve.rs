@@ -196,7 +196,8 @@ pub struct PmdlcOutput {
 /// Render the filled `scene` (`accel` over it) from the cache at `path`,
 /// made by [`super::precompute()`] for the same static scene, camera and
 /// `params`; a cache for anything else is refused ([`Error::Cache`] naming
-/// what differs), as is a truncated or corrupt one.
+/// what differs), as is a truncated or corrupt one. `progress` gets
+/// `(stage, units just done, total)`.
 pub fn render(
     scene: &Scene,
     accel: &Accel,
@@ -204,101 +205,230 @@ pub fn render(
     params: &PrecomputeParams,
     progress: Progress,
 ) -> Result<PmdlcOutput> {
-    let r = &params.render;
-    r.validate()?;
-    let mut stats = PmdlcStats::default();
-    let t = Instant::now();
-    let key = cache_key(scene, params);
-    let (reader, differing) = CacheReader::open_allowing(path, &key, &[MATERIAL_PART])?;
-    let corrupt = |msg: String| Error::Cache { path: path.into(), msg };
-    // A material edit: the scene as it was precomputed, to compare gather points with.
-    let before_edit: Option<Scene> = if differing.is_empty() {
-        None
-    } else {
-        let old = reader
-            .blob(MATERIALS_BLOB)?
-            .ok_or_else(|| corrupt("the cache has no static-materials section; re-run precompute".into()))?;
-        let old = decode_materials(&old).map_err(corrupt)?;
-        let new = static_materials(scene);
-        if old.len() != new.len() {
-            return Err(corrupt(format!(
-                "the cache was made for another material set ({} static materials vs {} now); re-run precompute",
-                old.len(),
-                new.len()
-            )));
+    let cache = OpenCache::open(scene, path, params)?;
+    let last = std::sync::Mutex::new(String::new());
+    let seen = std::sync::atomic::AtomicU64::new(0);
+    // Cumulative counts to increments, stage by stage.
+    let incremental = |stage: &str, done: u64, total: u64| {
+        if let Ok(mut l) = last.lock() {
+            if *l != stage {
+                *l = stage.to_string();
+                seen.store(0, std::sync::atomic::Ordering::Relaxed);
+            }
         }
-        if let Some((o, _)) = old
-            .iter()
-            .zip(new)
-            .find(|(o, n)| o.emission != n.emission || o.two_sided != n.two_sided)
-        {
-            return Err(corrupt(format!(
-                "the cache was made for another material set (the emission of static material `{}` changed, \
-                 which changes the lights); re-run precompute",
-                o.name
-            )));
+        let before = seen.fetch_max(done, std::sync::atomic::Ordering::Relaxed);
+        if done >= before {
+            progress(stage, done - before, total);
         }
-        stats.materials_edited = old.iter().zip(new).filter(|(o, n)| o != n).count();
-        let mut s = scene.clone();
-        s.materials[..old.len()].clone_from_slice(&old);
-        Some(s)
     };
-    let blob = reader
-        .blob(STATIC_BLOB)?
-        .ok_or_else(|| corrupt("the cache has no static-lights section; re-run precompute".into()))?;
-    let blob = decode_static(&blob).map_err(corrupt)?;
-    let st = StaticLights::from_parts(scene, &params.lights, blob.vpls, blob.saved, blob.paths);
-    stats.cache_bytes = reader.file_len();
-    stats.load_seconds = t.elapsed().as_secs_f64();
+    let mut out = cache.render(
+        scene,
+        accel,
+        params,
+        &crate::control::Control::progress_only(&incremental),
+    )?;
+    out.stats.trees_seconds += cache.trees_seconds;
+    Ok(out)
+}
 
-    // (d) dynamic lights and the trees.
-    progress("dynamic lights", 0, 1);
-    let t = Instant::now();
-    let dynamic = st.dynamic(scene, accel, &params.lights);
-    stats.dynamic_lights_seconds = t.elapsed().as_secs_f64();
-    progress("dynamic lights", 1, 1);
-    let t = Instant::now();
-    let static_trees = LightTrees::build(&st.set, &params.tree);
-    let dynamic_trees = LightTrees::build(&dynamic, &params.tree);
-    let (trees, roots) = LightTrees::concat(&static_trees, &dynamic_trees);
-    let lights = LightSet::concat(&st.set, &dynamic);
-    stats.trees_seconds = t.elapsed().as_secs_f64();
-    stats.static_lights = st.set.len();
-    stats.dynamic_lights = dynamic.len();
-    stats.dynamic_vpls = dynamic.vpl_count;
-    let static_len = LightKind::ALL.map(|k| static_trees.get(k).nodes.len());
-    let dyn_roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
-        roots[k]
-            .iter()
-            .copied()
-            .filter(|n| n.0 as usize >= static_len[k])
-            .collect()
-    });
-    let mut ctx = CutContext::new(accel, &lights, &trees);
-    ctx.roots = roots;
-    let ctx = ctx;
+/// A cache opened and checked once, with its static lights decoded and
+/// their trees built: every filling of the sockets (and every edit of the
+/// static materials' diffuse colours) renders from it without reading the
+/// file's header, key or static lights again.
+pub struct OpenCache {
+    path: std::path::PathBuf,
+    reader: CacheReader,
+    /// The static materials the cache was made with (`None`: an older cache without them).
+    materials: Option<Vec<crate::scene::Material>>,
+    st: StaticLights,
+    static_trees: LightTrees,
+    /// Opening, checking and decoding, seconds.
+    pub load_seconds: f64,
+    /// Building the static trees, seconds.
+    pub trees_seconds: f64,
+}
 
+impl OpenCache {
+    /// Open the cache at `path` for `scene` (any filling; its static part,
+    /// camera and `params` must be those the cache was made for, but for the
+    /// static materials' diffuse colours) and build the static trees.
+    pub fn open(scene: &Scene, path: &Path, params: &PrecomputeParams) -> Result<OpenCache> {
+        params.render.validate()?;
+        let t = Instant::now();
+        let key = cache_key(scene, params);
+        let (reader, differing) = CacheReader::open_allowing(path, &key, &[MATERIAL_PART])?;
+        let corrupt = |msg: String| Error::Cache { path: path.into(), msg };
+        let materials = match reader.blob(MATERIALS_BLOB)? {
+            Some(old) => Some(decode_materials(&old).map_err(corrupt)?),
+            None if differing.is_empty() => None,
+            None => {
+                return Err(corrupt(
+                    "the cache has no static-materials section; re-run precompute".into(),
+                ))
+            }
+        };
+        let blob = reader
+            .blob(STATIC_BLOB)?
+            .ok_or_else(|| corrupt("the cache has no static-lights section; re-run precompute".into()))?;
+        let blob = decode_static(&blob).map_err(corrupt)?;
+        let st = StaticLights::from_parts(scene, &params.lights, blob.vpls, blob.saved, blob.paths);
+        let load_seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let static_trees = LightTrees::build(&st.set, &params.tree);
+        Ok(OpenCache {
+            path: path.into(),
+            reader,
+            materials,
+            st,
+            static_trees,
+            load_seconds,
+            trees_seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The cache file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Stages (d)–(g): render the filled `scene` (`accel` over it; the same
+    /// static part, camera and `params` as [`OpenCache::open`] was given)
+    /// with progress (`"dynamic lights"`, `"regional"`, `"pixels"`) and
+    /// cancellation. The stats' `load_seconds` are the opening's; its
+    /// `trees_seconds` only the dynamic trees' (the static trees were built
+    /// by `open`, [`OpenCache::trees_seconds`]).
+    pub fn render(
+        &self,
+        scene: &Scene,
+        accel: &Accel,
+        params: &PrecomputeParams,
+        ctl: &crate::control::Control,
+    ) -> Result<PmdlcOutput> {
+        let r = &params.render;
+        r.validate()?;
+        let path = self.path.as_path();
+        let reader = &self.reader;
+        let st = &self.st;
+        let static_trees = &self.static_trees;
+        let corrupt = |msg: String| Error::Cache { path: path.into(), msg };
+        let mut stats = PmdlcStats {
+            load_seconds: self.load_seconds,
+            cache_bytes: reader.file_len(),
+            ..PmdlcStats::default()
+        };
+        // A material edit: the scene as it was precomputed, to compare gather points with.
+        let new = static_materials(scene);
+        let before_edit: Option<Scene> = match &self.materials {
+            Some(old) if old.as_slice() != new => {
+                if old.len() != new.len() {
+                    return Err(corrupt(format!(
+                        "the cache was made for another material set ({} static materials vs {} now); re-run precompute",
+                        old.len(),
+                        new.len()
+                    )));
+                }
+                if let Some((o, _)) = old
+                    .iter()
+                    .zip(new)
+                    .find(|(o, n)| o.emission != n.emission || o.two_sided != n.two_sided)
+                {
+                    return Err(corrupt(format!(
+                        "the cache was made for another material set (the emission of static material `{}` changed, \
+                         which changes the lights); re-run precompute",
+                        o.name
+                    )));
+                }
+                stats.materials_edited = old.iter().zip(new).filter(|(o, n)| o != n).count();
+                let mut s = scene.clone();
+                s.materials[..old.len()].clone_from_slice(old);
+                Some(s)
+            }
+            _ => None,
+        };
+        ctl.check()?;
+
+        // (d) dynamic lights and the trees.
+        ctl.report("dynamic lights", 0, 1);
+        let t = Instant::now();
+        let dynamic = st.dynamic(scene, accel, &params.lights);
+        stats.dynamic_lights_seconds = t.elapsed().as_secs_f64();
+        ctl.report("dynamic lights", 1, 1);
+        ctl.check()?;
+        let t = Instant::now();
+        let dynamic_trees = LightTrees::build(&dynamic, &params.tree);
+        let (trees, roots) = LightTrees::concat(static_trees, &dynamic_trees);
+        let lights = LightSet::concat(&st.set, &dynamic);
+        stats.trees_seconds = t.elapsed().as_secs_f64();
+        stats.static_lights = st.set.len();
+        stats.dynamic_lights = dynamic.len();
+        stats.dynamic_vpls = dynamic.vpl_count;
+        let static_len = LightKind::ALL.map(|k| static_trees.get(k).nodes.len());
+        let dyn_roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
+            roots[k]
+                .iter()
+                .copied()
+                .filter(|n| n.0 as usize >= static_len[k])
+                .collect()
+        });
+        let mut ctx = CutContext::new(accel, &lights, &trees);
+        ctx.roots = roots;
+        let ctx = ctx;
+        let (output, stats) = render_pixels(
+            scene,
+            accel,
+            params,
+            ctl,
+            reader,
+            before_edit.as_ref(),
+            &ctx,
+            &static_len,
+            &dyn_roots,
+            corrupt,
+            stats,
+        )?;
+        drop(ctx);
+        Ok(PmdlcOutput { output, stats, lights })
+    }
+}
+
+/// Stages (e)–(g) over every tile of the cache.
+#[allow(clippy::too_many_arguments)]
+fn render_pixels(
+    scene: &Scene,
+    accel: &Accel,
+    params: &PrecomputeParams,
+    ctl: &crate::control::Control,
+    reader: &CacheReader,
+    before_edit: Option<&Scene>,
+    ctx: &CutContext,
+    static_len: &[usize; 3],
+    dyn_roots: &[Vec<NodeId>; 3],
+    corrupt: impl Fn(String) -> Error + Sync,
+    mut stats: PmdlcStats,
+) -> Result<(RenderOutput, PmdlcStats)> {
+    let r = &params.render;
     let cut_params = r.cut_params();
     let sampling = r.sampling();
     // Hybrid seeding of the pixels cut from scratch: regional cuts over both trees.
     let t_regional = Instant::now();
-    let regional = (params.socket_regions != (0, 0)).then(|| {
-        let (rx, ry) = (
-            params.socket_regions.0.min(r.width),
-            params.socket_regions.1.min(r.height),
-        );
-        crate::hybrid::grid_cuts(scene, accel, &ctx, r, (rx, ry), crate::hybrid::Footprint::Region)
+    let regional = params.socket_regions.map(|(rx, ry)| {
+        let (rx, ry) = (rx.min(r.width), ry.min(r.height));
+        crate::regional::grid_cuts(scene, accel, ctx, r, (rx, ry), crate::method::Footprint::Region)
     });
+    ctl.check()?;
     stats.socket_regional_seconds = t_regional.elapsed().as_secs_f64();
     let grid = reader.grid();
     let tiles = grid.count();
     let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
-    progress("pixels", 0, tiles);
+    let pixel_count = ctl.stage("pixels", r.width as u64 * r.height as u64);
     let t_pixels = Instant::now();
     type TileOut = (Vec<PixelResult>, Counters);
     let out: Vec<Result<TileOut>> = (0..tiles as usize)
         .into_par_iter()
         .map_init(Scratch::default, |s, i| {
+            if ctl.cancelled() {
+                return Err(Error::Cancelled);
+            }
             let records = reader.read_tile(i)?;
             let (x0, y0, x1, y1) = grid.rect(i);
             let mut px = Vec::with_capacity(records.len());
@@ -399,22 +529,22 @@ pub fn render(
                     let mut clock = Instant::now();
                     let res = match base {
                         Some(b) => {
-                            let res = refine_from(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, b, &dyn_roots);
+                            let res = refine_from(ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, b, &dyn_roots);
                             c.t_dyn += lap(&mut clock);
                             res
                         }
                         None => {
                             let res = match &regional {
-                                Some(cuts) => crate::hybrid::refine_from_regional(
-                                    &ctx,
+                                Some(cuts) => crate::regional::refine_from_regional(
+                                    ctx,
                                     &s.tree,
                                     &cut_params,
                                     &mut s.cut,
                                     &mut rng,
-                                    &cuts[crate::hybrid::region_of(r.width, r.height, params.socket_regions, x, y)],
+                                    &cuts[crate::regional::region_of(r.width, r.height, params.socket_regions.unwrap_or((1, 1)), x, y)],
                                 ),
                                 None => {
-                                    refine_from(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, Vec3::ZERO, &ctx.roots)
+                                    refine_from(ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, Vec3::ZERO, &ctx.roots)
                                 }
                             };
                             c.t_socket += lap(&mut clock);
@@ -433,7 +563,7 @@ pub fn render(
                     });
                 }
             }
-            progress("pixels", 1, tiles);
+            pixel_count.add(grid.pixels(i) as u64);
             Ok((px, c))
         })
         .collect();
@@ -442,6 +572,7 @@ pub fn render(
     let (w, h) = (r.width, r.height);
     let mut assembly = Assembly::new(w, h, r.spp);
     let mut c = Counters::default();
+    ctl.check()?;
     for (i, o) in out.into_iter().enumerate() {
         let (px, tc) = o?;
         c.add(&tc);
@@ -470,6 +601,5 @@ pub fn render(
     stats.reshaded_pixel_count = c.reshaded;
     stats.conditional_kept_count = c.kept;
     stats.material_recut_pixel_count = c.material_recut;
-    drop(ctx);
-    Ok(PmdlcOutput { output, stats, lights })
+    Ok((output, stats))
 }

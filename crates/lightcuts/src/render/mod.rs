@@ -15,6 +15,7 @@
 pub mod brute;
 
 use crate::accel::{Accel, Segment};
+use crate::control::Control;
 use crate::cut::refine::{refine, CutContext, CutResult, CutScratch};
 use crate::cut::CutParams;
 use crate::error::{Error, Result};
@@ -27,59 +28,21 @@ use crate::math::{luminance, Rng, Vec3};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::str::FromStr;
 use std::sync::Mutex;
 
 /// Random-number stream of the pairs' gather representatives.
 pub(crate) const STREAM_GATHER_TREE: u64 = 4;
 
-/// How pixels are shaded.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Method {
-    /// Every light at every gather point, one shadow ray each (the reference).
-    Brute,
-    /// Lightcuts: one cut per gather point.
-    Lightcuts,
-    /// Multidimensional lightcuts: one cut of (gather node, light node) pairs per pixel.
-    Mdlc,
-}
-
-impl Method {
-    /// Every method with its name.
-    pub const ALL: [(Method, &'static str); 3] = [
-        (Method::Brute, "brute"),
-        (Method::Lightcuts, "lightcuts"),
-        (Method::Mdlc, "mdlc"),
-    ];
-}
-
-impl fmt::Display for Method {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let name = Method::ALL
-            .iter()
-            .find(|(m, _)| m == self)
-            .map(|(_, n)| *n)
-            .unwrap_or("?");
-        f.write_str(name)
-    }
-}
-
-impl FromStr for Method {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        Method::ALL
-            .iter()
-            .find(|(_, n)| n.eq_ignore_ascii_case(s))
-            .map(|(m, _)| *m)
-            .ok_or_else(|| Error::InvalidParam(format!("unknown method `{s}` (expected brute, lightcuts or mdlc)")))
-    }
-}
+pub use crate::method::Method;
 
 /// Render settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RenderParams {
-    /// Method. Default MDLC.
+    /// Method: which driver renders, and its own settings. Default MDLC.
+    /// [`render`] renders brute force, lightcuts and MDLC; hybrid and
+    /// Precomputed MDLC have their drivers (`hybrid::render`,
+    /// `precomputed::render`), and [`crate::session::Session`] picks the driver
+    /// from the method.
     pub method: Method,
     /// Image width in pixels. Default 512.
     pub width: u32,
@@ -319,7 +282,8 @@ struct Scratch {
     cut: CutScratch,
 }
 
-/// Render an image. `progress` is called with the number of rows just finished.
+/// Render an image with brute force, lightcuts or MDLC (`params.method`).
+/// `progress` is called with the number of pixels just finished.
 pub fn render(
     scene: &Scene,
     accel: &Accel,
@@ -328,7 +292,22 @@ pub fn render(
     params: &RenderParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderOutput> {
-    render_impl(scene, accel, lights, trees, params, progress, None)
+    let last = std::sync::atomic::AtomicU64::new(0);
+    let report = |_: &str, done: u64, _: u64| {
+        let before = last.fetch_max(done, std::sync::atomic::Ordering::Relaxed);
+        if done > before {
+            progress(done - before);
+        }
+    };
+    render_with(
+        scene,
+        accel,
+        lights,
+        trees,
+        params,
+        &Control::progress_only(&report),
+        None,
+    )
 }
 
 /// Render as [`render`] does and also return every shadow segment it traced
@@ -342,19 +321,27 @@ pub fn render_recording_rays(
     params: &RenderParams,
 ) -> Result<(RenderOutput, Vec<Segment>)> {
     let rec = Mutex::new(Vec::new());
-    let out = render_impl(scene, accel, lights, trees, params, &|_| {}, Some(&rec))?;
+    let out = render_with(scene, accel, lights, trees, params, &Control::none(), Some(&rec))?;
     Ok((out, rec.into_inner().unwrap_or_default()))
 }
 
-fn render_impl(
+/// [`render`] with a progress callback (stage `"pixels"`) and cancellation,
+/// and optionally recording the shadow segments.
+pub(crate) fn render_with(
     scene: &Scene,
     accel: &Accel,
     lights: &LightSet,
     trees: &LightTrees,
     params: &RenderParams,
-    progress: &(dyn Fn(u64) + Sync),
+    ctl: &Control,
     record: Option<&Mutex<Vec<Segment>>>,
 ) -> Result<RenderOutput> {
+    if matches!(params.method, Method::Hybrid(_) | Method::Pmdlc(_)) {
+        return Err(Error::InvalidParam(format!(
+            "render::render shades brute force, lightcuts and mdlc, not {} (use the session, or hybrid::render / precomputed::render)",
+            params.method
+        )));
+    }
     params.validate()?;
     let (w, h) = (params.width, params.height);
     let mut ctx = CutContext::new(accel, lights, trees);
@@ -362,11 +349,15 @@ fn render_impl(
     let cut_params = params.cut_params();
     let sampling = params.sampling();
 
+    let pixels = ctl.stage("pixels", w as u64 * h as u64);
     let rows: Vec<Vec<PixelResult>> = (0..h)
         .into_par_iter()
         .map_init(Scratch::default, |s, y| {
             let row = (0..w)
                 .map(|x| {
+                    if ctl.cancelled() {
+                        return PixelResult::default();
+                    }
                     let pixel = y as u64 * w as u64 + x as u64;
                     points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
                     let r = match params.method {
@@ -385,7 +376,7 @@ fn render_impl(
                             }
                             acc
                         }
-                        Method::Mdlc => {
+                        Method::Mdlc | Method::Hybrid(_) | Method::Pmdlc(_) => {
                             let mut rng = Rng::new(params.seed, STREAM_GATHER_TREE, pixel);
                             s.tree.build(&s.points);
                             let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng);
@@ -396,10 +387,11 @@ fn render_impl(
                     r.with_emission(emitted(&s.points), gather)
                 })
                 .collect();
-            progress(1);
+            pixels.add(w as u64);
             row
         })
         .collect();
+    ctl.check()?;
 
     // Assemble the image and the counters (in pixel order: deterministic sums).
     let mut out = Assembly::new(w, h, params.spp);

@@ -1,13 +1,13 @@
-//! The `--stats` JSON report: the settings of a run, its light counts, the
+//! The statistics report of a render, as `lightcuts render --stats` writes it as JSON: the settings of a run, its light counts, the
 //! wall time of each stage, cut sizes, shadow rays and peak memory.
 //!
 //! | key | meaning |
 //! |---|---|
 //! | `method`, `width`, `height`, `spp`, `error`, `max_cut`, `seed`, `indirect`, `area_samples`, `clamp`, `env_lights`, `specular_depth` | the resolved settings |
 //! | `triangles` | triangles of the loaded scene |
-//! | `threads` | worker threads actually used |
+//! | `threads` | worker threads of the pool the render ran in |
 //! | `lights` | `omni`, `oriented`, `directional`, `total`, `vpl`, `particle_paths` |
-//! | `time_s` | seconds: `load`, `bvh`, `lights`, `tree`, `render`, `write` (images), `total` (whole run) |
+//! | `time_s` | seconds: `load`, `bvh`, `lights`, `tree`, `render`, `write` (images; set by the front end that writes them), `total` (whole run; the front end sets it, the session gives the render's wall time) |
 //! | `cut_size` | `mean`, `max` over pixels |
 //! | `shadow_rays` | shadow rays traced by the render |
 //! | `peak_rss_bytes` | peak resident memory (VmHWM of /proc/self/status), `null` where unknown |
@@ -18,12 +18,12 @@
 //! | `hybrid` | method `hybrid` only: `HybridStats` (`regions`, `visibility`, `regional_seconds`, `gather_seconds`, `reconstruction_seconds`, `visibility_seconds`, `refinement_seconds`, `total_seconds`, `visibility_share`, `unique_lights`, `regional_cut_mean`, `final_cut_mean`, `visibility_rays`, `visibility_rays_per_second`) |
 //! | `pmdlc` | method `pmdlc` only: `PmdlcStats`, seconds per stage (`load_seconds`, `dynamic_lights_seconds`, `trees_seconds`, `gather_points`, `cut_reconstruction`, `visibility_resolution`, `dynamic_refinement`, `socket_pixels`, `pixels_seconds`), pixel and pair counts, `cache_bytes` |
 
-use lightcuts::lights::LightSet;
-use lightcuts::render::RenderStats;
-use serde::Serialize;
+use crate::lights::LightSet;
+use crate::render::RenderStats;
+use serde::{Deserialize, Serialize};
 
 /// Number of lights of each kind.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LightCounts {
     /// Omni (point and spot) lights.
     pub omni: usize,
@@ -54,7 +54,7 @@ impl LightCounts {
 }
 
 /// Wall time of each stage, in seconds.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Times {
     /// Loading (or building) the scene.
     pub load: f64,
@@ -73,7 +73,7 @@ pub struct Times {
 }
 
 /// Cut size over the pixels.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CutSize {
     /// Mean cut size per pixel.
     pub mean: f64,
@@ -81,13 +81,13 @@ pub struct CutSize {
     pub max: u64,
 }
 
-/// The whole report.
-#[derive(Clone, Debug, Serialize)]
-pub struct Stats {
+/// The whole report (the JSON object of `--stats`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
     /// The scene (file path or built-in name).
     pub scene: String,
-    /// Method name (`brute`, `lightcuts`, `mdlc`).
-    pub method: &'static str,
+    /// Method name (`brute`, `lightcuts`, `mdlc`, `hybrid`, `pmdlc`).
+    pub method: String,
     /// Image width in pixels.
     pub width: u32,
     /// Image height in pixels.
@@ -122,7 +122,7 @@ pub struct Stats {
     pub cut_size: CutSize,
     /// Shadow rays traced.
     pub shadow_rays: u64,
-    /// Peak resident set size in bytes, if known.
+    /// Peak resident set size of the process in bytes, if known.
     pub peak_rss_bytes: Option<u64>,
     /// Zero-area triangles skipped when loading.
     pub skipped_degenerate_triangles: usize,
@@ -134,14 +134,14 @@ pub struct Stats {
     pub render_stats: RenderStats,
     /// Precomputed MDLC's stages (the paper's Table 2), for method `pmdlc`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub pmdlc: Option<lightcuts::precomputed::PmdlcStats>,
+    pub pmdlc: Option<crate::precomputed::PmdlcStats>,
     /// Hybrid MDLC's phases (the paper's Table 4), for method `hybrid`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub hybrid: Option<lightcuts::hybrid::HybridStats>,
+    pub hybrid: Option<crate::hybrid::HybridStats>,
 }
 
 /// Socket name → the name of the variant it is filled with (`empty` when unfilled).
-pub fn socket_choice(scene: &lightcuts::scene::Scene) -> std::collections::BTreeMap<String, String> {
+pub fn socket_choice(scene: &crate::scene::Scene) -> std::collections::BTreeMap<String, String> {
     scene
         .sockets
         .iter()

@@ -1,0 +1,271 @@
+//! One session, many renders: each gives the image a fresh session gives for
+//! the same request, and runs only the stages the invalidation table of
+//! `lightcuts::session` names; cancellation returns `Error::Cancelled` and no
+//! image.
+
+use lightcuts::accel::thread_pool;
+use lightcuts::control::CancelToken;
+use lightcuts::method::PmdlcParams;
+use lightcuts::scene::cornell::cornell_box_with_sockets;
+use lightcuts::session::{RenderRequest, RenderResult, Session, Settings, Stage};
+use lightcuts::{Error, Method};
+
+fn base_request() -> RenderRequest {
+    RenderRequest {
+        method: Some(Method::Mdlc),
+        settings: Settings {
+            width: Some(20),
+            height: Some(16),
+            spp: Some(2),
+            indirect: Some(300),
+            ..Settings::default()
+        },
+        sockets: vec![("short".into(), "block".into())],
+        ..RenderRequest::default()
+    }
+}
+
+fn render(s: &mut Session, r: &RenderRequest) -> RenderResult {
+    s.render(r, &|_, _, _| {}, &CancelToken::new()).unwrap()
+}
+
+/// The request's image from a session that never rendered anything else.
+fn fresh(r: &RenderRequest, cache: Option<&std::path::Path>) -> RenderResult {
+    let mut s = Session::new(cornell_box_with_sockets());
+    s.set_cache(cache.map(Into::into));
+    render(&mut s, r)
+}
+
+use Stage::*;
+
+#[test]
+fn rerenders_match_fresh_sessions_and_rerun_only_what_changed() {
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let mut s = Session::new(cornell_box_with_sockets());
+        let base = base_request();
+        let mut camera = s.scene().camera.clone();
+        camera.position.x += 0.05;
+        let mut lamp = base.clone();
+        lamp.sockets = vec![("short".into(), "lamp".into()), ("tall".into(), "board".into())];
+        let steps: Vec<(&str, RenderRequest, &[Stage])> = vec![
+            ("first", base.clone(), &[Fill, Accel, Lights, Trees, Pixels]),
+            ("same again", base.clone(), &[Pixels]),
+            (
+                "camera",
+                RenderRequest {
+                    camera: Some(camera),
+                    ..base.clone()
+                },
+                &[Pixels],
+            ),
+            (
+                "size",
+                RenderRequest {
+                    settings: Settings {
+                        width: Some(12),
+                        height: Some(10),
+                        ..base.settings.clone()
+                    },
+                    ..base.clone()
+                },
+                &[Pixels],
+            ),
+            (
+                "epsilon and method",
+                RenderRequest {
+                    method: Some(Method::Lightcuts),
+                    settings: Settings {
+                        error: Some(0.05),
+                        ..base.settings.clone()
+                    },
+                    ..base.clone()
+                },
+                &[Pixels],
+            ),
+            ("sockets", lamp.clone(), &[Fill, Accel, Lights, Trees, Pixels]),
+            ("sockets back", base.clone(), &[Fill, Accel, Lights, Trees, Pixels]),
+            (
+                "kd",
+                RenderRequest {
+                    kd: vec![("white".into(), [0.3, 0.6, 0.2])],
+                    ..base.clone()
+                },
+                &[Fill, Lights, Trees, Pixels],
+            ),
+            (
+                "light settings",
+                RenderRequest {
+                    settings: Settings {
+                        indirect: Some(200),
+                        ..base.settings.clone()
+                    },
+                    ..base.clone()
+                },
+                &[Fill, Lights, Trees, Pixels],
+            ),
+            (
+                "hybrid",
+                RenderRequest {
+                    method: Some("hybrid".parse().unwrap()),
+                    settings: Settings {
+                        indirect: Some(200),
+                        ..base.settings.clone()
+                    },
+                    ..base.clone()
+                },
+                &[Pixels],
+            ),
+        ];
+        for (name, req, want) in steps {
+            let got = render(&mut s, &req);
+            assert_eq!(got.ran, want, "{name}: stages run");
+            let f = fresh(&req, None);
+            assert_eq!(
+                got.image.pixels, f.image.pixels,
+                "{name}: image differs from a fresh session's"
+            );
+            assert_eq!(got.cut_size, f.cut_size, "{name}: cut sizes differ");
+            assert_eq!(got.stats, f.stats, "{name}: counters differ");
+        }
+    });
+}
+
+#[test]
+fn pmdlc_opens_its_cache_once_and_matches_fresh_sessions() {
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = dir.path().join("c.lcpc");
+        let mut s = Session::new(cornell_box_with_sockets());
+        let mut base = base_request();
+        s.precompute(&cache, &base, &|_, _, _| {}, &CancelToken::new()).unwrap();
+        s.set_cache(Some(cache.clone()));
+        base.method = Some(Method::Pmdlc(PmdlcParams::default()));
+        let mut lamp = base.clone();
+        lamp.sockets = vec![("short".into(), "lamp".into())];
+        let mut edited = base.clone();
+        edited.kd = vec![("white".into(), [0.5, 0.5, 0.4])];
+        let mut camera = s.scene().camera.clone();
+        camera.position.x += 0.05;
+        let moved = RenderRequest {
+            camera: Some(camera),
+            ..base.clone()
+        };
+        let steps: Vec<(&str, RenderRequest, &[Stage])> = vec![
+            ("first", base.clone(), &[Fill, Accel, OpenCache, DynamicLights, Pixels]),
+            ("socket", lamp.clone(), &[Fill, Accel, DynamicLights, Pixels]),
+            ("socket back", base.clone(), &[Fill, Accel, DynamicLights, Pixels]),
+            ("kd", edited, &[Fill, DynamicLights, Pixels]),
+            (
+                "mdlc",
+                RenderRequest {
+                    method: Some(Method::Mdlc),
+                    ..base.clone()
+                },
+                &[Fill, Lights, Trees, Pixels],
+            ),
+            ("pmdlc again", base.clone(), &[DynamicLights, Pixels]),
+        ];
+        for (name, req, want) in steps {
+            let got = render(&mut s, &req);
+            assert_eq!(got.ran, want, "{name}: stages run");
+            let f = fresh(&req, Some(&cache));
+            assert_eq!(
+                got.image.pixels, f.image.pixels,
+                "{name}: image differs from a fresh session's"
+            );
+            assert_eq!(got.stats, f.stats, "{name}: counters differ");
+        }
+        // Another view than the cache's is refused, and the session goes on.
+        let e = s.render(&moved, &|_, _, _| {}, &CancelToken::new()).err().unwrap();
+        assert!(matches!(e, Error::Cache { .. }), "{e}");
+        assert_eq!(render(&mut s, &base).ran, [OpenCache, DynamicLights, Pixels]);
+    });
+}
+
+#[test]
+fn a_cancelled_render_returns_cancelled_and_no_image() {
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let mut s = Session::new(cornell_box_with_sockets());
+        let req = base_request();
+        let cancel = CancelToken::new();
+        cancel.cancel();
+        assert!(matches!(s.render(&req, &|_, _, _| {}, &cancel), Err(Error::Cancelled)));
+        // Cancelled from the progress callback, half-way through the pixels.
+        for method in ["brute", "lightcuts", "mdlc", "hybrid"] {
+            let cancel = CancelToken::new();
+            let c = cancel.clone();
+            let progress = move |stage: &str, done: u64, total: u64| {
+                if stage == "pixels" && done * 2 >= total {
+                    c.cancel();
+                }
+            };
+            let r = RenderRequest {
+                method: Some(method.parse().unwrap()),
+                ..req.clone()
+            };
+            let e = s.render(&r, &progress, &cancel).err();
+            assert!(matches!(e, Some(Error::Cancelled)), "{method}: {e:?}");
+            // The session is still good.
+            let again = render(&mut s, &r);
+            assert_eq!(again.image.pixels, fresh(&r, None).image.pixels, "{method}");
+        }
+    });
+}
+
+#[test]
+fn progress_counts_up_to_the_total() {
+    let mut s = Session::new(cornell_box_with_sockets());
+    let last = std::sync::Mutex::new(std::collections::BTreeMap::<String, (u64, u64)>::new());
+    let progress = |stage: &str, done: u64, total: u64| {
+        let mut m = last.lock().unwrap();
+        let e = m.entry(stage.to_string()).or_insert((0, total));
+        assert!(done <= total, "{stage}: {done} > {total}");
+        e.0 = e.0.max(done);
+    };
+    for method in ["mdlc", "hybrid"] {
+        let r = RenderRequest {
+            method: Some(method.parse().unwrap()),
+            ..base_request()
+        };
+        s.render(&r, &progress, &CancelToken::new()).unwrap();
+        let m = last.lock().unwrap();
+        assert_eq!(m.get("pixels"), Some(&(20 * 16, 20 * 16)), "{method}: {m:?}");
+    }
+}
+
+#[test]
+fn bad_requests_are_errors_naming_the_problem() {
+    let mut s = Session::new(cornell_box_with_sockets());
+    let bad_socket = RenderRequest {
+        sockets: vec![("nope".into(), "block".into())],
+        ..base_request()
+    };
+    let e = s
+        .render(&bad_socket, &|_, _, _| {}, &CancelToken::new())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("nope"), "{e}");
+    let bad_kd = RenderRequest {
+        kd: vec![("nope".into(), [0.5; 3])],
+        ..base_request()
+    };
+    let e = s
+        .render(&bad_kd, &|_, _, _| {}, &CancelToken::new())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("nope"), "{e}");
+    let pmdlc = RenderRequest::new(Method::Pmdlc(PmdlcParams::default()));
+    let e = s
+        .render(&pmdlc, &|_, _, _| {}, &CancelToken::new())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("cache"), "{e}");
+    // The session still renders.
+    render(&mut s, &base_request());
+}
