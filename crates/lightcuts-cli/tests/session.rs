@@ -132,7 +132,8 @@ fn every_method_through_the_session_matches_the_cli() {
             .map(|(_, v)| v.clone())
             .unwrap();
         assert_eq!(r.cut_size, cut, "{name}: cut sizes differ");
-        let lib_report = serde_json::to_value(&r.report).unwrap();
+        // Through the JSON text, as the CLI's file is (f32 settings print as the CLI writes them).
+        let lib_report: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r.report).unwrap()).unwrap();
         assert_eq!(comparable(lib_report), comparable(cli_report), "{name}: reports differ");
     }
 }

@@ -239,26 +239,7 @@ impl Scene {
     /// Returns how many materials changed; an unknown name, or a reflectance
     /// that is not finite or outside [0, 1], is [`Error::InvalidParam`].
     pub fn set_diffuse(&mut self, name: &str, kd: Vec3) -> crate::error::Result<usize> {
-        if !kd.is_finite() || kd.min_element() < 0.0 || kd.max_element() > 1.0 {
-            return Err(crate::error::Error::InvalidParam(format!(
-                "material `{name}`: diffuse reflectance {kd} must be within [0, 1]"
-            )));
-        }
-        let mut n = 0;
-        for m in self.materials.iter_mut().filter(|m| m.name == name) {
-            m.diffuse = kd;
-            n += 1;
-        }
-        if n == 0 {
-            let mut names: Vec<&str> = self.materials.iter().map(|m| m.name.as_str()).collect();
-            names.sort_unstable();
-            names.dedup();
-            return Err(crate::error::Error::InvalidParam(format!(
-                "no material named `{name}` (materials: {})",
-                names.join(", ")
-            )));
-        }
-        Ok(n)
+        set_diffuse_of(&mut self.materials, name, kd)
     }
     /// True if the scene has any light: an explicit one or an emissive triangle.
     pub fn has_light(&self) -> bool {
@@ -270,4 +251,28 @@ impl Scene {
                 .iter()
                 .any(|m| self.materials[m.0 as usize].is_emissive())
     }
+}
+
+/// [`Scene::set_diffuse`] over a list of materials (the static part's, say).
+pub fn set_diffuse_of(materials: &mut [Material], name: &str, kd: Vec3) -> crate::error::Result<usize> {
+    if !kd.is_finite() || kd.min_element() < 0.0 || kd.max_element() > 1.0 {
+        return Err(crate::error::Error::InvalidParam(format!(
+            "material `{name}`: diffuse reflectance {kd} must be within [0, 1]"
+        )));
+    }
+    let mut n = 0;
+    for m in materials.iter_mut().filter(|m| m.name == name) {
+        m.diffuse = kd;
+        n += 1;
+    }
+    if n == 0 {
+        let mut names: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
+        names.sort_unstable();
+        names.dedup();
+        return Err(crate::error::Error::InvalidParam(format!(
+            "no material named `{name}` (materials: {})",
+            names.join(", ")
+        )));
+    }
+    Ok(n)
 }

@@ -335,6 +335,17 @@ impl Scene {
     /// is [`Error::InvalidParam`] listing the valid names; a filled scene with
     /// no light is [`Error::InvalidScene`].
     pub fn with_variants(&self, choice: &[(String, String)]) -> Result<Scene> {
+        let mut out = self.clone();
+        out.fill_sockets(choice)?;
+        Ok(out)
+    }
+
+    /// [`Scene::with_variants`] in place: the content of an earlier fill is
+    /// dropped (truncating the arrays to the static part) and the chosen
+    /// variants appended, so nothing of the static part is copied. The same
+    /// scene as `with_variants` gives. On an error in the choice the scene is
+    /// unchanged; on [`Error::InvalidScene`] (no light) it holds the filling.
+    pub fn fill_sockets(&mut self, choice: &[(String, String)]) -> Result<()> {
         let mut chosen = vec![None; self.sockets.len()];
         for (s, v) in choice {
             let Some(i) = self.sockets.iter().position(|x| &x.name == s) else {
@@ -357,9 +368,9 @@ impl Scene {
             }
         }
 
-        let mut out = self.clone();
+        let out = self;
         // Drop the content of an earlier fill: it all follows the static part.
-        let part = self.static_part();
+        let part = out.static_part();
         let m = &mut out.mesh;
         m.indices.truncate(part.triangles);
         m.material.truncate(part.triangles);
@@ -407,7 +418,7 @@ impl Scene {
                 msg: "with the chosen socket variants the scene has no light".into(),
             });
         }
-        Ok(out)
+        Ok(())
     }
 }
 

@@ -44,7 +44,7 @@ mod settings;
 pub use report::{peak_rss_bytes, socket_choice, CutSize, LightCounts, Report, Times};
 pub use settings::{Resolved, Settings, MAX_SIDE};
 
-use crate::accel::{Accel, AccelParams};
+use crate::accel::{Accel, AccelParams, AccelParts};
 use crate::control::{CancelToken, Control, Progress};
 use crate::error::{Error, Result};
 use crate::hybrid::HybridStats;
@@ -183,6 +183,8 @@ pub struct Session {
     renders: u64,
     filled: Option<Filled>,
     accel: Option<BuiltAccel>,
+    /// The bottom-level BVHs of the static part and the socket variants.
+    parts: Option<AccelParts>,
     lights: Option<BuiltLights>,
     cache_path: Option<PathBuf>,
     cache: Option<OpenedCache>,
@@ -217,6 +219,7 @@ impl Session {
             renders: 0,
             filled: None,
             accel: None,
+            parts: None,
             lights: None,
             cache_path: None,
             cache: None,
@@ -291,20 +294,21 @@ impl Session {
             return Ok(());
         }
         let t = Instant::now();
-        self.filled = None;
-        let fill = !self.scene.sockets.is_empty() || !sockets.is_empty();
-        let scene = if kd.is_empty() && fill {
-            self.scene.with_variants(&request.sockets)?
-        } else {
-            let mut s = self.scene.clone();
-            for (name, rgb) in &kd {
-                s.set_diffuse(name, crate::math::Vec3::from_array(*rgb))?;
-            }
-            if fill {
-                s = s.with_variants(&request.sockets)?;
-            }
-            s
+        // Refill the scene held in place (no copy of the static part), or
+        // start from a copy of the scene as loaded.
+        let mut scene = match self.filled.take() {
+            Some(f) => f.scene,
+            None => self.scene.clone(),
         };
+        if !self.scene.sockets.is_empty() || !sockets.is_empty() {
+            scene.fill_sockets(&request.sockets)?;
+        }
+        // The static materials as loaded, then the request's edits.
+        let n = self.scene.materials.len();
+        scene.materials[..n].clone_from_slice(&self.scene.materials);
+        for (name, rgb) in &kd {
+            crate::scene::set_diffuse_of(&mut scene.materials[..n], name, crate::math::Vec3::from_array(*rgb))?;
+        }
         self.filled = Some(Filled { sockets, kd, scene });
         ran.push(Stage::Fill);
         times.fill = t.elapsed().as_secs_f64();
@@ -363,7 +367,17 @@ impl Session {
             let t = Instant::now();
             self.accel = None;
             self.lights = None;
-            let accel = Accel::build_with(&filled.scene, &settings.accel)?;
+            // Sockets as instances: the static part's BVH is built once, each
+            // variant's the first time it is used.
+            let accel = if self.scene.sockets.is_empty() {
+                Accel::build_with(&filled.scene, &settings.accel)?
+            } else {
+                if self.parts.as_ref().map(|p| p.params()) != Some(settings.accel) {
+                    self.parts = None;
+                    self.parts = Some(AccelParts::new(&filled.scene, &settings.accel)?);
+                }
+                self.parts.as_mut().expect("parts").accel(&filled.scene)?
+            };
             self.accel = Some(BuiltAccel {
                 sockets: sockets.clone(),
                 params: settings.accel,

@@ -18,11 +18,17 @@
 //! [`thread_pool`] makes rayon pools whose threads set both, and
 //! [`set_flush_denormals`] sets them on the calling thread.
 
+mod instanced;
+
+pub use instanced::AccelParts;
+
 use crate::error::{Error, Result};
 use crate::math::{Aabb, Vec3};
-use crate::scene::Scene;
+use crate::scene::{Scene, TriangleMesh};
 use embree::sys;
+use std::ops::Range;
 use std::ptr;
+use std::sync::Arc;
 
 /// A closest-hit result.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -147,10 +153,19 @@ pub struct Accel {
     shadow: sys::RTCScene,
     /// Bottom-level scenes owned besides `scene` (released on drop).
     owned: Vec<sys::RTCScene>,
-    /// With instancing: for each instance (0 = opaque, 1 = transparent), the
-    /// scene triangle of each of its primitives.
-    prim_map: Option<[Vec<u32>; 2]>,
+    /// With instancing: for each instance (by instance id), the scene
+    /// triangle of each of its primitives.
+    prim_map: Option<Vec<InstancePrims>>,
+    /// Some triangles are transparent to shadow rays.
+    transparent: bool,
     bounds: Aabb,
+}
+
+/// The scene triangles of an instance's primitives: `base + prims[primID]`.
+#[derive(Clone)]
+struct InstancePrims {
+    base: u32,
+    prims: Arc<[u32]>,
 }
 
 // SAFETY: a committed Embree scene may be queried from any number of threads
@@ -171,18 +186,22 @@ impl Drop for Accel {
     }
 }
 
-/// A committed scene of one triangle geometry made of triangles `tris` of `scene.mesh`.
+/// A committed scene of one triangle geometry made of triangles `tris` of
+/// `mesh`, whose corners all lie in the vertex range `vertices` (the
+/// geometry holds those vertices alone).
 ///
 /// # Safety
 /// `device` must be a valid Embree device.
 unsafe fn triangle_scene(
     device: sys::RTCDevice,
-    scene: &Scene,
+    mesh: &TriangleMesh,
     tris: &[u32],
+    vertices: Range<usize>,
     q: sys::RTCBuildQuality,
     robust: bool,
 ) -> std::result::Result<sys::RTCScene, &'static str> {
-    let mesh = &scene.mesh;
+    let positions = &mesh.positions[vertices.clone()];
+    let vbase = vertices.start as u32;
     let escene = sys::rtcNewScene(device);
     sys::rtcSetSceneBuildQuality(escene, q);
     // Watertight triangle tests: without ROBUST, rays through a shared
@@ -200,7 +219,7 @@ unsafe fn triangle_scene(
             0,
             sys::RTCFormat::FLOAT3,
             12,
-            mesh.positions.len(),
+            positions.len(),
         ) as *mut f32;
         let ib = sys::rtcSetNewGeometryBuffer(
             geom,
@@ -215,13 +234,13 @@ unsafe fn triangle_scene(
             sys::rtcReleaseScene(escene);
             return Err("could not allocate geometry buffers");
         }
-        let verts = std::slice::from_raw_parts_mut(vb, mesh.positions.len() * 3);
-        for (dst, p) in verts.chunks_exact_mut(3).zip(&mesh.positions) {
+        let verts = std::slice::from_raw_parts_mut(vb, positions.len() * 3);
+        for (dst, p) in verts.chunks_exact_mut(3).zip(positions) {
             dst.copy_from_slice(&p.to_array());
         }
         let idx = std::slice::from_raw_parts_mut(ib, tris.len() * 3);
         for (dst, &t) in idx.chunks_exact_mut(3).zip(tris) {
-            dst.copy_from_slice(&mesh.indices[t as usize]);
+            dst.copy_from_slice(&mesh.indices[t as usize].map(|i| i - vbase));
         }
         sys::rtcCommitGeometry(geom);
         sys::rtcAttachGeometry(escene, geom);
@@ -229,6 +248,47 @@ unsafe fn triangle_scene(
     }
     sys::rtcCommitScene(escene);
     Ok(escene)
+}
+
+/// A committed top-level scene instancing `children` (instance id = index)
+/// with the identity transform.
+///
+/// # Safety
+/// `device` must be a valid Embree device and `children` committed scenes of it.
+unsafe fn instance_scene(
+    device: sys::RTCDevice,
+    children: &[sys::RTCScene],
+    q: sys::RTCBuildQuality,
+    robust: bool,
+) -> sys::RTCScene {
+    let top = sys::rtcNewScene(device);
+    sys::rtcSetSceneBuildQuality(top, q);
+    if robust {
+        sys::rtcSetSceneFlags(top, sys::RTCSceneFlags::ROBUST);
+    }
+    let identity: [f32; 12] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+    for (id, &child) in children.iter().enumerate() {
+        let inst = sys::rtcNewGeometry(device, sys::RTCGeometryType::INSTANCE);
+        sys::rtcSetGeometryInstancedScene(inst, child);
+        sys::rtcSetGeometryTransform(
+            inst,
+            0,
+            sys::RTCFormat::FLOAT3X4_COLUMN_MAJOR,
+            identity.as_ptr() as *const std::ffi::c_void,
+        );
+        sys::rtcCommitGeometry(inst);
+        sys::rtcAttachGeometryByID(top, inst, id as u32);
+        sys::rtcReleaseGeometry(inst);
+    }
+    sys::rtcCommitScene(top);
+    top
+}
+
+fn build_quality(params: &AccelParams) -> sys::RTCBuildQuality {
+    match params.quality {
+        BuildQuality::Medium => sys::RTCBuildQuality::MEDIUM,
+        BuildQuality::High => sys::RTCBuildQuality::HIGH,
+    }
 }
 
 impl Accel {
@@ -254,10 +314,7 @@ impl Accel {
                 opaque.push(t as u32);
             }
         }
-        let q = match params.quality {
-            BuildQuality::Medium => sys::RTCBuildQuality::MEDIUM,
-            BuildQuality::High => sys::RTCBuildQuality::HIGH,
-        };
+        let q = build_quality(params);
         // SAFETY: plain FFI calls; buffers are written within the sizes Embree allocated.
         unsafe {
             let device = sys::rtcNewDevice(ptr::null());
@@ -270,41 +327,33 @@ impl Accel {
                 shadow: ptr::null_mut(),
                 owned: Vec::new(),
                 prim_map: None,
+                transparent: !clear.is_empty(),
                 bounds: mesh.bounds(),
             };
             let fail = |accel: &Accel, what: &str| accel.device_error(what);
+            let all = 0..mesh.positions.len();
             if clear.is_empty() {
-                let s = triangle_scene(device, scene, &opaque, q, params.robust).map_err(|w| fail(&accel, w))?;
+                let s = triangle_scene(device, mesh, &opaque, all, q, params.robust).map_err(|w| fail(&accel, w))?;
                 accel.scene = s;
                 accel.shadow = s;
             } else {
-                let so = triangle_scene(device, scene, &opaque, q, params.robust).map_err(|w| fail(&accel, w))?;
+                let so = triangle_scene(device, mesh, &opaque, all.clone(), q, params.robust)
+                    .map_err(|w| fail(&accel, w))?;
                 accel.owned.push(so);
-                let st = triangle_scene(device, scene, &clear, q, params.robust).map_err(|w| fail(&accel, w))?;
+                let st = triangle_scene(device, mesh, &clear, all, q, params.robust).map_err(|w| fail(&accel, w))?;
                 accel.owned.push(st);
-                let top = sys::rtcNewScene(device);
-                sys::rtcSetSceneBuildQuality(top, q);
-                if params.robust {
-                    sys::rtcSetSceneFlags(top, sys::RTCSceneFlags::ROBUST);
-                }
-                let identity: [f32; 12] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
-                for (id, child) in [(0u32, so), (1u32, st)] {
-                    let inst = sys::rtcNewGeometry(device, sys::RTCGeometryType::INSTANCE);
-                    sys::rtcSetGeometryInstancedScene(inst, child);
-                    sys::rtcSetGeometryTransform(
-                        inst,
-                        0,
-                        sys::RTCFormat::FLOAT3X4_COLUMN_MAJOR,
-                        identity.as_ptr() as *const std::ffi::c_void,
-                    );
-                    sys::rtcCommitGeometry(inst);
-                    sys::rtcAttachGeometryByID(top, inst, id);
-                    sys::rtcReleaseGeometry(inst);
-                }
-                sys::rtcCommitScene(top);
-                accel.scene = top;
+                accel.scene = instance_scene(device, &[so, st], q, params.robust);
                 accel.shadow = so;
-                accel.prim_map = Some([opaque, clear]);
+                accel.prim_map = Some(vec![
+                    InstancePrims {
+                        base: 0,
+                        prims: opaque.into(),
+                    },
+                    InstancePrims {
+                        base: 0,
+                        prims: clear.into(),
+                    },
+                ]);
             }
             if sys::rtcGetDeviceError(device) != sys::RTCError::NONE {
                 return Err(accel.device_error("building the BVH failed"));
@@ -315,7 +364,7 @@ impl Accel {
 
     /// True when some triangles are transparent to shadow rays (dielectrics).
     pub fn has_transparent(&self) -> bool {
-        self.prim_map.is_some()
+        self.transparent
     }
 
     fn device_error(&self, what: &str) -> Error {
@@ -354,7 +403,10 @@ impl Accel {
         }
         let prim = match &self.prim_map {
             None => h.primID,
-            Some(maps) => *maps.get(h.instID[0] as usize)?.get(h.primID as usize)?,
+            Some(maps) => {
+                let m = maps.get(h.instID[0] as usize)?;
+                m.base + *m.prims.get(h.primID as usize)?
+            }
         };
         Some(Hit {
             t: rh.0.ray.tfar,
