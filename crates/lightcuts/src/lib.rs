@@ -6,18 +6,23 @@
 //!
 //! ```text
 //! scene (load) → accel (rays) → lights (direct + particle trace → VPLs)
-//!   → light_tree → cut (bounds, refinement) → gather (MDLC) → render → image
+//!   → light_tree → cut (bounds, refinement) → gather (MDLC)
+//!   → render | regional → hybrid | precomputed → image
 //! ```
 //!
+//! Module docs cite `algorithms.md §N`: the sections of this repository's
+//! `docs/algorithms.md`.
+//!
+//! The entry point for every front end is [`session::Session`]: one loaded
+//! scene kept prepared, one render call for the five [`Method`]s.
+//!
 //! ```no_run
-//! use lightcuts::{accel::Accel, lights::{LightParams, LightSet}, light_tree::{LightTrees, TreeParams}};
-//! use lightcuts::render::{render, RenderParams};
-//! let scene = lightcuts::scene::cornell::cornell_box();
-//! let accel = Accel::build(&scene).unwrap();
-//! let lights = LightSet::generate(&scene, &accel, &LightParams::default()).unwrap();
-//! let trees = LightTrees::build(&lights, &TreeParams::default());
-//! let out = render(&scene, &accel, &lights, &trees, &RenderParams::default(), &|_| {}).unwrap();
-//! lightcuts::image::write_exr("out.exr".as_ref(), &out.image, &[]).unwrap();
+//! use lightcuts::control::CancelToken;
+//! use lightcuts::session::{RenderRequest, Session};
+//! let mut session = Session::load("builtin:cornell-box").unwrap();
+//! let request = RenderRequest::new(lightcuts::Method::Mdlc);
+//! let out = session.render(&request, &|_, _, _| {}, &CancelToken::new()).unwrap();
+//! lightcuts::image::write_exr("out.exr".as_ref(), &out.image, &[("cut_size", &out.cut_size)]).unwrap();
 //! ```
 #![warn(missing_docs)]
 
@@ -38,6 +43,7 @@ pub mod render;
 pub mod scene;
 pub mod session;
 pub mod shade;
+pub mod streams;
 
 pub use error::{Error, Result};
 pub use method::Method;

@@ -27,7 +27,7 @@ use crate::scene::Scene;
 use rayon::prelude::*;
 
 /// Random stream of the regional pass's pixel samples (apart from the image's).
-pub(crate) const STREAM_REGIONAL: u64 = 11;
+pub(crate) const STREAM_REGIONAL: u64 = crate::streams::REGIONAL_SEED;
 
 /// Longest region side, in pixels, that [`crate::method::Footprint::Auto`] samples at the
 /// central pixel (measured: `Pixel` won at regions of 171×96 and 128² px and

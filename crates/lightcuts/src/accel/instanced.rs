@@ -10,6 +10,7 @@
 
 use super::{build_quality, instance_scene, triangle_scene, Accel, AccelParams, InstancePrims};
 use crate::error::{Error, Result};
+use crate::math::Aabb;
 use crate::scene::Scene;
 use embree::sys;
 use std::collections::HashMap;
@@ -24,11 +25,22 @@ struct Piece {
     prims: Arc<[u32]>,
 }
 
-/// A part's opaque and transparent pieces (`None` when it has no such triangles).
-#[derive(Default)]
+/// A part's opaque and transparent pieces (`None` when it has no such
+/// triangles) and the box of its vertices.
 struct Part {
     opaque: Option<Piece>,
     clear: Option<Piece>,
+    bounds: Aabb,
+}
+
+impl Default for Part {
+    fn default() -> Self {
+        Part {
+            opaque: None,
+            clear: None,
+            bounds: Aabb::EMPTY,
+        }
+    }
 }
 
 /// The bottom-level scenes of a scene with sockets: its static part's, and
@@ -112,7 +124,12 @@ impl AccelParts {
             }
         }
         let q = build_quality(&self.params);
-        let mut part = Part::default();
+        let mut part = Part {
+            bounds: mesh.positions[verts.clone()]
+                .iter()
+                .fold(Aabb::EMPTY, |b, &p| b.grow(p)),
+            ..Part::default()
+        };
         for (list, slot) in [(opaque, &mut part.opaque), (clear, &mut part.clear)] {
             if list.is_empty() {
                 continue;
@@ -157,8 +174,10 @@ impl AccelParts {
         let mut all: Vec<(sys::RTCScene, InstancePrims)> = Vec::new();
         let mut opaque: Vec<(sys::RTCScene, InstancePrims)> = Vec::new();
         let mut transparent = false;
+        let mut bounds = Aabb::EMPTY;
         let parts = std::iter::once((&self.statics, 0u32)).chain(placed.iter().map(|(k, b)| (&self.variants[k], *b)));
         for (part, base) in parts {
+            bounds = bounds.union(part.bounds);
             for (piece, is_opaque) in [(&part.opaque, true), (&part.clear, false)] {
                 let Some(p) = piece else { continue };
                 let inst = InstancePrims {
@@ -185,7 +204,7 @@ impl AccelParts {
                 owned: Vec::new(),
                 prim_map: None,
                 transparent,
-                bounds: scene.mesh.bounds(),
+                bounds,
             };
             let scenes: Vec<sys::RTCScene> = all.iter().map(|(s, _)| *s).collect();
             for &s in &scenes {

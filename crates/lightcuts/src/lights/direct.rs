@@ -19,7 +19,7 @@ use crate::scene::{Scene, SceneLight};
 use std::f32::consts::PI;
 
 /// Random-number stream of area-light sampling.
-const STREAM_AREA: u64 = 1;
+const STREAM_AREA: u64 = crate::streams::AREA;
 
 /// One emitting face of a triangle.
 #[derive(Clone, Copy, Debug)]

@@ -41,7 +41,7 @@ use rayon::prelude::*;
 use std::f32::consts::PI;
 
 /// Random-number stream of particle paths.
-const STREAM_PARTICLE: u64 = 2;
+const STREAM_PARTICLE: u64 = crate::streams::PARTICLE;
 
 /// A place particles start from.
 #[derive(Clone, Copy, Debug)]

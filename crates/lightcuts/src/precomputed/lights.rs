@@ -32,7 +32,7 @@ use crate::math::luminance;
 use crate::scene::Scene;
 
 /// Random-stream offset of socket emitters' area-light samples.
-const SOCKET_AREA_STREAM_BASE: u64 = 1 << 40;
+const SOCKET_AREA_STREAM_BASE: u64 = crate::streams::SOCKET_AREA_INDEX_BASE;
 
 /// The static lights and what the dynamic ones start from.
 #[derive(Clone, Debug, Default)]

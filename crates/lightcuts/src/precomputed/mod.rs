@@ -67,7 +67,7 @@ use particles::SavedParticle;
 use serde::{Deserialize, Serialize};
 
 /// Random-number stream of the gather draws of render-time refinement.
-const STREAM_PMDLC: u64 = 9;
+const STREAM_PMDLC: u64 = crate::streams::PMDLC;
 
 /// Settings of a precomputation (all of them are part of the cache's key but
 /// `recut_drop` and `threads`-like choices, which only the render uses).

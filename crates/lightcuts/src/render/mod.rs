@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 
 /// Random-number stream of the pairs' gather representatives.
-pub(crate) const STREAM_GATHER_TREE: u64 = 4;
+pub(crate) const STREAM_GATHER_TREE: u64 = crate::streams::GATHER_TREE;
 
 pub use crate::method::Method;
 

@@ -73,7 +73,7 @@ use serde::{Deserialize, Serialize};
 use std::f32::consts::{FRAC_2_PI, FRAC_PI_4, PI};
 
 /// Random-number stream of environment sampling (`Rng::new(seed, STREAM_ENV, region)`).
-pub const STREAM_ENV: u64 = 5;
+pub const STREAM_ENV: u64 = crate::streams::ENVIRONMENT;
 
 /// How an environment image maps directions to texels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
