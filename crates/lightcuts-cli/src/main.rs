@@ -14,6 +14,10 @@
 //! checked before any work, image and statistics files are written atomically,
 //! and a failed run leaves none of its output files behind.
 
+// The flags' doc comments are clap's help text, where `[film]` and `[render]`
+// name the scene file's tables, not items.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 mod args;
 mod bench;
 mod compare;

@@ -237,7 +237,7 @@ impl Scene {
     /// Set the diffuse reflectance of every material named `name` (a
     /// material edit: Precomputed MDLC re-shades a cache made before it).
     /// Returns how many materials changed; an unknown name, or a reflectance
-    /// that is not finite or outside [0, 1], is [`Error::InvalidParam`].
+    /// that is not finite or outside [0, 1], is [`crate::error::Error::InvalidParam`].
     pub fn set_diffuse(&mut self, name: &str, kd: Vec3) -> crate::error::Result<usize> {
         set_diffuse_of(&mut self.materials, name, kd)
     }
