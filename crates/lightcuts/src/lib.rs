@@ -38,6 +38,7 @@ pub mod lights;
 pub mod math;
 pub mod method;
 pub mod precomputed;
+pub mod ray;
 pub mod regional;
 pub mod render;
 pub mod scene;

@@ -93,6 +93,8 @@ pub(crate) fn region_rect(w: u32, h: u32, (rx, ry): (u32, u32), i: u32, j: u32) 
 /// image of `params` (the reduced image, as `render` makes them), each
 /// region sampled as `footprint` says, for the lights and trees of `ctx` (its
 /// roots). Precomputed MDLC seeds the pixels it cuts from scratch with them.
+/// Progress is reported as `"regional"`; once `ctl` is cancelled the cuts
+/// are not made (the caller checks `ctl` before using them).
 pub fn grid_cuts(
     scene: &Scene,
     accel: &Accel,
@@ -100,8 +102,9 @@ pub fn grid_cuts(
     params: &RenderParams,
     regions: (u32, u32),
     footprint: Footprint,
+    ctl: &Control,
 ) -> Vec<RegionalCut> {
-    grid_pass(scene, accel, ctx, params, regions, footprint, &Control::none())
+    grid_pass(scene, accel, ctx, params, regions, footprint, ctl)
         .into_iter()
         .map(|(cut, _)| cut)
         .collect()

@@ -413,7 +413,7 @@ fn render_pixels(
     let t_regional = Instant::now();
     let regional = params.socket_regions.map(|(rx, ry)| {
         let (rx, ry) = (rx.min(r.width), ry.min(r.height));
-        crate::regional::grid_cuts(scene, accel, ctx, r, (rx, ry), crate::method::Footprint::Region)
+        crate::regional::grid_cuts(scene, accel, ctx, r, (rx, ry), crate::method::Footprint::Region, ctl)
     });
     ctl.check()?;
     stats.socket_regional_seconds = t_regional.elapsed().as_secs_f64();

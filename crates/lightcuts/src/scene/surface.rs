@@ -4,9 +4,8 @@
 
 use super::material::{fresnel_dielectric, Specular, SurfaceBsdf};
 use super::Scene;
-use crate::accel::offset_ray_origin;
-use crate::accel::Hit;
 use crate::math::{Vec2, Vec3};
+use crate::ray::{offset_ray_origin, Hit};
 
 /// A surface point.
 #[derive(Clone, Copy, Debug)]
