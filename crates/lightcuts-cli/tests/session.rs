@@ -70,7 +70,7 @@ fn every_method_through_the_session_matches_the_cli() {
     let pool = thread_pool(2).unwrap();
     let cases: [(&str, &[&str], Method); 6] = [
         ("brute", &["--method", "brute"], Method::Brute),
-        ("lightcuts", &["--method", "lightcuts", "--spp", "2"], Method::Lightcuts),
+        ("lightcuts", &["--method", "lightcuts"], Method::Lightcuts),
         ("mdlc", &["--method", "mdlc"], Method::Mdlc),
         (
             "hybrid",

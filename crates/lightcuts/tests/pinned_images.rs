@@ -32,7 +32,9 @@ const PINNED: &[(&str, &str)] = &[
     ("hybrid-adaptive", "30c36a76a539efe7"),
     ("pmdlc-empty", "ee303747ba42b869"),
     ("pmdlc-filled", "aa27d3f293a8e92c"),
-    ("pmdlc-kd", "254fbad5fa7d10f3"),
+    // The kd edit made before the filling, as the CLI's --kd does (first pinned
+    // with the edit after it, 254fbad5fa7d10f3, which edited the socket content too).
+    ("pmdlc-kd", "09c021cb50f6e149"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray
