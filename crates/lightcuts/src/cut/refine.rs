@@ -392,7 +392,7 @@ fn refine_impl(
     base: Vec3,
     start: Start,
 ) -> CutResult {
-    let mut res = CutResult {
+    let res = CutResult {
         radiance: base,
         radiance_unclamped: base,
         ..CutResult::default()
@@ -404,68 +404,26 @@ fn refine_impl(
     let CutScratch { entries, heap } = scratch;
     entries.clear();
     heap.clear();
-    let mut live = 0u32;
-
-    let eval = |kind: LightKind, g: u32, l: u32, rays: &mut u32| -> (Vec3, Vec3, PairVisibility) {
-        let (mg, mgu, seg) = ctx.eval_at(kind, &gt.points[g as usize], l);
-        let Some(seg) = seg else {
-            return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
-        };
-        *rays += 1;
-        if ctx.occluded(&seg) {
-            (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
-        } else if ctx.unknown_boxes.iter().any(|b| segment_meets_box(&seg, b)) {
-            (mg, mgu, PairVisibility::Unknown)
-        } else {
-            (mg, mgu, PairVisibility::Visible)
-        }
+    let mut r = Refiner {
+        ctx,
+        gt,
+        entries,
+        heap,
+        res,
+        live: 0,
     };
 
-    // Add a pair to the cut: its estimate joins the total, its bound the heap.
-    let push = |e: Entry, res: &mut CutResult, entries: &mut Vec<Entry>, heap: &mut BinaryHeap<u64>| {
-        let gn = &gt.nodes[e.gather as usize];
-        let tree = ctx.tree(e.kind);
-        let ln = tree.node(NodeId(e.light));
-        let scale = ln.intensity * gn.strength;
-        res.radiance += e.mgv * scale;
-        res.radiance_unclamped += e.mgv_u * scale;
-        if !(gn.is_leaf() && ln.is_leaf()) {
-            let (clamp2, frame) = if e.kind == LightKind::Oriented {
-                let x = &ctx.oriented_extra[e.light as usize];
-                (x.clamp2, &x.frame)
-            } else {
-                (0.0, &gn.bound.nframe)
-            };
-            let b = luminance(bound_pair(&gn.bound, e.kind, &ln.bounds, &ln.cone, frame, clamp2) * scale);
-            if b > 0.0 {
-                heap.push(key(b, entries.len()));
-            }
-        }
-        entries.push(e);
-    };
-
-    // A starting pair: the gather root and a light node, evaluated.
-    let at_root = |kind, light, grep, (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility)| Entry {
-        kind,
-        light,
-        gather: 0,
-        grep,
-        mgv,
-        mgv_u,
-        vis,
-        refined: false,
-    };
     let roots = match start {
-        Start::Roots(r) => r,
+        Start::Roots(roots) => roots,
         Start::Seeds(seeds) => {
             for s in seeds {
-                let outcome = if s.visible {
+                let (mgv, mgv_u, vis) = if s.visible {
                     (s.mgv, s.mgv_u, PairVisibility::Visible)
                 } else {
                     (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
                 };
-                push(at_root(s.kind, s.light, s.grep, outcome), &mut res, entries, heap);
-                live += 1;
+                r.push(s.kind, s.light, 0, s.grep, mgv, mgv_u, vis);
+                r.live += 1;
             }
             &[Vec::new(), Vec::new(), Vec::new()]
         }
@@ -476,95 +434,148 @@ fn refine_impl(
         for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
             let l_rep = tree.node(root).representative.0;
-            let outcome = eval(kind, grep, l_rep, &mut res.shadow_rays);
-            push(at_root(kind, root.0, grep, outcome), &mut res, entries, heap);
-            live += 1;
+            let (mgv, mgv_u, vis) = r.eval(kind, grep, l_rep);
+            r.push(kind, root.0, 0, grep, mgv, mgv_u, vis);
+            r.live += 1;
         }
     }
 
-    while let Some(k) = heap.pop() {
-        let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32);
-        if b <= params.error * luminance(res.radiance) || live >= params.max_cut {
+    while let Some(k) = r.heap.pop() {
+        let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+        if b <= params.error * luminance(r.res.radiance) || r.live >= params.max_cut {
             break;
         }
-        let e = entries[idx as usize];
-        entries[idx as usize].refined = true;
-        let tree = ctx.tree(e.kind);
-        let ln = tree.node(NodeId(e.light));
-        let gn = &gt.nodes[e.gather as usize];
-        // Refine the gather node when it is the larger box (the paper's rule);
-        // directional light clusters are boxes of directions, so refine those first.
-        let refine_gather = !gn.is_leaf()
-            && (ln.is_leaf()
-                || (e.kind != LightKind::Directional && gn.bound.bounds.diagonal() > ln.bounds.diagonal()));
-        // Take the parent's estimate out of the total.
-        let scale = ln.intensity * gn.strength;
-        res.radiance -= e.mgv * scale;
-        res.radiance_unclamped -= e.mgv_u * scale;
-        // The two children; the one holding the parent's representatives
-        // reuses its M·G·V, the other costs one evaluation (one shadow ray).
-        let kids: [Entry; 2] = if refine_gather {
-            [e.gather + 1, gn.right].map(|child| {
-                let cn = &gt.nodes[child as usize];
-                if cn.contains(e.grep) {
-                    Entry {
-                        gather: child,
-                        refined: false,
-                        ..e
-                    }
-                } else {
-                    let grep = gt.sample_member(cn, draws.next_u());
-                    let (mgv, mgv_u, vis) = eval(e.kind, grep, ln.representative.0, &mut res.shadow_rays);
-                    Entry {
-                        gather: child,
-                        grep,
-                        mgv,
-                        mgv_u,
-                        vis,
-                        ..e
-                    }
-                }
-            })
-        } else {
-            let (l, r) = tree.children(NodeId(e.light));
-            // The right child is far from its parent in memory: fetch it (and
-            // the children's bound data) while the new representative's shadow
-            // ray is traced.
-            prefetch(tree.node(r));
-            if e.kind == LightKind::Oriented {
-                prefetch(&ctx.oriented_extra[l.0 as usize]);
-                prefetch(&ctx.oriented_extra[r.0 as usize]);
-            }
-            [l, r].map(|child| {
-                let rep = tree.node(child).representative;
-                if rep == ln.representative {
-                    Entry {
-                        light: child.0,
-                        refined: false,
-                        ..e
-                    }
-                } else {
-                    let grep = gt.sample_member(gn, draws.next_u());
-                    let (mgv, mgv_u, vis) = eval(e.kind, grep, rep.0, &mut res.shadow_rays);
-                    Entry {
-                        light: child.0,
-                        grep,
-                        mgv,
-                        mgv_u,
-                        vis,
-                        ..e
-                    }
-                }
-            })
-        };
-        for kid in kids {
-            push(kid, &mut res, entries, heap);
-        }
-        live += 1;
+        r.refine_entry(idx, draws);
+        r.live += 1;
     }
+    let mut res = r.res;
+    let live = r.live;
     // Float error of the running sums must not leave a negative channel.
     res.radiance = res.radiance.max(Vec3::ZERO);
     res.radiance_unclamped = res.radiance_unclamped.max(Vec3::ZERO);
     res.cut_size = live;
     res
+}
+
+/// The state of one refinement: the cut's pairs, the heap of their bounds and
+/// the running totals.
+struct Refiner<'r, 'a> {
+    ctx: &'r CutContext<'a>,
+    gt: &'r GatherTree,
+    entries: &'r mut Vec<Entry>,
+    heap: &'r mut BinaryHeap<u64>,
+    res: CutResult,
+    live: u32,
+}
+
+impl Refiner<'_, '_> {
+    /// `M·G·V` of gather point `g` and light `l` of `kind` (one shadow ray
+    /// when `M·G` is not zero).
+    #[inline(always)]
+    fn eval(&mut self, kind: LightKind, g: u32, l: u32) -> (Vec3, Vec3, PairVisibility) {
+        let ctx = self.ctx;
+        let (mg, mgu, seg) = ctx.eval_at(kind, &self.gt.points[g as usize], l);
+        let Some(seg) = seg else {
+            return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
+        };
+        self.res.shadow_rays += 1;
+        if ctx.occluded(&seg) {
+            (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
+        } else if ctx.unknown_boxes.iter().any(|b| segment_meets_box(&seg, b)) {
+            (mg, mgu, PairVisibility::Unknown)
+        } else {
+            (mg, mgu, PairVisibility::Visible)
+        }
+    }
+
+    /// Add a pair to the cut: its estimate joins the total, its bound the heap.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn push(&mut self, kind: LightKind, light: u32, gather: u32, grep: u32, mgv: Vec3, mgv_u: Vec3, vis: PairVisibility) {
+        let ctx = self.ctx;
+        let gn = &self.gt.nodes[gather as usize];
+        let ln = ctx.tree(kind).node(NodeId(light));
+        let scale = ln.intensity * gn.strength;
+        self.res.radiance += mgv * scale;
+        self.res.radiance_unclamped += mgv_u * scale;
+        if !(gn.is_leaf() && ln.is_leaf()) {
+            let (clamp2, frame) = if kind == LightKind::Oriented {
+                let x = &ctx.oriented_extra[light as usize];
+                (x.clamp2, &x.frame)
+            } else {
+                (0.0, &gn.bound.nframe)
+            };
+            let b = luminance(bound_pair(&gn.bound, kind, &ln.bounds, &ln.cone, frame, clamp2) * scale);
+            if b > 0.0 {
+                self.heap.push(key(b, self.entries.len()));
+            }
+        }
+        self.entries.push(Entry {
+            kind,
+            light,
+            gather,
+            grep,
+            mgv,
+            mgv_u,
+            vis,
+            refined: false,
+        });
+    }
+
+    /// Replace pair `idx` by its two children.
+    #[inline(always)]
+    fn refine_entry(&mut self, idx: usize, draws: &mut GoldenSequence) {
+        let ctx = self.ctx;
+        let gt = self.gt;
+        let e = &mut self.entries[idx];
+        e.refined = true;
+        let (kind, light, gather, grep, mgv, mgv_u, vis) = (e.kind, e.light, e.gather, e.grep, e.mgv, e.mgv_u, e.vis);
+        let tree = ctx.tree(kind);
+        let ln = tree.node(NodeId(light));
+        let gn = &gt.nodes[gather as usize];
+        // Refine the gather node when it is the larger box (the paper's rule);
+        // directional light clusters are boxes of directions, so refine those first.
+        let refine_gather = !gn.is_leaf()
+            && (ln.is_leaf()
+                || (kind != LightKind::Directional
+                    && gn.bound.bounds.extent().length_squared() > ln.bounds.extent().length_squared()));
+        // Take the parent's estimate out of the total.
+        let scale = ln.intensity * gn.strength;
+        self.res.radiance -= mgv * scale;
+        self.res.radiance_unclamped -= mgv_u * scale;
+        // The two children; the one holding the parent's representatives
+        // reuses its M·G·V, the other costs one evaluation (one shadow ray).
+        if refine_gather {
+            for child in [gather + 1, gn.right] {
+                let cn = &gt.nodes[child as usize];
+                if cn.contains(grep) {
+                    self.push(kind, light, child, grep, mgv, mgv_u, vis);
+                } else {
+                    let g = gt.sample_member(cn, draws.next_u());
+                    let (m, mu, v) = self.eval(kind, g, ln.representative.0);
+                    self.push(kind, light, child, g, m, mu, v);
+                }
+            }
+        } else {
+            let (l, r) = tree.children(NodeId(light));
+            // The right child is far from its parent in memory: fetch it (and
+            // the children's bound data) while the new representative's shadow
+            // ray is traced.
+            prefetch(tree.node(r));
+            if kind == LightKind::Oriented {
+                prefetch(&ctx.oriented_extra[l.0 as usize]);
+                prefetch(&ctx.oriented_extra[r.0 as usize]);
+            }
+            for child in [l, r] {
+                let rep = tree.node(child).representative;
+                if rep == ln.representative {
+                    self.push(kind, child.0, gather, grep, mgv, mgv_u, vis);
+                } else {
+                    let g = gt.sample_member(gn, draws.next_u());
+                    let (m, mu, v) = self.eval(kind, g, rep.0);
+                    self.push(kind, child.0, gather, g, m, mu, v);
+                }
+            }
+        }
+    }
 }
