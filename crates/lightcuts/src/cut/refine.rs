@@ -38,7 +38,6 @@ use crate::lights::{LightKind, LightSet};
 use crate::math::{luminance, Aabb, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
-use std::collections::BinaryHeap;
 use std::sync::Mutex;
 
 /// Cut settings.
@@ -251,6 +250,12 @@ struct Entry {
     vis: PairVisibility,
     /// Replaced by its children (not in the final cut).
     refined: bool,
+    /// True when `bmg` is this pair's own bound (made when it was first
+    /// taken off the heap), false while it is still its parent's.
+    bounded: bool,
+    /// An upper bound of `M·G` over the pair's members, per unit intensity
+    /// and strength (see [`Refiner::push`]).
+    bmg: Vec3,
 }
 
 /// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
@@ -267,6 +272,69 @@ fn prefetch<T>(x: &T) {
     unsafe {
         std::arch::x86_64::_mm_prefetch(x as *const T as *const i8, std::arch::x86_64::_MM_HINT_T0)
     };
+}
+
+/// A 4-ary max-heap of keys ([`key`]): half the depth of a binary heap, and
+/// a node's four children share one cache line. Keys are distinct (they hold
+/// the entry index), so the order pairs come off is the same as any max-heap's.
+#[derive(Default)]
+struct MaxHeap {
+    v: Vec<u64>,
+}
+
+impl MaxHeap {
+    #[inline]
+    fn clear(&mut self) {
+        self.v.clear();
+    }
+    #[inline]
+    fn peek(&self) -> Option<&u64> {
+        self.v.first()
+    }
+    #[inline]
+    fn push(&mut self, k: u64) {
+        let v = &mut self.v;
+        let mut i = v.len();
+        v.push(k);
+        while i > 0 {
+            let p = (i - 1) / 4;
+            if v[p] >= k {
+                break;
+            }
+            v[i] = v[p];
+            i = p;
+        }
+        v[i] = k;
+    }
+    #[inline]
+    fn pop(&mut self) -> Option<u64> {
+        let v = &mut self.v;
+        let last = v.pop()?;
+        let Some(&top) = v.first() else {
+            return Some(last);
+        };
+        let n = v.len();
+        let mut i = 0;
+        loop {
+            let c = 4 * i + 1;
+            if c >= n {
+                break;
+            }
+            let (mut m, mut mv) = (c, v[c]);
+            for (j, &x) in v.iter().enumerate().take((c + 4).min(n)).skip(c + 1) {
+                if x > mv {
+                    (m, mv) = (j, x);
+                }
+            }
+            if mv <= last {
+                break;
+            }
+            v[i] = mv;
+            i = m;
+        }
+        v[i] = last;
+        Some(top)
+    }
 }
 
 /// Stratified uniform numbers for the gather draws of one cut (a
@@ -316,7 +384,7 @@ enum Start<'s> {
 #[derive(Default)]
 pub struct CutScratch {
     entries: Vec<Entry>,
-    heap: BinaryHeap<u64>,
+    heap: MaxHeap,
 }
 
 impl CutScratch {
@@ -422,7 +490,7 @@ fn refine_impl(
                 } else {
                     (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
                 };
-                r.push(s.kind, s.light, 0, s.grep, mgv, mgv_u, vis);
+                r.push(s.kind, s.light, 0, s.grep, (mgv, mgv_u, vis), None);
                 r.live += 1;
             }
             &[Vec::new(), Vec::new(), Vec::new()]
@@ -434,14 +502,13 @@ fn refine_impl(
         for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
             let l_rep = tree.node(root).representative.0;
-            let (mgv, mgv_u, vis) = r.eval(kind, grep, l_rep);
-            r.push(kind, root.0, 0, grep, mgv, mgv_u, vis);
+            let outcome = r.eval(kind, grep, l_rep);
+            r.push(kind, root.0, 0, grep, outcome, None);
             r.live += 1;
         }
     }
 
-    while let Some(k) = r.heap.pop() {
-        let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+    while let Some((b, idx)) = r.take_bounded() {
         if b <= params.error * luminance(r.res.radiance) || r.live >= params.max_cut {
             break;
         }
@@ -463,7 +530,7 @@ struct Refiner<'r, 'a> {
     ctx: &'r CutContext<'a>,
     gt: &'r GatherTree,
     entries: &'r mut Vec<Entry>,
-    heap: &'r mut BinaryHeap<u64>,
+    heap: &'r mut MaxHeap,
     res: CutResult,
     live: u32,
 }
@@ -488,24 +555,64 @@ impl Refiner<'_, '_> {
         }
     }
 
+    /// The pair's own bound of `M·G` (per unit intensity and strength).
+    #[inline(always)]
+    fn own_bound(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
+        let ctx = self.ctx;
+        let gn = &self.gt.nodes[gather as usize];
+        let ln = ctx.tree(kind).node(NodeId(light));
+        let (clamp2, frame) = if kind == LightKind::Oriented {
+            let x = &ctx.oriented_extra[light as usize];
+            (x.clamp2, &x.frame)
+        } else {
+            (0.0, &gn.bound.nframe)
+        };
+        bound_pair(&gn.bound, kind, &ln.bounds, &ln.cone, frame, clamp2)
+    }
+
+    /// The scale of a pair's `M·G`: `I_L ⊙ S_G`.
+    #[inline(always)]
+    fn scale(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
+        self.ctx.tree(kind).node(NodeId(light)).intensity * self.gt.nodes[gather as usize].strength
+    }
+
     /// Add a pair to the cut: its estimate joins the total, its bound the heap.
+    ///
+    /// Lazy bounds: a child of a refined pair (`parent_bmg` = the parent's
+    /// bound of `M·G`) goes on the heap under its parent's bound, scaled by
+    /// its own `I_L ⊙ S_G`, and is bounded itself only when it comes off the
+    /// heap ([`Refiner::take_bounded`]); pairs refinement stops before never
+    /// are. The parent's bound is a true bound for the child: the child's
+    /// (gather point, light) pairs are among the parent's, each with
+    /// `M·G ≤ bmg_parent`, so the child's contribution
+    /// `Σ S·I ⊙ M·G·V ≤ bmg_parent ⊙ S_G·I_L`. Once bounded, a pair keeps the
+    /// smaller of the two bounds (channel by channel): both hold, so their
+    /// minimum does, and it never exceeds the parent's.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn push(&mut self, kind: LightKind, light: u32, gather: u32, grep: u32, mgv: Vec3, mgv_u: Vec3, vis: PairVisibility) {
+    fn push(
+        &mut self,
+        kind: LightKind,
+        light: u32,
+        gather: u32,
+        grep: u32,
+        (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility),
+        parent_bmg: Option<Vec3>,
+    ) {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
         let ln = ctx.tree(kind).node(NodeId(light));
         let scale = ln.intensity * gn.strength;
         self.res.radiance += mgv * scale;
         self.res.radiance_unclamped += mgv_u * scale;
-        if !(gn.is_leaf() && ln.is_leaf()) {
-            let (clamp2, frame) = if kind == LightKind::Oriented {
-                let x = &ctx.oriented_extra[light as usize];
-                (x.clamp2, &x.frame)
-            } else {
-                (0.0, &gn.bound.nframe)
-            };
-            let b = luminance(bound_pair(&gn.bound, kind, &ln.bounds, &ln.cone, frame, clamp2) * scale);
+        let exact = gn.is_leaf() && ln.is_leaf();
+        let (bmg, bounded) = match parent_bmg {
+            _ if exact => (Vec3::ZERO, true),
+            Some(p) => (p, false),
+            None => (self.own_bound(kind, light, gather), true),
+        };
+        if !exact {
+            let b = luminance(bmg * scale);
             if b > 0.0 {
                 self.heap.push(key(b, self.entries.len()));
             }
@@ -519,7 +626,38 @@ impl Refiner<'_, '_> {
             mgv_u,
             vis,
             refined: false,
+            bounded,
+            bmg,
         });
+    }
+
+    /// Take the pair of largest bound off the heap, bounding lazily pushed
+    /// pairs on the way (each goes back under its own bound unless that is
+    /// still the largest): its bound and index, or `None` when the heap is
+    /// empty.
+    #[inline(always)]
+    fn take_bounded(&mut self) -> Option<(f32, usize)> {
+        loop {
+            let k = self.heap.pop()?;
+            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            let e = self.entries[idx];
+            if e.bounded {
+                return Some((b, idx));
+            }
+            let bmg = self.own_bound(e.kind, e.light, e.gather).min(e.bmg);
+            let ent = &mut self.entries[idx];
+            ent.bmg = bmg;
+            ent.bounded = true;
+            let b = luminance(bmg * self.scale(e.kind, e.light, e.gather));
+            if !(b > 0.0) {
+                continue;
+            }
+            let k = key(b, idx);
+            match self.heap.peek() {
+                Some(&top) if top > k => self.heap.push(k),
+                _ => return Some((b, idx)),
+            }
+        }
     }
 
     /// Replace pair `idx` by its two children.
@@ -529,7 +667,8 @@ impl Refiner<'_, '_> {
         let gt = self.gt;
         let e = &mut self.entries[idx];
         e.refined = true;
-        let (kind, light, gather, grep, mgv, mgv_u, vis) = (e.kind, e.light, e.gather, e.grep, e.mgv, e.mgv_u, e.vis);
+        let (kind, light, gather, grep, bmg) = (e.kind, e.light, e.gather, e.grep, Some(e.bmg));
+        let (mgv, mgv_u, vis) = (e.mgv, e.mgv_u, e.vis);
         let tree = ctx.tree(kind);
         let ln = tree.node(NodeId(light));
         let gn = &gt.nodes[gather as usize];
@@ -549,11 +688,11 @@ impl Refiner<'_, '_> {
             for child in [gather + 1, gn.right] {
                 let cn = &gt.nodes[child as usize];
                 if cn.contains(grep) {
-                    self.push(kind, light, child, grep, mgv, mgv_u, vis);
+                    self.push(kind, light, child, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(cn, draws.next_u());
-                    let (m, mu, v) = self.eval(kind, g, ln.representative.0);
-                    self.push(kind, light, child, g, m, mu, v);
+                    let outcome = self.eval(kind, g, ln.representative.0);
+                    self.push(kind, light, child, g, outcome, bmg);
                 }
             }
         } else {
@@ -569,13 +708,14 @@ impl Refiner<'_, '_> {
             for child in [l, r] {
                 let rep = tree.node(child).representative;
                 if rep == ln.representative {
-                    self.push(kind, child.0, gather, grep, mgv, mgv_u, vis);
+                    self.push(kind, child.0, gather, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(gn, draws.next_u());
-                    let (m, mu, v) = self.eval(kind, g, rep.0);
-                    self.push(kind, child.0, gather, g, m, mu, v);
+                    let outcome = self.eval(kind, g, rep.0);
+                    self.push(kind, child.0, gather, g, outcome, bmg);
                 }
             }
         }
     }
 }
+
