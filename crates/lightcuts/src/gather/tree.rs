@@ -108,7 +108,14 @@ impl GatherTree {
         }
         let (a, b) = (n.first as usize, (n.first + n.count) as usize);
         let u = self.cum[a] + u * (self.cum[b] - self.cum[a]);
-        let k = self.cum[a + 1..b].partition_point(|&c| c <= u);
+        let cum = &self.cum[a + 1..b];
+        // The prefix sums are sorted: the first one above `u` is found by
+        // counting those at or below it (branch-free for a pixel's few points).
+        let k = if cum.len() <= 16 {
+            cum.iter().map(|&c| (c <= u) as usize).sum()
+        } else {
+            cum.partition_point(|&c| c <= u)
+        };
         (a + k).min(b - 1) as u32
     }
 
