@@ -34,8 +34,8 @@ use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
 use crate::gather::GatherPoint;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
-use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Aabb, Rng, Vec3};
+use crate::lights::{Light, LightKind, LightSet};
+use crate::math::{luminance, Aabb, Cone, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
@@ -58,16 +58,39 @@ impl Default for CutParams {
     }
 }
 
-/// What the bound of an oriented light node needs besides the node: the
-/// frame about its normal cone's axis and its clamp (`clamp2` if every light
-/// below is a VPL, else 0), in one cache line.
+/// A light-tree node as refinement reads it, in two cache lines: the first
+/// holds what a refinement step needs of a child (a copy of its
+/// representative light, so that evaluating it loads nothing else; its
+/// summed intensity; its right child), the second what bounding it needs
+/// (box, normal cone, clamp).
 #[repr(C, align(64))]
 #[derive(Clone, Copy, Debug)]
-pub struct OrientedExtra {
-    /// Frame about the node's normal-cone axis.
-    pub frame: CosFrame,
-    /// Squared clamp distance for the node.
+pub struct CutNode {
+    /// The node's representative light.
+    pub light: Light,
+    /// Sum of the members' intensities.
+    pub intensity: Vec3,
+    /// Right child (`u32::MAX` for a leaf); the left child is the next node.
+    pub right: u32,
+    /// Box of the members' positions (directional: of their directions).
+    pub bounds: Aabb,
+    /// Cone of the members' normals.
+    pub cone: Cone,
+    /// Squared clamp distance for the node: the VPL clamp if every light below
+    /// is a VPL, else 0.
     pub clamp2: f32,
+    /// The representative's index.
+    pub rep: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<CutNode>() == 128);
+
+impl CutNode {
+    /// True for a single light.
+    #[inline]
+    pub fn is_leaf(&self) -> bool {
+        self.right == u32::MAX
+    }
 }
 
 /// The lights and trees a cut is refined over, with per-node clamp data.
@@ -80,8 +103,9 @@ pub struct CutContext<'a> {
     pub trees: &'a LightTrees,
     /// Squared VPL clamp distance.
     pub clamp2: f32,
-    /// Per node of the oriented tree: its bound data beyond the node (one cache line).
-    pub oriented_extra: Vec<OrientedExtra>,
+    /// Per light kind (in [`LightKind::ALL`] order), the nodes of its tree as
+    /// refinement reads them (same indices as the tree's).
+    pub nodes: [Vec<CutNode>; 3],
     /// When set, every shadow segment traced is also appended here (for benchmarks).
     pub record: Option<&'a Mutex<Vec<Segment>>>,
     /// Per light kind (in [`LightKind::ALL`] order), the roots a cut starts
@@ -150,31 +174,39 @@ impl<'a> CutContext<'a> {
     /// Set up refinement over `trees` (computes the per-node clamp data).
     pub fn new(accel: &'a Accel, lights: &'a LightSet, trees: &'a LightTrees) -> Self {
         let clamp2 = lights.clamp_distance * lights.clamp_distance;
-        let nodes = &trees.oriented.nodes;
-        let mut all_vpl = vec![false; nodes.len()];
-        for i in (0..nodes.len()).rev() {
-            let n = &nodes[i];
-            all_vpl[i] = if n.is_leaf() {
-                lights.oriented[n.representative.0 as usize].is_vpl
-            } else {
-                all_vpl[i + 1] && all_vpl[n.right as usize]
-            };
-        }
-        let oriented_extra = nodes
-            .iter()
-            .zip(&all_vpl)
-            .map(|(n, &v)| OrientedExtra {
-                frame: CosFrame::new(n.cone.axis),
-                clamp2: if v { clamp2 } else { 0.0 },
-            })
-            .collect();
+        let nodes = LightKind::ALL.map(|kind| {
+            let (tree, ls) = (trees.get(kind), lights.of(kind));
+            // Which nodes have only VPLs below (children follow their parent).
+            let mut all_vpl = vec![false; tree.nodes.len()];
+            for i in (0..tree.nodes.len()).rev() {
+                let n = &tree.nodes[i];
+                all_vpl[i] = if n.is_leaf() {
+                    ls[n.representative.0 as usize].is_vpl
+                } else {
+                    all_vpl[i + 1] && all_vpl[n.right as usize]
+                };
+            }
+            tree.nodes
+                .iter()
+                .zip(&all_vpl)
+                .map(|(n, &v)| CutNode {
+                    light: ls[n.representative.0 as usize],
+                    intensity: n.intensity,
+                    right: n.right,
+                    bounds: n.bounds,
+                    cone: n.cone,
+                    clamp2: if v && kind == LightKind::Oriented { clamp2 } else { 0.0 },
+                    rep: n.representative.0,
+                })
+                .collect()
+        });
         let roots = LightKind::ALL.map(|k| trees.get(k).root().into_iter().collect());
         CutContext {
             accel,
             lights,
             trees,
             clamp2,
-            oriented_extra,
+            nodes,
             record: None,
             roots,
             unknown_boxes: Vec::new(),
@@ -199,6 +231,12 @@ impl<'a> CutContext<'a> {
         let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, self.clamp2);
         let seg = (mg != Vec3::ZERO).then(|| shadow_segment(gp.position, gp.ng, light, kind));
         (mg, mgu, seg)
+    }
+
+    /// Node `id` of the tree of `kind`, as refinement reads it.
+    #[inline(always)]
+    pub fn node(&self, kind: LightKind, id: u32) -> &CutNode {
+        &self.nodes[kind as usize][id as usize]
     }
 
     /// The light tree of `kind`.
@@ -498,11 +536,9 @@ fn refine_impl(
     };
     // Start from (gather root, each light root).
     for (kind, kind_roots) in LightKind::ALL.into_iter().zip(roots) {
-        let tree = ctx.tree(kind);
         for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
-            let l_rep = tree.node(root).representative.0;
-            let outcome = r.eval(kind, grep, l_rep);
+            let outcome = r.eval(kind, grep, &ctx.node(kind, root.0).light);
             r.push(kind, root.0, 0, grep, outcome, None);
             r.live += 1;
         }
@@ -539,12 +575,14 @@ impl Refiner<'_, '_> {
     /// `M·G·V` of gather point `g` and light `l` of `kind` (one shadow ray
     /// when `M·G` is not zero).
     #[inline(always)]
-    fn eval(&mut self, kind: LightKind, g: u32, l: u32) -> (Vec3, Vec3, PairVisibility) {
+    fn eval(&mut self, kind: LightKind, g: u32, light: &Light) -> (Vec3, Vec3, PairVisibility) {
         let ctx = self.ctx;
-        let (mg, mgu, seg) = ctx.eval_at(kind, &self.gt.points[g as usize], l);
-        let Some(seg) = seg else {
+        let gp = &self.gt.points[g as usize];
+        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
+        if mg == Vec3::ZERO {
             return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
         };
+        let seg = shadow_segment(gp.position, gp.ng, light, kind);
         self.res.shadow_rays += 1;
         if ctx.occluded(&seg) {
             (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
@@ -560,20 +598,21 @@ impl Refiner<'_, '_> {
     fn own_bound(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
-        let ln = ctx.tree(kind).node(NodeId(light));
-        let (clamp2, frame) = if kind == LightKind::Oriented {
-            let x = &ctx.oriented_extra[light as usize];
-            (x.clamp2, &x.frame)
+        let ln = ctx.node(kind, light);
+        let lframe;
+        let frame = if kind == LightKind::Oriented {
+            lframe = CosFrame::new(ln.cone.axis);
+            &lframe
         } else {
-            (0.0, &gn.bound.nframe)
+            &gn.bound.nframe
         };
-        bound_pair(&gn.bound, kind, &ln.bounds, &ln.cone, frame, clamp2)
+        bound_pair(&gn.bound, kind, &ln.bounds, &ln.cone, frame, ln.clamp2)
     }
 
     /// The scale of a pair's `M·G`: `I_L ⊙ S_G`.
     #[inline(always)]
     fn scale(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
-        self.ctx.tree(kind).node(NodeId(light)).intensity * self.gt.nodes[gather as usize].strength
+        self.ctx.node(kind, light).intensity * self.gt.nodes[gather as usize].strength
     }
 
     /// Add a pair to the cut: its estimate joins the total, its bound the heap.
@@ -601,7 +640,7 @@ impl Refiner<'_, '_> {
     ) {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
-        let ln = ctx.tree(kind).node(NodeId(light));
+        let ln = ctx.node(kind, light);
         let scale = ln.intensity * gn.strength;
         self.res.radiance += mgv * scale;
         self.res.radiance_unclamped += mgv_u * scale;
@@ -669,8 +708,7 @@ impl Refiner<'_, '_> {
         e.refined = true;
         let (kind, light, gather, grep, bmg) = (e.kind, e.light, e.gather, e.grep, Some(e.bmg));
         let (mgv, mgv_u, vis) = (e.mgv, e.mgv_u, e.vis);
-        let tree = ctx.tree(kind);
-        let ln = tree.node(NodeId(light));
+        let ln = ctx.node(kind, light);
         let gn = &gt.nodes[gather as usize];
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
@@ -691,28 +729,23 @@ impl Refiner<'_, '_> {
                     self.push(kind, light, child, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(cn, draws.next_u());
-                    let outcome = self.eval(kind, g, ln.representative.0);
+                    let outcome = self.eval(kind, g, &ln.light);
                     self.push(kind, light, child, g, outcome, bmg);
                 }
             }
         } else {
-            let (l, r) = tree.children(NodeId(light));
-            // The right child is far from its parent in memory: fetch it (and
-            // the children's bound data) while the new representative's shadow
-            // ray is traced.
-            prefetch(tree.node(r));
-            if kind == LightKind::Oriented {
-                prefetch(&ctx.oriented_extra[l.0 as usize]);
-                prefetch(&ctx.oriented_extra[r.0 as usize]);
-            }
+            let (l, r) = (light + 1, ln.right);
+            // The right child is far from its parent in memory: start loading
+            // it while the left child's representative is evaluated.
+            prefetch(ctx.node(kind, r));
             for child in [l, r] {
-                let rep = tree.node(child).representative;
-                if rep == ln.representative {
-                    self.push(kind, child.0, gather, grep, (mgv, mgv_u, vis), bmg);
+                let cn = ctx.node(kind, child);
+                if cn.rep == ln.rep {
+                    self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(gn, draws.next_u());
-                    let outcome = self.eval(kind, g, rep.0);
-                    self.push(kind, child.0, gather, g, outcome, bmg);
+                    let outcome = self.eval(kind, g, &cn.light);
+                    self.push(kind, child, gather, g, outcome, bmg);
                 }
             }
         }
