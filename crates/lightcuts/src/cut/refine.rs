@@ -388,7 +388,10 @@ impl GoldenSequence {
     /// The next number in [0, 1).
     #[inline]
     pub fn next_u(&mut self) -> f32 {
-        self.0 = (self.0 + 0.618_034).fract();
+        // `fract` of a number in [0, 2), without the call to `truncf` that
+        // `fract` is on a baseline x86-64 target; the same value.
+        let x = self.0 + 0.618_034;
+        self.0 = if x >= 1.0 { x - 1.0 } else { x };
         self.0
     }
 }
@@ -548,6 +551,7 @@ fn refine_impl(
         if b <= params.error * luminance(r.res.radiance) || r.live >= params.max_cut {
             break;
         }
+        r.prefetch_top();
         r.refine_entry(idx, draws);
         r.live += 1;
     }
@@ -696,6 +700,18 @@ impl Refiner<'_, '_> {
                 Some(&top) if top > k => self.heap.push(k),
                 _ => return Some((b, idx)),
             }
+        }
+    }
+
+    /// Start loading the node data of the pair now on top of the heap (most
+    /// often the next one refined or bounded) while this step's rays are traced.
+    #[inline(always)]
+    fn prefetch_top(&self) {
+        if let Some(&k) = self.heap.peek() {
+            let e = &self.entries[k as u32 as usize];
+            let n = self.ctx.node(e.kind, e.light);
+            prefetch(n);
+            prefetch(&n.bounds);
         }
     }
 
