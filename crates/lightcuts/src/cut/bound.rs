@@ -111,6 +111,28 @@ impl CosFrame {
             cols: [col(0), col(1), col(2)],
         }
     }
+    /// The nine numbers of the frame, column after column (36 bytes, for
+    /// storing it where space is short; [`CosFrame::unpack`] reverses it).
+    pub fn pack(&self) -> [f32; 9] {
+        let c = self.cols.map(|c| c.to_array());
+        [c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2], c[2][0], c[2][1], c[2][2]]
+    }
+    /// The frame [`CosFrame::pack`] stored.
+    #[inline(always)]
+    pub fn unpack(p: &[f32; 9]) -> Self {
+        CosFrame {
+            cols: [
+                Vec3A::new(p[0], p[1], p[2]),
+                Vec3A::new(p[3], p[4], p[5]),
+                Vec3A::new(p[6], p[7], p[8]),
+            ],
+        }
+    }
+    /// The frame's z axis.
+    #[inline(always)]
+    pub fn axis(&self) -> Vec3 {
+        Vec3::new(self.cols[0].z, self.cols[1].z, self.cols[2].z)
+    }
 }
 
 /// Largest `dot(axis, v/|v|)` over the vectors `v` of box `b`, clamped to [0, 1]

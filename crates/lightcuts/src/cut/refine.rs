@@ -59,28 +59,39 @@ impl Default for CutParams {
 }
 
 /// A light-tree node as refinement reads it, in two cache lines: the first
-/// holds what a refinement step needs of a child (a copy of its
-/// representative light, so that evaluating it loads nothing else; its
-/// summed intensity; its right child), the second what bounding it needs
-/// (box, normal cone, clamp).
+/// holds what a refinement step needs of a child (its representative light's
+/// position, normal, spot cone and VPL flag, so that evaluating it loads
+/// nothing else; its summed intensity; its right child; its clamp), the
+/// second what bounding it needs (box, normal cone and the frame about the
+/// cone's axis).
 #[repr(C, align(64))]
 #[derive(Clone, Copy, Debug)]
 pub struct CutNode {
-    /// The node's representative light.
-    pub light: Light,
+    /// The representative's position (directional: its direction).
+    pub position: Vec3,
+    /// The representative's normal (spot axis).
+    pub normal: Vec3,
     /// Sum of the members' intensities.
     pub intensity: Vec3,
+    /// The representative's spot cone ([`Light::cos_outer`]).
+    pub cos_outer: f32,
+    /// [`Light::cos_inner`].
+    pub cos_inner: f32,
     /// Right child (`u32::MAX` for a leaf); the left child is the next node.
     pub right: u32,
-    /// Box of the members' positions (directional: of their directions).
-    pub bounds: Aabb,
-    /// Cone of the members' normals.
-    pub cone: Cone,
+    /// The representative's index.
+    pub rep: u32,
     /// Squared clamp distance for the node: the VPL clamp if every light below
     /// is a VPL, else 0.
     pub clamp2: f32,
-    /// The representative's index.
-    pub rep: u32,
+    /// True if the representative is a VPL.
+    pub is_vpl: bool,
+    /// Box of the members' positions (directional: of their directions).
+    pub bounds: Aabb,
+    /// Cosine of the half-angle of the members' normal cone.
+    pub cos_half: f32,
+    /// The frame about the normal cone's axis ([`CosFrame::pack`]).
+    pub frame: [f32; 9],
 }
 
 const _: () = assert!(std::mem::size_of::<CutNode>() == 128);
@@ -90,6 +101,19 @@ impl CutNode {
     #[inline]
     pub fn is_leaf(&self) -> bool {
         self.right == u32::MAX
+    }
+    /// The representative light, for evaluating `M·G` and the shadow ray;
+    /// its intensity is not kept (zero): estimates scale by the node's.
+    #[inline(always)]
+    pub fn light(&self) -> Light {
+        Light {
+            position: self.position,
+            normal: self.normal,
+            intensity: Vec3::ZERO,
+            cos_outer: self.cos_outer,
+            cos_inner: self.cos_inner,
+            is_vpl: self.is_vpl,
+        }
     }
 }
 
@@ -189,14 +213,22 @@ impl<'a> CutContext<'a> {
             tree.nodes
                 .iter()
                 .zip(&all_vpl)
-                .map(|(n, &v)| CutNode {
-                    light: ls[n.representative.0 as usize],
-                    intensity: n.intensity,
-                    right: n.right,
-                    bounds: n.bounds,
-                    cone: n.cone,
-                    clamp2: if v && kind == LightKind::Oriented { clamp2 } else { 0.0 },
-                    rep: n.representative.0,
+                .map(|(n, &v)| {
+                    let l = &ls[n.representative.0 as usize];
+                    CutNode {
+                        position: l.position,
+                        normal: l.normal,
+                        intensity: n.intensity,
+                        cos_outer: l.cos_outer,
+                        cos_inner: l.cos_inner,
+                        right: n.right,
+                        rep: n.representative.0,
+                        clamp2: if v && kind == LightKind::Oriented { clamp2 } else { 0.0 },
+                        is_vpl: l.is_vpl,
+                        bounds: n.bounds,
+                        cos_half: n.cone.cos_half,
+                        frame: CosFrame::new(n.cone.axis).pack(),
+                    }
                 })
                 .collect()
         });
@@ -359,9 +391,17 @@ impl MaxHeap {
                 break;
             }
             let (mut m, mut mv) = (c, v[c]);
-            for (j, &x) in v.iter().enumerate().take((c + 4).min(n)).skip(c + 1) {
-                if x > mv {
-                    (m, mv) = (j, x);
+            if c + 3 < n {
+                // A full group: the largest of four by a tournament, as selects.
+                let (x1, x2, x3) = (v[c + 1], v[c + 2], v[c + 3]);
+                let (i01, v01) = if x1 > mv { (c + 1, x1) } else { (c, mv) };
+                let (i23, v23) = if x3 > x2 { (c + 3, x3) } else { (c + 2, x2) };
+                (m, mv) = if v23 > v01 { (i23, v23) } else { (i01, v01) };
+            } else {
+                for (j, &x) in v.iter().enumerate().take(n).skip(c + 1) {
+                    if x > mv {
+                        (m, mv) = (j, x);
+                    }
                 }
             }
             if mv <= last {
@@ -541,7 +581,7 @@ fn refine_impl(
     for (kind, kind_roots) in LightKind::ALL.into_iter().zip(roots) {
         for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
-            let outcome = r.eval(kind, grep, &ctx.node(kind, root.0).light);
+            let outcome = r.eval(kind, grep, &ctx.node(kind, root.0).light());
             r.push(kind, root.0, 0, grep, outcome, None);
             r.live += 1;
         }
@@ -603,14 +643,12 @@ impl Refiner<'_, '_> {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
         let ln = ctx.node(kind, light);
-        let lframe;
-        let frame = if kind == LightKind::Oriented {
-            lframe = CosFrame::new(ln.cone.axis);
-            &lframe
-        } else {
-            &gn.bound.nframe
+        let lframe = CosFrame::unpack(&ln.frame);
+        let cone = Cone {
+            axis: lframe.axis(),
+            cos_half: ln.cos_half,
         };
-        bound_pair(&gn.bound, kind, &ln.bounds, &ln.cone, frame, ln.clamp2)
+        bound_pair(&gn.bound, kind, &ln.bounds, &cone, &lframe, ln.clamp2)
     }
 
     /// The scale of a pair's `M·G`: `I_L ⊙ S_G`.
@@ -745,7 +783,7 @@ impl Refiner<'_, '_> {
                     self.push(kind, light, child, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(cn, draws.next_u());
-                    let outcome = self.eval(kind, g, &ln.light);
+                    let outcome = self.eval(kind, g, &ln.light());
                     self.push(kind, light, child, g, outcome, bmg);
                 }
             }
@@ -760,7 +798,7 @@ impl Refiner<'_, '_> {
                     self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(gn, draws.next_u());
-                    let outcome = self.eval(kind, g, &cn.light);
+                    let outcome = self.eval(kind, g, &cn.light());
                     self.push(kind, child, gather, g, outcome, bmg);
                 }
             }
