@@ -806,3 +806,176 @@ impl Refiner<'_, '_> {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gather::point::{points_for_pixel, PixelSampling, GLOSSY_FOLLOW_EXPONENT};
+    use crate::light_tree::TreeParams;
+    use crate::lights::LightParams;
+    use crate::scene::cornell::cornell_box;
+    use crate::shade::eval_mg;
+
+    /// The lights below node `id` of `tree` (indices into the light array).
+    fn members(tree: &LightTree, id: u32, out: &mut Vec<u32>) {
+        let n = tree.node(NodeId(id));
+        if n.is_leaf() {
+            out.push(n.representative.0);
+        } else {
+            members(tree, id + 1, out);
+            members(tree, n.right, out);
+        }
+    }
+
+    #[test]
+    fn max_heap_pops_as_binary_heap() {
+        let mut rng = Rng::new(5, 0, 0);
+        let mut ours = MaxHeap::default();
+        let mut std_heap = std::collections::BinaryHeap::new();
+        for round in 0..200 {
+            ours.clear();
+            std_heap.clear();
+            for i in 0..(round * 7 % 300) {
+                let k = key(rng.next_f32() * 10.0, i);
+                ours.push(k);
+                std_heap.push(k);
+                if rng.next_u32() % 3 == 0 {
+                    assert_eq!(ours.pop(), std_heap.pop());
+                }
+                assert_eq!(ours.peek(), std_heap.peek());
+            }
+            while let Some(k) = std_heap.pop() {
+                assert_eq!(ours.pop(), Some(k));
+            }
+            assert_eq!(ours.pop(), None);
+        }
+    }
+
+    #[test]
+    fn golden_sequence_matches_fract() {
+        let mut rng = Rng::new(3, 0, 0);
+        let mut g = GoldenSequence::new(&mut rng);
+        let mut x = g.0;
+        for _ in 0..100_000 {
+            x = (x + 0.618_034).fract();
+            assert_eq!(g.next_u(), x);
+        }
+    }
+
+    struct Fixture {
+        scene: crate::scene::Scene,
+        accel: Accel,
+        lights: LightSet,
+        trees: LightTrees,
+    }
+
+    fn fixture() -> Fixture {
+        let scene = cornell_box();
+        let accel = Accel::build(&scene).unwrap();
+        let params = LightParams {
+            indirect: 400,
+            area_samples: 64,
+            ..LightParams::default()
+        };
+        let lights = LightSet::generate(&scene, &accel, &params).unwrap();
+        let trees = LightTrees::build(&lights, &TreeParams::default());
+        Fixture {
+            scene,
+            accel,
+            lights,
+            trees,
+        }
+    }
+
+    /// Every field of a [`CutNode`] is its tree node's (or its
+    /// representative's), and bounding through it gives exactly the bound of
+    /// the tree node with a frame made from its cone's axis.
+    #[test]
+    fn cut_nodes_mirror_the_light_trees() {
+        let f = fixture();
+        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        let mut checked = 0;
+        for kind in LightKind::ALL {
+            let tree = f.trees.get(kind);
+            let ls = f.lights.of(kind);
+            assert_eq!(ctx.nodes[kind as usize].len(), tree.nodes.len());
+            for (i, n) in tree.nodes.iter().enumerate() {
+                let c = ctx.node(kind, i as u32);
+                let l = &ls[n.representative.0 as usize];
+                assert_eq!((c.rep, c.right, c.intensity, c.bounds), (n.representative.0, n.right, n.intensity, n.bounds));
+                assert_eq!((c.position, c.normal, c.is_vpl), (l.position, l.normal, l.is_vpl));
+                assert_eq!((c.cos_outer, c.cos_inner, c.cos_half), (l.cos_outer, l.cos_inner, n.cone.cos_half));
+                let frame = CosFrame::unpack(&c.frame);
+                assert_eq!(frame, CosFrame::new(n.cone.axis));
+                assert_eq!(frame.axis(), n.cone.axis);
+                let mut m = Vec::new();
+                members(tree, i as u32, &mut m);
+                let all_vpl = m.iter().all(|&j| ls[j as usize].is_vpl);
+                let clamp2 = if all_vpl && kind == LightKind::Oriented { ctx.clamp2 } else { 0.0 };
+                assert_eq!(c.clamp2, clamp2);
+                checked += 1;
+            }
+        }
+        assert!(checked > 500, "{checked} nodes");
+    }
+
+    /// End to end, with lazy bounds: after refining real pixels' cuts, every
+    /// pair the refinement bounded — under its own bound or still under its
+    /// parent's — has a bound `bmg ⊙ I_L·S_G` at least the exact
+    /// `Σ S·I ⊙ M·G` over all its (gather point, light) members.
+    #[test]
+    fn every_pair_bound_covers_its_members() {
+        let f = fixture();
+        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        let sampling = PixelSampling {
+            width: 24,
+            height: 24,
+            spp: 8,
+            seed: 7,
+            specular_depth: 8,
+            glossy_follow: GLOSSY_FOLLOW_EXPONENT,
+        };
+        let params = CutParams {
+            error: 0.02,
+            max_cut: 300,
+        };
+        let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
+        let (mut lazy, mut own, mut lights) = (0, 0, Vec::new());
+        for y in 0..24 {
+            for x in 0..24 {
+                points_for_pixel(&f.scene, &f.accel, (x, y), &sampling, &mut points);
+                gt.build(&points);
+                let mut rng = Rng::new(7, 0, (y * 24 + x) as u64);
+                refine(&ctx, &gt, &params, &mut scratch, &mut rng);
+                for e in &scratch.entries {
+                    let gn = &gt.nodes[e.gather as usize];
+                    let ln = ctx.node(e.kind, e.light);
+                    if gn.is_leaf() && ln.is_leaf() {
+                        continue;
+                    }
+                    lights.clear();
+                    members(f.trees.get(e.kind), e.light, &mut lights);
+                    let mut exact = Vec3::ZERO;
+                    for gp in &gt.points[gn.first as usize..(gn.first + gn.count) as usize] {
+                        for &l in &lights {
+                            let light = &f.lights.of(e.kind)[l as usize];
+                            let mg = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, e.kind, ctx.clamp2).0;
+                            exact += mg * light.intensity * gp.strength;
+                        }
+                    }
+                    let bound = e.bmg * ln.intensity * gn.strength;
+                    assert!(
+                        exact.cmple(bound * (1.0 + 1e-4) + Vec3::splat(1e-9)).all(),
+                        "pixel ({x}, {y}) pair {e:?}: exact {exact} > bound {bound}"
+                    );
+                    if e.bounded {
+                        own += 1;
+                    } else {
+                        lazy += 1;
+                    }
+                }
+            }
+        }
+        assert!(own > 1000 && lazy > 1000, "own {own}, lazy {lazy}");
+    }
+}

@@ -172,3 +172,47 @@ fn leaf(p: &GatherPoint, first: u32) -> GatherNode {
         right: u32::MAX,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{Rng, Vec3};
+    use crate::scene::material::SurfaceBsdf;
+
+    /// The counting draw picks the member a binary search of the prefix sums picks.
+    #[test]
+    fn member_draws_match_a_binary_search() {
+        let mut rng = Rng::new(9, 0, 0);
+        let mut tree = GatherTree::default();
+        for n in [1usize, 2, 3, 5, 8, 16, 17, 40] {
+            let points: Vec<GatherPoint> = (0..n)
+                .map(|_| GatherPoint {
+                    position: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
+                    ng: Vec3::Z,
+                    ns: Vec3::Z,
+                    wo: Vec3::Z,
+                    refl: Vec3::Z,
+                    bsdf: SurfaceBsdf::reflective(Vec3::splat(0.5), Vec3::ZERO, 0.0),
+                    strength: rng.next_f32() + 0.01,
+                    emitted: Vec3::ZERO,
+                })
+                .collect();
+            tree.build(&points);
+            for node in &tree.nodes {
+                let (a, b) = (node.first as usize, (node.first + node.count) as usize);
+                for _ in 0..200 {
+                    let u = rng.next_f32();
+                    let got = tree.sample_member(node, u);
+                    let want = if node.count == 1 {
+                        node.first
+                    } else {
+                        let v = tree.cum[a] + u * (tree.cum[b] - tree.cum[a]);
+                        (a + tree.cum[a + 1..b].partition_point(|&c| c <= v)).min(b - 1) as u32
+                    };
+                    assert_eq!(got, want);
+                    assert!(node.contains(got));
+                }
+            }
+        }
+    }
+}
