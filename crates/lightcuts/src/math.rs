@@ -7,6 +7,7 @@
 //! computed in.
 
 pub use glam::{Vec2, Vec3};
+use glam::Vec3A;
 use rand_core::{RngCore, SeedableRng};
 use serde::{Deserialize, Serialize};
 
@@ -363,4 +364,71 @@ mod tests {
             assert!((f.x.cross(f.y) - f.z).length() < 1e-4);
         }
     }
+}
+
+/// A frame about an axis, stored by columns in SIMD registers: what
+/// [`CosFrame::max_cos_in_box`] needs to take a box's extent in the frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CosFrame {
+    /// `cols[i]` = (x_i, y_i, z_i): component `i` of the frame's three axes.
+    cols: [Vec3A; 3],
+}
+
+impl CosFrame {
+    /// The frame whose z is unit `axis`.
+    pub fn new(axis: Vec3) -> Self {
+        let f = Frame::from_z(axis);
+        let col = |i: usize| Vec3A::new(f.x[i], f.y[i], f.z[i]);
+        CosFrame {
+            cols: [col(0), col(1), col(2)],
+        }
+    }
+    /// The nine numbers of the frame, column after column (36 bytes, for
+    /// storing it where space is short; [`CosFrame::unpack`] reverses it).
+    pub fn pack(&self) -> [f32; 9] {
+        let c = self.cols.map(|c| c.to_array());
+        [c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2], c[2][0], c[2][1], c[2][2]]
+    }
+    /// The frame [`CosFrame::pack`] stored.
+    #[inline(always)]
+    pub fn unpack(p: &[f32; 9]) -> Self {
+        CosFrame {
+            cols: [
+                Vec3A::new(p[0], p[1], p[2]),
+                Vec3A::new(p[3], p[4], p[5]),
+                Vec3A::new(p[6], p[7], p[8]),
+            ],
+        }
+    }
+    /// The frame's z axis.
+    #[inline(always)]
+    pub fn axis(&self) -> Vec3 {
+        Vec3::new(self.cols[0].z, self.cols[1].z, self.cols[2].z)
+    }
+    /// Largest `dot(axis, v/|v|)` over the vectors `v` of box `b`, clamped
+    /// to [0, 1] (0 when no vector of the box is within 90° of the axis).
+    #[inline(always)]
+    pub fn max_cos_in_box(&self, b: &Aabb) -> f32 {
+    // Exact extent of the box in the frame (interval arithmetic on the three
+    // linear coordinate functions, all three at once).
+    let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
+    for i in 0..3 {
+        let a = self.cols[i] * b.min[i];
+        let c = self.cols[i] * b.max[i];
+        lo += a.min(c);
+        hi += a.max(c);
+    }
+    let zmax = hi.z;
+    if zmax <= 0.0 {
+        return 0.0;
+    }
+    // Distance of the box from the z axis, in x and y.
+    let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
+    let r2 = d.x * d.x + d.y * d.y;
+    if r2 <= 0.0 {
+        return 1.0;
+    }
+    // Round up by a hair so float error never makes the bound too small.
+    (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
+}
 }

@@ -22,118 +22,10 @@
 //! module's tests (≥ 100,000 cases per light kind and material).
 
 use crate::lights::LightKind;
-use crate::math::{Aabb, Cone, Frame, Vec3};
-use crate::scene::material::SurfaceBsdf;
-use glam::Vec3A;
+pub use crate::gather::tree::GatherBound;
+pub use crate::math::CosFrame;
+use crate::math::{Aabb, Cone, Vec3};
 use std::f32::consts::FRAC_1_PI;
-
-/// What a bound needs to know of a gather point or a cluster of them.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GatherBound {
-    /// Box of the positions.
-    pub bounds: Aabb,
-    /// Cone of the shading normals.
-    pub normal_cone: Cone,
-    /// Cone of the mirror directions (glossy lobe axes).
-    pub refl_cone: Cone,
-    /// Per-channel largest diffuse reflectance.
-    pub kd_max: Vec3,
-    /// Per-channel largest glossy reflectance.
-    pub ks_max: Vec3,
-    /// Per-channel largest diffuse transmittance.
-    pub kt_max: Vec3,
-    /// Smallest Phong exponent among members with a glossy lobe.
-    pub n_min: f32,
-    /// Largest Phong exponent.
-    pub n_max: f32,
-    /// Frame about `normal_cone.axis` (precomputed for the cosine bounds).
-    pub nframe: CosFrame,
-    /// Frame about `refl_cone.axis`.
-    pub rframe: CosFrame,
-}
-
-impl GatherBound {
-    /// The bound data of one gather point.
-    pub fn point(position: Vec3, ns: Vec3, refl: Vec3, bsdf: &SurfaceBsdf) -> Self {
-        let (normal_cone, refl_cone) = (Cone::direction(ns), Cone::direction(refl));
-        GatherBound {
-            bounds: Aabb::point(position),
-            normal_cone,
-            refl_cone,
-            kd_max: bsdf.kd,
-            ks_max: bsdf.ks,
-            kt_max: bsdf.kt,
-            n_min: bsdf.exponent,
-            n_max: bsdf.exponent,
-            nframe: CosFrame::new(normal_cone.axis),
-            rframe: CosFrame::new(refl_cone.axis),
-        }
-    }
-    /// The bound data of the union of two clusters.
-    pub fn union(&self, o: &GatherBound) -> Self {
-        let (n_min, n_max) = match (self.ks_max.max_element() > 0.0, o.ks_max.max_element() > 0.0) {
-            (true, true) => (self.n_min.min(o.n_min), self.n_max.max(o.n_max)),
-            (true, false) => (self.n_min, self.n_max),
-            (false, true) => (o.n_min, o.n_max),
-            (false, false) => (0.0, 0.0),
-        };
-        let normal_cone = self.normal_cone.union(o.normal_cone);
-        let refl_cone = self.refl_cone.union(o.refl_cone);
-        GatherBound {
-            bounds: self.bounds.union(o.bounds),
-            normal_cone,
-            refl_cone,
-            kd_max: self.kd_max.max(o.kd_max),
-            ks_max: self.ks_max.max(o.ks_max),
-            kt_max: self.kt_max.max(o.kt_max),
-            n_min,
-            n_max,
-            nframe: CosFrame::new(normal_cone.axis),
-            rframe: CosFrame::new(refl_cone.axis),
-        }
-    }
-}
-
-/// A frame about an axis, stored by columns in SIMD registers: what
-/// [`max_cos_in_frame`] needs to take a box's extent in the frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CosFrame {
-    /// `cols[i]` = (x_i, y_i, z_i): component `i` of the frame's three axes.
-    cols: [Vec3A; 3],
-}
-
-impl CosFrame {
-    /// The frame whose z is unit `axis`.
-    pub fn new(axis: Vec3) -> Self {
-        let f = Frame::from_z(axis);
-        let col = |i: usize| Vec3A::new(f.x[i], f.y[i], f.z[i]);
-        CosFrame {
-            cols: [col(0), col(1), col(2)],
-        }
-    }
-    /// The nine numbers of the frame, column after column (36 bytes, for
-    /// storing it where space is short; [`CosFrame::unpack`] reverses it).
-    pub fn pack(&self) -> [f32; 9] {
-        let c = self.cols.map(|c| c.to_array());
-        [c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2], c[2][0], c[2][1], c[2][2]]
-    }
-    /// The frame [`CosFrame::pack`] stored.
-    #[inline(always)]
-    pub fn unpack(p: &[f32; 9]) -> Self {
-        CosFrame {
-            cols: [
-                Vec3A::new(p[0], p[1], p[2]),
-                Vec3A::new(p[3], p[4], p[5]),
-                Vec3A::new(p[6], p[7], p[8]),
-            ],
-        }
-    }
-    /// The frame's z axis.
-    #[inline(always)]
-    pub fn axis(&self) -> Vec3 {
-        Vec3::new(self.cols[0].z, self.cols[1].z, self.cols[2].z)
-    }
-}
 
 /// Largest `dot(axis, v/|v|)` over the vectors `v` of box `b`, clamped to [0, 1]
 /// (0 when no vector of the box makes an angle under 90° with the axis).
@@ -145,27 +37,7 @@ pub fn max_cos_in_box(axis: Vec3, b: &Aabb) -> f32 {
 /// [`max_cos_in_box`] with the axis's frame already made.
 #[inline(always)]
 pub fn max_cos_in_frame(f: &CosFrame, b: &Aabb) -> f32 {
-    // Exact extent of the box in the frame (interval arithmetic on the three
-    // linear coordinate functions, all three at once).
-    let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
-    for i in 0..3 {
-        let a = f.cols[i] * b.min[i];
-        let c = f.cols[i] * b.max[i];
-        lo += a.min(c);
-        hi += a.max(c);
-    }
-    let zmax = hi.z;
-    if zmax <= 0.0 {
-        return 0.0;
-    }
-    // Distance of the box from the z axis, in x and y.
-    let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
-    let r2 = d.x * d.x + d.y * d.y;
-    if r2 <= 0.0 {
-        return 1.0;
-    }
-    // Round up by a hair so float error never makes the bound too small.
-    (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
+    f.max_cos_in_box(b)
 }
 
 /// Widen a cosine bound by a cone of axes: `cos(max(0, θ − β))` with
@@ -254,6 +126,7 @@ mod tests {
     use super::*;
     use crate::lights::Light;
     use crate::math::{sample_uniform_sphere, Rng, Vec2};
+    use crate::scene::material::SurfaceBsdf;
     use crate::shade::eval_mg;
 
     fn rand_dir(rng: &mut Rng) -> Vec3 {

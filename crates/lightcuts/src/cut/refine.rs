@@ -30,6 +30,7 @@
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
+pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
 use crate::gather::GatherPoint;
@@ -171,27 +172,6 @@ pub struct CutPair {
     pub visibility: PairVisibility,
     /// Its estimate `S_G · I_L ⊙ M·G·V` (an `Unknown` pair counted as visible).
     pub estimate: Vec3,
-}
-
-/// True if the segment `origin + t·dir`, `t ∈ [0, tfar]`, meets the box.
-#[inline]
-pub fn segment_meets_box(seg: &Segment, b: &Aabb) -> bool {
-    let inv = seg.dir.recip();
-    let t0 = (b.min - seg.origin) * inv;
-    let t1 = (b.max - seg.origin) * inv;
-    let (lo, hi) = (t0.min(t1), t0.max(t1));
-    // NaN (a zero direction component with the origin on a slab plane) must not
-    // hide a crossing: treat it as unconstrained.
-    let pick = |a: f32, fallback: f32| if a.is_nan() { fallback } else { a };
-    let tmin = pick(lo.x, f32::NEG_INFINITY)
-        .max(pick(lo.y, f32::NEG_INFINITY))
-        .max(pick(lo.z, f32::NEG_INFINITY))
-        .max(0.0);
-    let tmax = pick(hi.x, f32::INFINITY)
-        .min(pick(hi.y, f32::INFINITY))
-        .min(pick(hi.z, f32::INFINITY))
-        .min(seg.tfar);
-    tmin <= tmax
 }
 
 impl<'a> CutContext<'a> {

@@ -1,7 +1,7 @@
 //! Multidimensional lightcuts (Walter et al. 2006; algorithms.md §4): gather
 //! points per pixel ([`point`]), a per-pixel gather tree over them ([`tree`]),
 //!; the refinement of a cut of (gather node, light node) pairs is in
-//! [`crate::cut::refine`].
+//! `cut::refine`.
 
 pub mod point;
 pub mod tree;

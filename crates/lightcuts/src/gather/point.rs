@@ -18,8 +18,7 @@
 //! Glossy lobes at least as sharp as [`GLOSSY_FOLLOW_EXPONENT`] are followed
 //! too, stochastically: see [`follow_specular`].
 
-use crate::accel::{offset_ray_origin, Accel, Segment};
-use crate::cut::refine::segment_meets_box;
+use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Segment};
 use crate::math::{luminance, radical_inverse, Aabb, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::Specular;
 use crate::scene::material::SurfaceBsdf;

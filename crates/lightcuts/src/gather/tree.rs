@@ -13,7 +13,75 @@
 //! `u32::MAX` for a leaf.
 
 use super::GatherPoint;
-use crate::cut::bound::GatherBound;
+use crate::math::{Aabb, Cone, CosFrame, Vec3};
+use crate::scene::material::SurfaceBsdf;
+
+/// What a bound needs to know of a gather point or a cluster of them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GatherBound {
+    /// Box of the positions.
+    pub bounds: Aabb,
+    /// Cone of the shading normals.
+    pub normal_cone: Cone,
+    /// Cone of the mirror directions (glossy lobe axes).
+    pub refl_cone: Cone,
+    /// Per-channel largest diffuse reflectance.
+    pub kd_max: Vec3,
+    /// Per-channel largest glossy reflectance.
+    pub ks_max: Vec3,
+    /// Per-channel largest diffuse transmittance.
+    pub kt_max: Vec3,
+    /// Smallest Phong exponent among members with a glossy lobe.
+    pub n_min: f32,
+    /// Largest Phong exponent.
+    pub n_max: f32,
+    /// Frame about `normal_cone.axis` (precomputed for the cosine bounds).
+    pub nframe: CosFrame,
+    /// Frame about `refl_cone.axis`.
+    pub rframe: CosFrame,
+}
+
+impl GatherBound {
+    /// The bound data of one gather point.
+    pub fn point(position: Vec3, ns: Vec3, refl: Vec3, bsdf: &SurfaceBsdf) -> Self {
+        let (normal_cone, refl_cone) = (Cone::direction(ns), Cone::direction(refl));
+        GatherBound {
+            bounds: Aabb::point(position),
+            normal_cone,
+            refl_cone,
+            kd_max: bsdf.kd,
+            ks_max: bsdf.ks,
+            kt_max: bsdf.kt,
+            n_min: bsdf.exponent,
+            n_max: bsdf.exponent,
+            nframe: CosFrame::new(normal_cone.axis),
+            rframe: CosFrame::new(refl_cone.axis),
+        }
+    }
+    /// The bound data of the union of two clusters.
+    pub fn union(&self, o: &GatherBound) -> Self {
+        let (n_min, n_max) = match (self.ks_max.max_element() > 0.0, o.ks_max.max_element() > 0.0) {
+            (true, true) => (self.n_min.min(o.n_min), self.n_max.max(o.n_max)),
+            (true, false) => (self.n_min, self.n_max),
+            (false, true) => (o.n_min, o.n_max),
+            (false, false) => (0.0, 0.0),
+        };
+        let normal_cone = self.normal_cone.union(o.normal_cone);
+        let refl_cone = self.refl_cone.union(o.refl_cone);
+        GatherBound {
+            bounds: self.bounds.union(o.bounds),
+            normal_cone,
+            refl_cone,
+            kd_max: self.kd_max.max(o.kd_max),
+            ks_max: self.ks_max.max(o.ks_max),
+            kt_max: self.kt_max.max(o.kt_max),
+            n_min,
+            n_max,
+            nframe: CosFrame::new(normal_cone.axis),
+            rframe: CosFrame::new(refl_cone.axis),
+        }
+    }
+}
 
 /// One cluster of gather points.
 #[derive(Clone, Copy, Debug)]
@@ -176,8 +244,7 @@ fn leaf(p: &GatherPoint, first: u32) -> GatherNode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::{Rng, Vec3};
-    use crate::scene::material::SurfaceBsdf;
+    use crate::math::Rng;
 
     /// The counting draw picks the member a binary search of the prefix sums picks.
     #[test]
