@@ -6,8 +6,8 @@
 //! and of the gather tree (§4); the frames are what the cosine bounds of §3 are
 //! computed in.
 
-pub use glam::{Vec2, Vec3};
 use glam::Vec3A;
+pub use glam::{Vec2, Vec3};
 use rand_core::{RngCore, SeedableRng};
 use serde::{Deserialize, Serialize};
 
@@ -387,7 +387,9 @@ impl CosFrame {
     /// storing it where space is short; [`CosFrame::unpack`] reverses it).
     pub fn pack(&self) -> [f32; 9] {
         let c = self.cols.map(|c| c.to_array());
-        [c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2], c[2][0], c[2][1], c[2][2]]
+        [
+            c[0][0], c[0][1], c[0][2], c[1][0], c[1][1], c[1][2], c[2][0], c[2][1], c[2][2],
+        ]
     }
     /// The frame [`CosFrame::pack`] stored.
     #[inline(always)]
@@ -409,26 +411,26 @@ impl CosFrame {
     /// to [0, 1] (0 when no vector of the box is within 90° of the axis).
     #[inline(always)]
     pub fn max_cos_in_box(&self, b: &Aabb) -> f32 {
-    // Exact extent of the box in the frame (interval arithmetic on the three
-    // linear coordinate functions, all three at once).
-    let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
-    for i in 0..3 {
-        let a = self.cols[i] * b.min[i];
-        let c = self.cols[i] * b.max[i];
-        lo += a.min(c);
-        hi += a.max(c);
+        // Exact extent of the box in the frame (interval arithmetic on the three
+        // linear coordinate functions, all three at once).
+        let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
+        for i in 0..3 {
+            let a = self.cols[i] * b.min[i];
+            let c = self.cols[i] * b.max[i];
+            lo += a.min(c);
+            hi += a.max(c);
+        }
+        let zmax = hi.z;
+        if zmax <= 0.0 {
+            return 0.0;
+        }
+        // Distance of the box from the z axis, in x and y.
+        let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
+        let r2 = d.x * d.x + d.y * d.y;
+        if r2 <= 0.0 {
+            return 1.0;
+        }
+        // Round up by a hair so float error never makes the bound too small.
+        (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
     }
-    let zmax = hi.z;
-    if zmax <= 0.0 {
-        return 0.0;
-    }
-    // Distance of the box from the z axis, in x and y.
-    let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
-    let r2 = d.x * d.x + d.y * d.y;
-    if r2 <= 0.0 {
-        return 1.0;
-    }
-    // Round up by a hair so float error never makes the bound too small.
-    (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
-}
 }

@@ -21,8 +21,8 @@
 //! Every bound is checked against the exact `M·G` of random members in this
 //! module's tests (≥ 100,000 cases per light kind and material).
 
-use crate::lights::LightKind;
 pub use crate::gather::tree::GatherBound;
+use crate::lights::LightKind;
 pub use crate::math::CosFrame;
 use crate::math::{Aabb, Cone, Vec3};
 use std::f32::consts::FRAC_1_PI;

@@ -786,7 +786,6 @@ impl Refiner<'_, '_> {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -882,16 +881,26 @@ mod tests {
             for (i, n) in tree.nodes.iter().enumerate() {
                 let c = ctx.node(kind, i as u32);
                 let l = &ls[n.representative.0 as usize];
-                assert_eq!((c.rep, c.right, c.intensity, c.bounds), (n.representative.0, n.right, n.intensity, n.bounds));
+                assert_eq!(
+                    (c.rep, c.right, c.intensity, c.bounds),
+                    (n.representative.0, n.right, n.intensity, n.bounds)
+                );
                 assert_eq!((c.position, c.normal, c.is_vpl), (l.position, l.normal, l.is_vpl));
-                assert_eq!((c.cos_outer, c.cos_inner, c.cos_half), (l.cos_outer, l.cos_inner, n.cone.cos_half));
+                assert_eq!(
+                    (c.cos_outer, c.cos_inner, c.cos_half),
+                    (l.cos_outer, l.cos_inner, n.cone.cos_half)
+                );
                 let frame = CosFrame::unpack(&c.frame);
                 assert_eq!(frame, CosFrame::new(n.cone.axis));
                 assert_eq!(frame.axis(), n.cone.axis);
                 let mut m = Vec::new();
                 members(tree, i as u32, &mut m);
                 let all_vpl = m.iter().all(|&j| ls[j as usize].is_vpl);
-                let clamp2 = if all_vpl && kind == LightKind::Oriented { ctx.clamp2 } else { 0.0 };
+                let clamp2 = if all_vpl && kind == LightKind::Oriented {
+                    ctx.clamp2
+                } else {
+                    0.0
+                };
                 assert_eq!(c.clamp2, clamp2);
                 checked += 1;
             }
