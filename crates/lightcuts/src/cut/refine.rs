@@ -30,15 +30,15 @@
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
+pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
 use crate::gather::GatherPoint;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
-use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Aabb, Rng, Vec3};
+use crate::lights::{Light, LightKind, LightSet};
+use crate::math::{luminance, Aabb, Cone, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
-use std::collections::BinaryHeap;
 use std::sync::Mutex;
 
 /// Cut settings.
@@ -59,16 +59,63 @@ impl Default for CutParams {
     }
 }
 
-/// What the bound of an oriented light node needs besides the node: the
-/// frame about its normal cone's axis and its clamp (`clamp2` if every light
-/// below is a VPL, else 0), in one cache line.
+/// A light-tree node as refinement reads it, in two cache lines: the first
+/// holds what a refinement step needs of a child (its representative light's
+/// position, normal, spot cone and VPL flag, so that evaluating it loads
+/// nothing else; its summed intensity; its right child; its clamp), the
+/// second what bounding it needs (box, normal cone and the frame about the
+/// cone's axis).
 #[repr(C, align(64))]
 #[derive(Clone, Copy, Debug)]
-pub struct OrientedExtra {
-    /// Frame about the node's normal-cone axis.
-    pub frame: CosFrame,
-    /// Squared clamp distance for the node.
+pub struct CutNode {
+    /// The representative's position (directional: its direction).
+    pub position: Vec3,
+    /// The representative's normal (spot axis).
+    pub normal: Vec3,
+    /// Sum of the members' intensities.
+    pub intensity: Vec3,
+    /// The representative's spot cone ([`Light::cos_outer`]).
+    pub cos_outer: f32,
+    /// [`Light::cos_inner`].
+    pub cos_inner: f32,
+    /// Right child (`u32::MAX` for a leaf); the left child is the next node.
+    pub right: u32,
+    /// The representative's index.
+    pub rep: u32,
+    /// Squared clamp distance for the node: the VPL clamp if every light below
+    /// is a VPL, else 0.
     pub clamp2: f32,
+    /// True if the representative is a VPL.
+    pub is_vpl: bool,
+    /// Box of the members' positions (directional: of their directions).
+    pub bounds: Aabb,
+    /// Cosine of the half-angle of the members' normal cone.
+    pub cos_half: f32,
+    /// The frame about the normal cone's axis ([`CosFrame::pack`]).
+    pub frame: [f32; 9],
+}
+
+const _: () = assert!(std::mem::size_of::<CutNode>() == 128);
+
+impl CutNode {
+    /// True for a single light.
+    #[inline]
+    pub fn is_leaf(&self) -> bool {
+        self.right == u32::MAX
+    }
+    /// The representative light, for evaluating `M·G` and the shadow ray;
+    /// its intensity is not kept (zero): estimates scale by the node's.
+    #[inline(always)]
+    pub fn light(&self) -> Light {
+        Light {
+            position: self.position,
+            normal: self.normal,
+            intensity: Vec3::ZERO,
+            cos_outer: self.cos_outer,
+            cos_inner: self.cos_inner,
+            is_vpl: self.is_vpl,
+        }
+    }
 }
 
 /// The lights and trees a cut is refined over, with per-node clamp data.
@@ -81,8 +128,9 @@ pub struct CutContext<'a> {
     pub trees: &'a LightTrees,
     /// Squared VPL clamp distance.
     pub clamp2: f32,
-    /// Per node of the oriented tree: its bound data beyond the node (one cache line).
-    pub oriented_extra: Vec<OrientedExtra>,
+    /// Per light kind (in [`LightKind::ALL`] order), the nodes of its tree as
+    /// refinement reads them (same indices as the tree's).
+    pub nodes: [Vec<CutNode>; 3],
     /// When set, every shadow segment traced is also appended here (for benchmarks).
     pub record: Option<&'a Mutex<Vec<Segment>>>,
     /// Per light kind (in [`LightKind::ALL`] order), the roots a cut starts
@@ -126,56 +174,51 @@ pub struct CutPair {
     pub estimate: Vec3,
 }
 
-/// True if the segment `origin + t·dir`, `t ∈ [0, tfar]`, meets the box.
-#[inline]
-pub fn segment_meets_box(seg: &Segment, b: &Aabb) -> bool {
-    let inv = seg.dir.recip();
-    let t0 = (b.min - seg.origin) * inv;
-    let t1 = (b.max - seg.origin) * inv;
-    let (lo, hi) = (t0.min(t1), t0.max(t1));
-    // NaN (a zero direction component with the origin on a slab plane) must not
-    // hide a crossing: treat it as unconstrained.
-    let pick = |a: f32, fallback: f32| if a.is_nan() { fallback } else { a };
-    let tmin = pick(lo.x, f32::NEG_INFINITY)
-        .max(pick(lo.y, f32::NEG_INFINITY))
-        .max(pick(lo.z, f32::NEG_INFINITY))
-        .max(0.0);
-    let tmax = pick(hi.x, f32::INFINITY)
-        .min(pick(hi.y, f32::INFINITY))
-        .min(pick(hi.z, f32::INFINITY))
-        .min(seg.tfar);
-    tmin <= tmax
-}
-
 impl<'a> CutContext<'a> {
     /// Set up refinement over `trees` (computes the per-node clamp data).
     pub fn new(accel: &'a Accel, lights: &'a LightSet, trees: &'a LightTrees) -> Self {
         let clamp2 = lights.clamp_distance * lights.clamp_distance;
-        let nodes = &trees.oriented.nodes;
-        let mut all_vpl = vec![false; nodes.len()];
-        for i in (0..nodes.len()).rev() {
-            let n = &nodes[i];
-            all_vpl[i] = if n.is_leaf() {
-                lights.oriented[n.representative.0 as usize].is_vpl
-            } else {
-                all_vpl[i + 1] && all_vpl[n.right as usize]
-            };
-        }
-        let oriented_extra = nodes
-            .iter()
-            .zip(&all_vpl)
-            .map(|(n, &v)| OrientedExtra {
-                frame: CosFrame::new(n.cone.axis),
-                clamp2: if v { clamp2 } else { 0.0 },
-            })
-            .collect();
+        let nodes = LightKind::ALL.map(|kind| {
+            let (tree, ls) = (trees.get(kind), lights.of(kind));
+            // Which nodes have only VPLs below (children follow their parent).
+            let mut all_vpl = vec![false; tree.nodes.len()];
+            for i in (0..tree.nodes.len()).rev() {
+                let n = &tree.nodes[i];
+                all_vpl[i] = if n.is_leaf() {
+                    ls[n.representative.0 as usize].is_vpl
+                } else {
+                    all_vpl[i + 1] && all_vpl[n.right as usize]
+                };
+            }
+            tree.nodes
+                .iter()
+                .zip(&all_vpl)
+                .map(|(n, &v)| {
+                    let l = &ls[n.representative.0 as usize];
+                    CutNode {
+                        position: l.position,
+                        normal: l.normal,
+                        intensity: n.intensity,
+                        cos_outer: l.cos_outer,
+                        cos_inner: l.cos_inner,
+                        right: n.right,
+                        rep: n.representative.0,
+                        clamp2: if v && kind == LightKind::Oriented { clamp2 } else { 0.0 },
+                        is_vpl: l.is_vpl,
+                        bounds: n.bounds,
+                        cos_half: n.cone.cos_half,
+                        frame: CosFrame::new(n.cone.axis).pack(),
+                    }
+                })
+                .collect()
+        });
         let roots = LightKind::ALL.map(|k| trees.get(k).root().into_iter().collect());
         CutContext {
             accel,
             lights,
             trees,
             clamp2,
-            oriented_extra,
+            nodes,
             record: None,
             roots,
             unknown_boxes: Vec::new(),
@@ -200,6 +243,12 @@ impl<'a> CutContext<'a> {
         let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, self.clamp2);
         let seg = (mg != Vec3::ZERO).then(|| shadow_segment(gp.position, gp.ng, light, kind));
         (mg, mgu, seg)
+    }
+
+    /// Node `id` of the tree of `kind`, as refinement reads it.
+    #[inline(always)]
+    pub fn node(&self, kind: LightKind, id: u32) -> &CutNode {
+        &self.nodes[kind as usize][id as usize]
     }
 
     /// The light tree of `kind`.
@@ -251,6 +300,12 @@ struct Entry {
     vis: PairVisibility,
     /// Replaced by its children (not in the final cut).
     refined: bool,
+    /// True when `bmg` is this pair's own bound (made when it was first
+    /// taken off the heap), false while it is still its parent's.
+    bounded: bool,
+    /// An upper bound of `M·G` over the pair's members, per unit intensity
+    /// and strength (see [`Refiner::push`]).
+    bmg: Vec3,
 }
 
 /// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
@@ -269,6 +324,77 @@ fn prefetch<T>(x: &T) {
     };
 }
 
+/// A 4-ary max-heap of keys ([`key`]): half the depth of a binary heap, and
+/// a node's four children share one cache line. Keys are distinct (they hold
+/// the entry index), so the order pairs come off is the same as any max-heap's.
+#[derive(Default)]
+struct MaxHeap {
+    v: Vec<u64>,
+}
+
+impl MaxHeap {
+    #[inline]
+    fn clear(&mut self) {
+        self.v.clear();
+    }
+    #[inline]
+    fn peek(&self) -> Option<&u64> {
+        self.v.first()
+    }
+    #[inline]
+    fn push(&mut self, k: u64) {
+        let v = &mut self.v;
+        let mut i = v.len();
+        v.push(k);
+        while i > 0 {
+            let p = (i - 1) / 4;
+            if v[p] >= k {
+                break;
+            }
+            v[i] = v[p];
+            i = p;
+        }
+        v[i] = k;
+    }
+    #[inline]
+    fn pop(&mut self) -> Option<u64> {
+        let v = &mut self.v;
+        let last = v.pop()?;
+        let Some(&top) = v.first() else {
+            return Some(last);
+        };
+        let n = v.len();
+        let mut i = 0;
+        loop {
+            let c = 4 * i + 1;
+            if c >= n {
+                break;
+            }
+            let (mut m, mut mv) = (c, v[c]);
+            if c + 3 < n {
+                // A full group: the largest of four by a tournament, as selects.
+                let (x1, x2, x3) = (v[c + 1], v[c + 2], v[c + 3]);
+                let (i01, v01) = if x1 > mv { (c + 1, x1) } else { (c, mv) };
+                let (i23, v23) = if x3 > x2 { (c + 3, x3) } else { (c + 2, x2) };
+                (m, mv) = if v23 > v01 { (i23, v23) } else { (i01, v01) };
+            } else {
+                for (j, &x) in v.iter().enumerate().take(n).skip(c + 1) {
+                    if x > mv {
+                        (m, mv) = (j, x);
+                    }
+                }
+            }
+            if mv <= last {
+                break;
+            }
+            v[i] = mv;
+            i = m;
+        }
+        v[i] = last;
+        Some(top)
+    }
+}
+
 /// Stratified uniform numbers for the gather draws of one cut (a
 /// golden-ratio sequence from a random start; see the module doc).
 #[derive(Clone, Copy, Debug)]
@@ -282,7 +408,10 @@ impl GoldenSequence {
     /// The next number in [0, 1).
     #[inline]
     pub fn next_u(&mut self) -> f32 {
-        self.0 = (self.0 + 0.618_034).fract();
+        // `fract` of a number in [0, 2), without the call to `truncf` that
+        // `fract` is on a baseline x86-64 target; the same value.
+        let x = self.0 + 0.618_034;
+        self.0 = if x >= 1.0 { x - 1.0 } else { x };
         self.0
     }
 }
@@ -316,7 +445,7 @@ enum Start<'s> {
 #[derive(Default)]
 pub struct CutScratch {
     entries: Vec<Entry>,
-    heap: BinaryHeap<u64>,
+    heap: MaxHeap,
 }
 
 impl CutScratch {
@@ -392,7 +521,7 @@ fn refine_impl(
     base: Vec3,
     start: Start,
 ) -> CutResult {
-    let mut res = CutResult {
+    let res = CutResult {
         radiance: base,
         radiance_unclamped: base,
         ..CutResult::default()
@@ -404,14 +533,81 @@ fn refine_impl(
     let CutScratch { entries, heap } = scratch;
     entries.clear();
     heap.clear();
-    let mut live = 0u32;
+    let mut r = Refiner {
+        ctx,
+        gt,
+        entries,
+        heap,
+        res,
+        live: 0,
+    };
 
-    let eval = |kind: LightKind, g: u32, l: u32, rays: &mut u32| -> (Vec3, Vec3, PairVisibility) {
-        let (mg, mgu, seg) = ctx.eval_at(kind, &gt.points[g as usize], l);
-        let Some(seg) = seg else {
+    let roots = match start {
+        Start::Roots(roots) => roots,
+        Start::Seeds(seeds) => {
+            for s in seeds {
+                let (mgv, mgv_u, vis) = if s.visible {
+                    (s.mgv, s.mgv_u, PairVisibility::Visible)
+                } else {
+                    (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
+                };
+                r.push(s.kind, s.light, 0, s.grep, (mgv, mgv_u, vis), None);
+                r.live += 1;
+            }
+            &[Vec::new(), Vec::new(), Vec::new()]
+        }
+    };
+    // Start from (gather root, each light root).
+    for (kind, kind_roots) in LightKind::ALL.into_iter().zip(roots) {
+        for &root in kind_roots {
+            let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
+            let outcome = r.eval(kind, grep, &ctx.node(kind, root.0).light());
+            r.push(kind, root.0, 0, grep, outcome, None);
+            r.live += 1;
+        }
+    }
+
+    while let Some((b, idx)) = r.take_bounded() {
+        if b <= params.error * luminance(r.res.radiance) || r.live >= params.max_cut {
+            break;
+        }
+        r.prefetch_top();
+        r.refine_entry(idx, draws);
+        r.live += 1;
+    }
+    let mut res = r.res;
+    let live = r.live;
+    // Float error of the running sums must not leave a negative channel.
+    res.radiance = res.radiance.max(Vec3::ZERO);
+    res.radiance_unclamped = res.radiance_unclamped.max(Vec3::ZERO);
+    res.cut_size = live;
+    res
+}
+
+/// The state of one refinement: the cut's pairs, the heap of their bounds and
+/// the running totals.
+struct Refiner<'r, 'a> {
+    ctx: &'r CutContext<'a>,
+    gt: &'r GatherTree,
+    entries: &'r mut Vec<Entry>,
+    heap: &'r mut MaxHeap,
+    res: CutResult,
+    live: u32,
+}
+
+impl Refiner<'_, '_> {
+    /// `M·G·V` of gather point `g` and light `l` of `kind` (one shadow ray
+    /// when `M·G` is not zero).
+    #[inline(always)]
+    fn eval(&mut self, kind: LightKind, g: u32, light: &Light) -> (Vec3, Vec3, PairVisibility) {
+        let ctx = self.ctx;
+        let gp = &self.gt.points[g as usize];
+        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
+        if mg == Vec3::ZERO {
             return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
         };
-        *rays += 1;
+        let seg = shadow_segment(gp.position, gp.ng, light, kind);
+        self.res.shadow_rays += 1;
         if ctx.occluded(&seg) {
             (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
         } else if ctx.unknown_boxes.iter().any(|b| segment_meets_box(&seg, b)) {
@@ -419,152 +615,356 @@ fn refine_impl(
         } else {
             (mg, mgu, PairVisibility::Visible)
         }
-    };
+    }
 
-    // Add a pair to the cut: its estimate joins the total, its bound the heap.
-    let push = |e: Entry, res: &mut CutResult, entries: &mut Vec<Entry>, heap: &mut BinaryHeap<u64>| {
-        let gn = &gt.nodes[e.gather as usize];
-        let tree = ctx.tree(e.kind);
-        let ln = tree.node(NodeId(e.light));
+    /// The pair's own bound of `M·G` (per unit intensity and strength).
+    #[inline(always)]
+    fn own_bound(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
+        let ctx = self.ctx;
+        let gn = &self.gt.nodes[gather as usize];
+        let ln = ctx.node(kind, light);
+        let lframe = CosFrame::unpack(&ln.frame);
+        let cone = Cone {
+            axis: lframe.axis(),
+            cos_half: ln.cos_half,
+        };
+        bound_pair(&gn.bound, kind, &ln.bounds, &cone, &lframe, ln.clamp2)
+    }
+
+    /// The scale of a pair's `M·G`: `I_L ⊙ S_G`.
+    #[inline(always)]
+    fn scale(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
+        self.ctx.node(kind, light).intensity * self.gt.nodes[gather as usize].strength
+    }
+
+    /// Add a pair to the cut: its estimate joins the total, its bound the heap.
+    ///
+    /// Lazy bounds: a child of a refined pair (`parent_bmg` = the parent's
+    /// bound of `M·G`) goes on the heap under its parent's bound, scaled by
+    /// its own `I_L ⊙ S_G`, and is bounded itself only when it comes off the
+    /// heap ([`Refiner::take_bounded`]); pairs refinement stops before never
+    /// are. The parent's bound is a true bound for the child: the child's
+    /// (gather point, light) pairs are among the parent's, each with
+    /// `M·G ≤ bmg_parent`, so the child's contribution
+    /// `Σ S·I ⊙ M·G·V ≤ bmg_parent ⊙ S_G·I_L`. Once bounded, a pair keeps the
+    /// smaller of the two bounds (channel by channel): both hold, so their
+    /// minimum does, and it never exceeds the parent's.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn push(
+        &mut self,
+        kind: LightKind,
+        light: u32,
+        gather: u32,
+        grep: u32,
+        (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility),
+        parent_bmg: Option<Vec3>,
+    ) {
+        let ctx = self.ctx;
+        let gn = &self.gt.nodes[gather as usize];
+        let ln = ctx.node(kind, light);
         let scale = ln.intensity * gn.strength;
-        res.radiance += e.mgv * scale;
-        res.radiance_unclamped += e.mgv_u * scale;
-        if !(gn.is_leaf() && ln.is_leaf()) {
-            let (clamp2, frame) = if e.kind == LightKind::Oriented {
-                let x = &ctx.oriented_extra[e.light as usize];
-                (x.clamp2, &x.frame)
-            } else {
-                (0.0, &gn.bound.nframe)
-            };
-            let b = luminance(bound_pair(&gn.bound, e.kind, &ln.bounds, &ln.cone, frame, clamp2) * scale);
+        self.res.radiance += mgv * scale;
+        self.res.radiance_unclamped += mgv_u * scale;
+        let exact = gn.is_leaf() && ln.is_leaf();
+        let (bmg, bounded) = match parent_bmg {
+            _ if exact => (Vec3::ZERO, true),
+            Some(p) => (p, false),
+            None => (self.own_bound(kind, light, gather), true),
+        };
+        if !exact {
+            let b = luminance(bmg * scale);
             if b > 0.0 {
-                heap.push(key(b, entries.len()));
+                self.heap.push(key(b, self.entries.len()));
             }
         }
-        entries.push(e);
-    };
+        self.entries.push(Entry {
+            kind,
+            light,
+            gather,
+            grep,
+            mgv,
+            mgv_u,
+            vis,
+            refined: false,
+            bounded,
+            bmg,
+        });
+    }
 
-    // A starting pair: the gather root and a light node, evaluated.
-    let at_root = |kind, light, grep, (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility)| Entry {
-        kind,
-        light,
-        gather: 0,
-        grep,
-        mgv,
-        mgv_u,
-        vis,
-        refined: false,
-    };
-    let roots = match start {
-        Start::Roots(r) => r,
-        Start::Seeds(seeds) => {
-            for s in seeds {
-                let outcome = if s.visible {
-                    (s.mgv, s.mgv_u, PairVisibility::Visible)
-                } else {
-                    (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
-                };
-                push(at_root(s.kind, s.light, s.grep, outcome), &mut res, entries, heap);
-                live += 1;
+    /// Take the pair of largest bound off the heap, bounding lazily pushed
+    /// pairs on the way (each goes back under its own bound unless that is
+    /// still the largest): its bound and index, or `None` when the heap is
+    /// empty.
+    #[inline(always)]
+    fn take_bounded(&mut self) -> Option<(f32, usize)> {
+        loop {
+            let k = self.heap.pop()?;
+            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            let e = self.entries[idx];
+            if e.bounded {
+                return Some((b, idx));
             }
-            &[Vec::new(), Vec::new(), Vec::new()]
-        }
-    };
-    // Start from (gather root, each light root).
-    for (kind, kind_roots) in LightKind::ALL.into_iter().zip(roots) {
-        let tree = ctx.tree(kind);
-        for &root in kind_roots {
-            let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
-            let l_rep = tree.node(root).representative.0;
-            let outcome = eval(kind, grep, l_rep, &mut res.shadow_rays);
-            push(at_root(kind, root.0, grep, outcome), &mut res, entries, heap);
-            live += 1;
+            let bmg = self.own_bound(e.kind, e.light, e.gather).min(e.bmg);
+            let ent = &mut self.entries[idx];
+            ent.bmg = bmg;
+            ent.bounded = true;
+            let b = luminance(bmg * self.scale(e.kind, e.light, e.gather));
+            if !(b > 0.0) {
+                continue;
+            }
+            let k = key(b, idx);
+            match self.heap.peek() {
+                Some(&top) if top > k => self.heap.push(k),
+                _ => return Some((b, idx)),
+            }
         }
     }
 
-    while let Some(k) = heap.pop() {
-        let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32);
-        if b <= params.error * luminance(res.radiance) || live >= params.max_cut {
-            break;
+    /// Start loading the node data of the pair now on top of the heap (most
+    /// often the next one refined or bounded) while this step's rays are traced.
+    #[inline(always)]
+    fn prefetch_top(&self) {
+        if let Some(&k) = self.heap.peek() {
+            let e = &self.entries[k as u32 as usize];
+            let n = self.ctx.node(e.kind, e.light);
+            prefetch(n);
+            prefetch(&n.bounds);
         }
-        let e = entries[idx as usize];
-        entries[idx as usize].refined = true;
-        let tree = ctx.tree(e.kind);
-        let ln = tree.node(NodeId(e.light));
-        let gn = &gt.nodes[e.gather as usize];
+    }
+
+    /// Replace pair `idx` by its two children.
+    #[inline(always)]
+    fn refine_entry(&mut self, idx: usize, draws: &mut GoldenSequence) {
+        let ctx = self.ctx;
+        let gt = self.gt;
+        let e = &mut self.entries[idx];
+        e.refined = true;
+        let (kind, light, gather, grep, bmg) = (e.kind, e.light, e.gather, e.grep, Some(e.bmg));
+        let (mgv, mgv_u, vis) = (e.mgv, e.mgv_u, e.vis);
+        let ln = ctx.node(kind, light);
+        let gn = &gt.nodes[gather as usize];
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
         let refine_gather = !gn.is_leaf()
             && (ln.is_leaf()
-                || (e.kind != LightKind::Directional && gn.bound.bounds.diagonal() > ln.bounds.diagonal()));
+                || (kind != LightKind::Directional
+                    && gn.bound.bounds.extent().length_squared() > ln.bounds.extent().length_squared()));
         // Take the parent's estimate out of the total.
         let scale = ln.intensity * gn.strength;
-        res.radiance -= e.mgv * scale;
-        res.radiance_unclamped -= e.mgv_u * scale;
+        self.res.radiance -= mgv * scale;
+        self.res.radiance_unclamped -= mgv_u * scale;
         // The two children; the one holding the parent's representatives
         // reuses its M·G·V, the other costs one evaluation (one shadow ray).
-        let kids: [Entry; 2] = if refine_gather {
-            [e.gather + 1, gn.right].map(|child| {
+        if refine_gather {
+            for child in [gather + 1, gn.right] {
                 let cn = &gt.nodes[child as usize];
-                if cn.contains(e.grep) {
-                    Entry {
-                        gather: child,
-                        refined: false,
-                        ..e
-                    }
+                if cn.contains(grep) {
+                    self.push(kind, light, child, grep, (mgv, mgv_u, vis), bmg);
                 } else {
-                    let grep = gt.sample_member(cn, draws.next_u());
-                    let (mgv, mgv_u, vis) = eval(e.kind, grep, ln.representative.0, &mut res.shadow_rays);
-                    Entry {
-                        gather: child,
-                        grep,
-                        mgv,
-                        mgv_u,
-                        vis,
-                        ..e
-                    }
+                    let g = gt.sample_member(cn, draws.next_u());
+                    let outcome = self.eval(kind, g, &ln.light());
+                    self.push(kind, light, child, g, outcome, bmg);
                 }
-            })
-        } else {
-            let (l, r) = tree.children(NodeId(e.light));
-            // The right child is far from its parent in memory: fetch it (and
-            // the children's bound data) while the new representative's shadow
-            // ray is traced.
-            prefetch(tree.node(r));
-            if e.kind == LightKind::Oriented {
-                prefetch(&ctx.oriented_extra[l.0 as usize]);
-                prefetch(&ctx.oriented_extra[r.0 as usize]);
             }
-            [l, r].map(|child| {
-                let rep = tree.node(child).representative;
-                if rep == ln.representative {
-                    Entry {
-                        light: child.0,
-                        refined: false,
-                        ..e
-                    }
+        } else {
+            let (l, r) = (light + 1, ln.right);
+            // The right child is far from its parent in memory: start loading
+            // it while the left child's representative is evaluated.
+            prefetch(ctx.node(kind, r));
+            for child in [l, r] {
+                let cn = ctx.node(kind, child);
+                if cn.rep == ln.rep {
+                    self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg);
                 } else {
-                    let grep = gt.sample_member(gn, draws.next_u());
-                    let (mgv, mgv_u, vis) = eval(e.kind, grep, rep.0, &mut res.shadow_rays);
-                    Entry {
-                        light: child.0,
-                        grep,
-                        mgv,
-                        mgv_u,
-                        vis,
-                        ..e
+                    let g = gt.sample_member(gn, draws.next_u());
+                    let outcome = self.eval(kind, g, &cn.light());
+                    self.push(kind, child, gather, g, outcome, bmg);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gather::point::{points_for_pixel, PixelSampling, GLOSSY_FOLLOW_EXPONENT};
+    use crate::light_tree::TreeParams;
+    use crate::lights::LightParams;
+    use crate::scene::cornell::cornell_box;
+    use crate::shade::eval_mg;
+
+    /// The lights below node `id` of `tree` (indices into the light array).
+    fn members(tree: &LightTree, id: u32, out: &mut Vec<u32>) {
+        let n = tree.node(NodeId(id));
+        if n.is_leaf() {
+            out.push(n.representative.0);
+        } else {
+            members(tree, id + 1, out);
+            members(tree, n.right, out);
+        }
+    }
+
+    #[test]
+    fn max_heap_pops_as_binary_heap() {
+        let mut rng = Rng::new(5, 0, 0);
+        let mut ours = MaxHeap::default();
+        let mut std_heap = std::collections::BinaryHeap::new();
+        for round in 0..200 {
+            ours.clear();
+            std_heap.clear();
+            for i in 0..(round * 7 % 300) {
+                let k = key(rng.next_f32() * 10.0, i);
+                ours.push(k);
+                std_heap.push(k);
+                if rng.next_u32() % 3 == 0 {
+                    assert_eq!(ours.pop(), std_heap.pop());
+                }
+                assert_eq!(ours.peek(), std_heap.peek());
+            }
+            while let Some(k) = std_heap.pop() {
+                assert_eq!(ours.pop(), Some(k));
+            }
+            assert_eq!(ours.pop(), None);
+        }
+    }
+
+    #[test]
+    fn golden_sequence_matches_fract() {
+        let mut rng = Rng::new(3, 0, 0);
+        let mut g = GoldenSequence::new(&mut rng);
+        let mut x = g.0;
+        for _ in 0..100_000 {
+            x = (x + 0.618_034).fract();
+            assert_eq!(g.next_u(), x);
+        }
+    }
+
+    struct Fixture {
+        scene: crate::scene::Scene,
+        accel: Accel,
+        lights: LightSet,
+        trees: LightTrees,
+    }
+
+    fn fixture() -> Fixture {
+        let scene = cornell_box();
+        let accel = Accel::build(&scene).unwrap();
+        let params = LightParams {
+            indirect: 400,
+            area_samples: 64,
+            ..LightParams::default()
+        };
+        let lights = LightSet::generate(&scene, &accel, &params).unwrap();
+        let trees = LightTrees::build(&lights, &TreeParams::default());
+        Fixture {
+            scene,
+            accel,
+            lights,
+            trees,
+        }
+    }
+
+    /// Every field of a [`CutNode`] is its tree node's (or its
+    /// representative's), and bounding through it gives exactly the bound of
+    /// the tree node with a frame made from its cone's axis.
+    #[test]
+    fn cut_nodes_mirror_the_light_trees() {
+        let f = fixture();
+        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        let mut checked = 0;
+        for kind in LightKind::ALL {
+            let tree = f.trees.get(kind);
+            let ls = f.lights.of(kind);
+            assert_eq!(ctx.nodes[kind as usize].len(), tree.nodes.len());
+            for (i, n) in tree.nodes.iter().enumerate() {
+                let c = ctx.node(kind, i as u32);
+                let l = &ls[n.representative.0 as usize];
+                assert_eq!(
+                    (c.rep, c.right, c.intensity, c.bounds),
+                    (n.representative.0, n.right, n.intensity, n.bounds)
+                );
+                assert_eq!((c.position, c.normal, c.is_vpl), (l.position, l.normal, l.is_vpl));
+                assert_eq!(
+                    (c.cos_outer, c.cos_inner, c.cos_half),
+                    (l.cos_outer, l.cos_inner, n.cone.cos_half)
+                );
+                let frame = CosFrame::unpack(&c.frame);
+                assert_eq!(frame, CosFrame::new(n.cone.axis));
+                assert_eq!(frame.axis(), n.cone.axis);
+                let mut m = Vec::new();
+                members(tree, i as u32, &mut m);
+                let all_vpl = m.iter().all(|&j| ls[j as usize].is_vpl);
+                let clamp2 = if all_vpl && kind == LightKind::Oriented {
+                    ctx.clamp2
+                } else {
+                    0.0
+                };
+                assert_eq!(c.clamp2, clamp2);
+                checked += 1;
+            }
+        }
+        assert!(checked > 500, "{checked} nodes");
+    }
+
+    /// End to end, with lazy bounds: after refining real pixels' cuts, every
+    /// pair the refinement bounded — under its own bound or still under its
+    /// parent's — has a bound `bmg ⊙ I_L·S_G` at least the exact
+    /// `Σ S·I ⊙ M·G` over all its (gather point, light) members.
+    #[test]
+    fn every_pair_bound_covers_its_members() {
+        let f = fixture();
+        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        let sampling = PixelSampling {
+            width: 24,
+            height: 24,
+            spp: 8,
+            seed: 7,
+            specular_depth: 8,
+            glossy_follow: GLOSSY_FOLLOW_EXPONENT,
+        };
+        let params = CutParams {
+            error: 0.02,
+            max_cut: 300,
+        };
+        let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
+        let (mut lazy, mut own, mut lights) = (0, 0, Vec::new());
+        for y in 0..24 {
+            for x in 0..24 {
+                points_for_pixel(&f.scene, &f.accel, (x, y), &sampling, &mut points);
+                gt.build(&points);
+                let mut rng = Rng::new(7, 0, (y * 24 + x) as u64);
+                refine(&ctx, &gt, &params, &mut scratch, &mut rng);
+                for e in &scratch.entries {
+                    let gn = &gt.nodes[e.gather as usize];
+                    let ln = ctx.node(e.kind, e.light);
+                    if gn.is_leaf() && ln.is_leaf() {
+                        continue;
+                    }
+                    lights.clear();
+                    members(f.trees.get(e.kind), e.light, &mut lights);
+                    let mut exact = Vec3::ZERO;
+                    for gp in &gt.points[gn.first as usize..(gn.first + gn.count) as usize] {
+                        for &l in &lights {
+                            let light = &f.lights.of(e.kind)[l as usize];
+                            let mg = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, e.kind, ctx.clamp2).0;
+                            exact += mg * light.intensity * gp.strength;
+                        }
+                    }
+                    let bound = e.bmg * ln.intensity * gn.strength;
+                    assert!(
+                        exact.cmple(bound * (1.0 + 1e-4) + Vec3::splat(1e-9)).all(),
+                        "pixel ({x}, {y}) pair {e:?}: exact {exact} > bound {bound}"
+                    );
+                    if e.bounded {
+                        own += 1;
+                    } else {
+                        lazy += 1;
                     }
                 }
-            })
-        };
-        for kid in kids {
-            push(kid, &mut res, entries, heap);
+            }
         }
-        live += 1;
+        assert!(own > 1000 && lazy > 1000, "own {own}, lazy {lazy}");
     }
-    // Float error of the running sums must not leave a negative channel.
-    res.radiance = res.radiance.max(Vec3::ZERO);
-    res.radiance_unclamped = res.radiance_unclamped.max(Vec3::ZERO);
-    res.cut_size = live;
-    res
 }
