@@ -7,14 +7,15 @@
 //! a `NamedMaterial` may name a material defined later; textures are looked up
 //! by name at that time.
 
-use super::build::{Loc, Warnings};
+use super::diag::{Loc, Warnings};
+use super::images::{resolve_texture, Images};
 use super::parser::{FloatParam, Params, SpecParam};
 use super::spectrum;
 use crate::error::Result;
 use crate::math::{Vec2, Vec3};
 use crate::scene::load::texture::{self, Resolved};
 use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
-use crate::scene::{Material, Texture, TextureId};
+use crate::scene::{Material, TextureId};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -92,121 +93,6 @@ pub(super) struct MatDef {
     pub loc: Loc,
     /// Name for messages and [`Material::name`].
     pub name: String,
-}
-
-/// One image of the scene's texture list.
-#[derive(Debug)]
-pub(super) enum Slot {
-    /// To be read from this file (inverted if `invert`); `used_at` names the texture for messages.
-    Pending {
-        /// The file.
-        path: PathBuf,
-        /// `invert` of the imagemap.
-        invert: bool,
-        /// Texture name and location, for a warning if decoding fails.
-        used_at: String,
-    },
-    /// Ready.
-    Ready(Texture),
-}
-
-/// Image slots, each distinct (file, invert) or checkerboard once.
-#[derive(Debug, Default)]
-pub(super) struct Images {
-    /// The slots, in `TextureId` order.
-    pub slots: Vec<Slot>,
-    files: HashMap<(PathBuf, bool), usize>,
-    checkers: HashMap<[u32; 6], usize>,
-}
-
-/// Texels per checkerboard square in a baked checkerboard (bilinear lookups
-/// blur only the outer half texel of each square).
-const CHECKER_TEXELS: u32 = 16;
-
-impl Images {
-    fn file(&mut self, path: &Path, invert: bool, used_at: String) -> usize {
-        let key = (path.to_path_buf(), invert);
-        if let Some(&i) = self.files.get(&key) {
-            return i;
-        }
-        self.slots.push(Slot::Pending {
-            path: path.to_path_buf(),
-            invert,
-            used_at,
-        });
-        self.files.insert(key, self.slots.len() - 1);
-        self.slots.len() - 1
-    }
-
-    /// A 2×2-square checkerboard image for (s, t) / 2: square (i, j) (from the
-    /// bottom-left) is `tex1` when i + j is even, as pbrt-v4's checkerboard.
-    fn checker(&mut self, tex1: Vec3, tex2: Vec3) -> usize {
-        let key = [tex1.x, tex1.y, tex1.z, tex2.x, tex2.y, tex2.z].map(f32::to_bits);
-        if let Some(&i) = self.checkers.get(&key) {
-            return i;
-        }
-        let n = 2 * CHECKER_TEXELS;
-        let mut texels = Vec::with_capacity((n * n) as usize);
-        for row in 0..n {
-            for col in 0..n {
-                // Texel centre in (u, v), v = 0 at the bottom row.
-                let u = (col as f32 + 0.5) / n as f32;
-                let v = 1.0 - (row as f32 + 0.5) / n as f32;
-                let parity = ((2.0 * u).floor() as i64 + (2.0 * v).floor() as i64) & 1;
-                texels.push(if parity == 0 { tex1 } else { tex2 });
-            }
-        }
-        self.slots.push(Slot::Ready(Texture {
-            path: format!("<checkerboard {tex1} / {tex2}>"),
-            width: n,
-            height: n,
-            texels,
-        }));
-        self.checkers.insert(key, self.slots.len() - 1);
-        self.slots.len() - 1
-    }
-
-    /// Decode every pending image in parallel. An image that cannot be decoded
-    /// becomes a 1×1 texture of 0.5 (pbrt's default reflectance), with a warning.
-    pub fn load_all(&mut self, warnings: &mut Warnings) {
-        use rayon::prelude::*;
-        let loaded: Vec<Option<std::result::Result<Texture, String>>> = self
-            .slots
-            .par_iter()
-            .map(|s| match s {
-                Slot::Pending { path, invert, .. } => Some(texture::load(path).map(|mut t| {
-                    if *invert {
-                        for c in &mut t.texels {
-                            *c = (Vec3::ONE - *c).max(Vec3::ZERO);
-                        }
-                    }
-                    t
-                })),
-                Slot::Ready(_) => None,
-            })
-            .collect();
-        for (slot, r) in self.slots.iter_mut().zip(loaded) {
-            let Some(r) = r else { continue };
-            let Slot::Pending { path, used_at, .. } = slot else {
-                continue;
-            };
-            *slot = Slot::Ready(match r {
-                Ok(t) => t,
-                Err(e) => {
-                    warnings.push(format!(
-                        "{used_at}: cannot read texture {}: {e}; using a constant 0.5",
-                        path.display()
-                    ));
-                    Texture {
-                        path: path.display().to_string(),
-                        width: 1,
-                        height: 1,
-                        texels: vec![Vec3::splat(0.5)],
-                    }
-                }
-            });
-        }
-    }
 }
 
 /// A material converted for the scene.
@@ -820,27 +706,4 @@ pub(super) fn spectrum_value(s: &SpecParam, default: Vec3, kind: SpecKind, loc: 
             default
         }
     }
-}
-
-/// Find texture file `name` in the first of `dirs` that has it, or else a
-/// same-stem image beside where it should be. pbrt names are exact: unlike an
-/// MTL statement, a name with spaces is not split into options.
-pub(super) fn resolve_texture(dirs: &[&Path], name: &str) -> Resolved {
-    let name = name.replace('\\', "/");
-    let first = dirs.first().copied().unwrap_or(Path::new(""));
-    for d in dirs {
-        let p = d.join(&name);
-        if p.is_file() {
-            return Resolved::Found(p);
-        }
-    }
-    for d in dirs {
-        let want = d.join(&name);
-        if let Resolved::Substitute(s) = texture::resolve(d, &name) {
-            if s.parent() == want.parent() && s.file_stem() == want.file_stem() {
-                return Resolved::Substitute(s);
-            }
-        }
-    }
-    Resolved::Missing(first.join(&name))
 }

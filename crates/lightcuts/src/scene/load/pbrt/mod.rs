@@ -26,6 +26,8 @@
 //! a conductor with α < 10⁻³ is a mirror.
 
 mod build;
+mod diag;
+mod images;
 mod lexer;
 mod materials;
 mod parser;
