@@ -51,6 +51,15 @@ pub enum Error {
         /// What was wrong, naming the part that differs.
         msg: String,
     },
+    /// A precomputation cache file was refused by the reader: the path and
+    /// the typed reason.
+    #[error("{path}: {source}")]
+    CacheFile {
+        /// The cache file.
+        path: PathBuf,
+        /// What is wrong with it.
+        source: crate::precomputed::cache::CacheError,
+    },
     /// An image could not be encoded or written.
     #[error("{path}: {msg}")]
     Image {

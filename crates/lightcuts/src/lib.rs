@@ -32,6 +32,7 @@ pub mod lights;
 pub mod math;
 pub mod precomputed;
 pub mod render;
+pub mod resources;
 pub mod scene;
 pub mod shade;
 

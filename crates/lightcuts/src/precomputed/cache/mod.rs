@@ -74,6 +74,130 @@ const TAG_CONDITIONAL: u32 = 0xFFFF_FFFD;
 /// Largest node count of one cut (the next values are record tags).
 const MAX_CUT_NODES: usize = 0xFFFF_FFFC;
 
+/// Whether the reader checks checksums and the fingerprint. Fuzz builds
+/// (`--cfg fuzzing`) skip them, so that the fuzzer reaches the parsing behind
+/// them; every other build checks.
+const CHECKSUMS: bool = !cfg!(fuzzing);
+
+/// Why a cache file was refused ([`Error::CacheFile`] carries it with the path).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CacheError {
+    /// The magic bytes are not [`MAGIC`].
+    #[error("not a lightcuts precomputation cache (wrong magic bytes)")]
+    NotACache,
+    /// Another format version.
+    #[error("cache has format version {found}, this build reads {FORMAT_VERSION}; re-run precompute")]
+    Version {
+        /// The version in the file.
+        found: u32,
+    },
+    /// Too short for the fixed part of the header.
+    #[error("truncated cache: {len} bytes, too short for a header; re-run precompute")]
+    TooShort {
+        /// The bytes there are.
+        len: usize,
+    },
+    /// Shorter than its header says.
+    #[error("truncated cache: the file has {have} bytes, its header says {want}; re-run precompute")]
+    Truncated {
+        /// The file's length.
+        have: u64,
+        /// The length in the header.
+        want: u64,
+    },
+    /// Longer than its header says.
+    #[error("corrupt cache: the file has {have} bytes, its header says {want}")]
+    TooLong {
+        /// The file's length.
+        have: u64,
+        /// The length in the header.
+        want: u64,
+    },
+    /// A header length that cannot be.
+    #[error("corrupt cache: header length {header_len} of {total} bytes")]
+    HeaderLength {
+        /// The header length in the file.
+        header_len: u64,
+        /// The total length in the file.
+        total: u64,
+    },
+    /// The header fails its CRC.
+    #[error("corrupt cache: header checksum mismatch")]
+    HeaderChecksum,
+    /// The header's fields do not parse.
+    #[error("corrupt cache: malformed header")]
+    MalformedHeader,
+    /// The stored fingerprint is not that of the stored parts.
+    #[error("corrupt cache: fingerprint does not match its parts")]
+    Fingerprint,
+    /// A part the caller expects is not recorded.
+    #[error("the cache records no `{part}`; re-run precompute")]
+    MissingPart {
+        /// The part's name.
+        part: String,
+    },
+    /// A part differs: the cache was made for other inputs.
+    #[error("the cache was made for another {part} ({cached} vs {now} now); re-run precompute")]
+    OtherInputs {
+        /// The part's name.
+        part: String,
+        /// What the cache records, for people.
+        cached: String,
+        /// What the caller has now.
+        now: String,
+    },
+    /// The cache records a part this build does not know.
+    #[error("the cache depends on `{part}` ({display}), which this build does not know; re-run precompute")]
+    UnknownPart {
+        /// The part's name.
+        part: String,
+        /// Its recorded value, for people.
+        display: String,
+    },
+    /// An impossible image or tile size.
+    #[error("corrupt cache: {0}")]
+    Grid(String),
+    /// A tile count that is not the image's.
+    #[error("corrupt cache: {tiles} tiles for a {width}x{height} image in tiles of {tile_size}")]
+    TileCount {
+        /// The tile count in the header.
+        tiles: u32,
+        /// Image width.
+        width: u32,
+        /// Image height.
+        height: u32,
+        /// Tile edge.
+        tile_size: u32,
+    },
+    /// A tile or blob outside the file's data.
+    #[error("corrupt cache: section at {offset} of {len} bytes")]
+    Section {
+        /// Its offset.
+        offset: u64,
+        /// Its length.
+        len: u64,
+    },
+    /// A tile or blob ends past the end of the file.
+    #[error("truncated cache: {what} ends past the end of the file")]
+    SectionTruncated {
+        /// Which tile or blob.
+        what: String,
+    },
+    /// A tile or blob fails its CRC.
+    #[error("corrupt cache: {what} fails its checksum; re-run precompute")]
+    Checksum {
+        /// Which tile or blob.
+        what: String,
+    },
+    /// A tile's records do not parse.
+    #[error("corrupt cache: {what} is malformed")]
+    Malformed {
+        /// Which tile.
+        what: String,
+    },
+}
+
 // ---------------------------------------------------------------------------
 // Fingerprints
 

@@ -79,7 +79,11 @@ impl CacheReader {
     /// differ; returns the names of those that do (Precomputed MDLC re-shades
     /// a cache whose static materials changed).
     pub fn open_allowing(path: &Path, expected: &CacheKey, allowed: &[&str]) -> Result<(Self, Vec<String>)> {
-        let fail = |msg: String| Error::Cache { path: path.into(), msg };
+        let fail = |e: CacheError| Error::CacheFile {
+            path: path.into(),
+            source: e,
+        };
+        crate::scene::load::input::check_regular(path).map_err(|e| Error::io(path, e))?;
         let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
         let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         let mut prefix = Vec::with_capacity(PREFIX_LEN);
@@ -89,44 +93,33 @@ impl CacheReader {
             .map_err(|e| Error::io(path, e))?;
         let n = prefix.len().min(MAGIC.len());
         if prefix[..n] != MAGIC[..n] {
-            return Err(fail("not a lightcuts precomputation cache (wrong magic bytes)".into()));
+            return Err(fail(CacheError::NotACache));
         }
-        let truncated = |have: u64, want: u64| {
-            fail(format!(
-                "truncated cache: the file has {have} bytes, its header says {want}; re-run precompute"
-            ))
-        };
         if prefix.len() < 12 {
-            return Err(fail(format!(
-                "truncated cache: {} bytes, too short for a header; re-run precompute",
-                prefix.len()
-            )));
+            return Err(fail(CacheError::TooShort { len: prefix.len() }));
         }
         let mut c = Cursor { data: &prefix, pos: 8 };
         let version = c.u32().unwrap_or(0);
         if version != FORMAT_VERSION {
-            return Err(fail(format!(
-                "cache has format version {version}, this build reads {FORMAT_VERSION}; re-run precompute"
-            )));
+            return Err(fail(CacheError::Version { found: version }));
         }
         let (Some(_), Some(total), Some(header_len)) = (c.u32(), c.u64(), c.u64()) else {
-            return Err(fail(format!(
-                "truncated cache: {} bytes, too short for a header; re-run precompute",
-                prefix.len()
-            )));
+            return Err(fail(CacheError::TooShort { len: prefix.len() }));
         };
         if file_len < total {
-            return Err(truncated(file_len, total));
+            return Err(fail(CacheError::Truncated {
+                have: file_len,
+                want: total,
+            }));
         }
         if file_len > total {
-            return Err(fail(format!(
-                "corrupt cache: the file has {file_len} bytes, its header says {total}"
-            )));
+            return Err(fail(CacheError::TooLong {
+                have: file_len,
+                want: total,
+            }));
         }
         if header_len < PREFIX_LEN as u64 + 4 || header_len > total {
-            return Err(fail(format!(
-                "corrupt cache: header length {header_len} of {total} bytes"
-            )));
+            return Err(fail(CacheError::HeaderLength { header_len, total }));
         }
         let mut header = vec![0u8; header_len as usize];
         file.seek(SeekFrom::Start(0))
@@ -134,10 +127,10 @@ impl CacheReader {
             .map_err(|e| Error::io(path, e))?;
         let body = header_len as usize - 4;
         let stored_crc = u32::from_le_bytes([header[body], header[body + 1], header[body + 2], header[body + 3]]);
-        if crc32fast::hash(&header[..body]) != stored_crc {
-            return Err(fail("corrupt cache: header checksum mismatch".into()));
+        if CHECKSUMS && crc32fast::hash(&header[..body]) != stored_crc {
+            return Err(fail(CacheError::HeaderChecksum));
         }
-        let corrupt = || fail("corrupt cache: malformed header".into());
+        let corrupt = || fail(CacheError::MalformedHeader);
         let mut c = Cursor {
             data: &header[..body],
             pos: 32,
@@ -158,20 +151,27 @@ impl CacheReader {
             parts.push(KeyPart { name, hash, display });
         }
         let stored = CacheKey { parts };
-        if stored.fingerprint() != fingerprint {
-            return Err(fail("corrupt cache: fingerprint does not match its parts".into()));
+        if CHECKSUMS && stored.fingerprint() != fingerprint {
+            return Err(fail(CacheError::Fingerprint));
         }
-        let differing = compare_keys(&stored, expected, allowed).map_err(fail)?;
+        let differing = if CHECKSUMS {
+            compare_keys(&stored, expected, allowed).map_err(fail)?
+        } else {
+            Vec::new()
+        };
         let grid = TileGrid {
             width,
             height,
             tile_size,
         };
-        grid.check().map_err(|m| fail(format!("corrupt cache: {m}")))?;
+        grid.check().map_err(|m| fail(CacheError::Grid(m)))?;
         if u64::from(n_tiles) != grid.count() {
-            return Err(fail(format!(
-                "corrupt cache: {n_tiles} tiles for a {width}x{height} image in tiles of {tile_size}"
-            )));
+            return Err(fail(CacheError::TileCount {
+                tiles: n_tiles,
+                width,
+                height,
+                tile_size,
+            }));
         }
         let extent = |c: &mut Cursor| -> Result<Extent> {
             let (offset, len, crc) = (
@@ -181,7 +181,7 @@ impl CacheReader {
             );
             match offset.checked_add(len) {
                 Some(end) if offset >= header_len && end <= total => Ok(Extent { offset, len, crc }),
-                _ => Err(fail(format!("corrupt cache: section at {offset} of {len} bytes"))),
+                _ => Err(fail(CacheError::Section { offset, len })),
             }
         };
         // Each entry is at least TILE_ENTRY_LEN bytes of the header already read.
@@ -238,17 +238,17 @@ impl CacheReader {
             f.seek(SeekFrom::Start(e.offset))
                 .and_then(|_| f.read_exact(&mut buf))
                 .map_err(|err| match err.kind() {
-                    std::io::ErrorKind::UnexpectedEof => Error::Cache {
+                    std::io::ErrorKind::UnexpectedEof => Error::CacheFile {
                         path: self.path.clone(),
-                        msg: format!("truncated cache: {what} ends past the end of the file"),
+                        source: CacheError::SectionTruncated { what: what.into() },
                     },
                     _ => Error::io(&self.path, err),
                 })?;
         }
-        if crc32fast::hash(&buf) != e.crc {
-            return Err(Error::Cache {
+        if CHECKSUMS && crc32fast::hash(&buf) != e.crc {
+            return Err(Error::CacheFile {
                 path: self.path.clone(),
-                msg: format!("corrupt cache: {what} fails its checksum; re-run precompute"),
+                source: CacheError::Checksum { what: what.into() },
             });
         }
         Ok(buf)
@@ -261,9 +261,9 @@ impl CacheReader {
         };
         let what = format!("tile {i}");
         let data = self.read_extent(e, &what)?;
-        let corrupt = || Error::Cache {
+        let corrupt = || Error::CacheFile {
             path: self.path.clone(),
-            msg: format!("corrupt cache: {what} is malformed"),
+            source: CacheError::Malformed { what: what.clone() },
         };
         let n = self.grid.pixels(i);
         if n > data.len() / 4 {
@@ -325,19 +325,24 @@ pub(super) fn compare_keys(
     stored: &CacheKey,
     expected: &CacheKey,
     allowed: &[&str],
-) -> std::result::Result<Vec<String>, String> {
+) -> std::result::Result<Vec<String>, CacheError> {
     let mut differing = Vec::new();
     for want in &expected.parts {
         match stored.parts.iter().find(|p| p.name == want.name) {
-            None => return Err(format!("the cache records no `{}`; re-run precompute", want.name)),
+            None => {
+                return Err(CacheError::MissingPart {
+                    part: want.name.clone(),
+                })
+            }
             Some(have) if have.hash != want.hash && allowed.contains(&want.name.as_str()) => {
                 differing.push(want.name.clone());
             }
             Some(have) if have.hash != want.hash => {
-                return Err(format!(
-                    "the cache was made for another {} ({} vs {} now); re-run precompute",
-                    want.name, have.display, want.display
-                ))
+                return Err(CacheError::OtherInputs {
+                    part: want.name.clone(),
+                    cached: have.display.clone(),
+                    now: want.display.clone(),
+                })
             }
             Some(_) => {}
         }
@@ -347,10 +352,10 @@ pub(super) fn compare_keys(
         .iter()
         .find(|p| !expected.parts.iter().any(|w| w.name == p.name))
     {
-        return Err(format!(
-            "the cache depends on `{}` ({}), which this build does not know; re-run precompute",
-            extra.name, extra.display
-        ));
+        return Err(CacheError::UnknownPart {
+            part: extra.name.clone(),
+            display: extra.display.clone(),
+        });
     }
     Ok(differing)
 }

@@ -71,7 +71,7 @@ fn write_sample(dir: &Path) -> (PathBuf, Vec<Vec<PixelRecord>>) {
 fn open_err(path: &Path, key: &CacheKey) -> String {
     match CacheReader::open(path, key) {
         Ok(_) => panic!("cache at {} was accepted", path.display()),
-        Err(e @ Error::Cache { .. }) => e.to_string(),
+        Err(e @ (Error::Cache { .. } | Error::CacheFile { .. })) => e.to_string(),
         Err(e) => panic!("expected a cache error, got {e}"),
     }
 }
@@ -214,7 +214,7 @@ fn detects_every_flipped_byte() {
         bad[at] ^= 0x10;
         std::fs::write(&bad_path, &bad).unwrap();
         let found = match CacheReader::open(&bad_path, &k) {
-            Err(Error::Cache { .. }) => true,
+            Err(Error::Cache { .. } | Error::CacheFile { .. }) => true,
             Err(e) => panic!("byte {at}: unexpected error {e}"),
             Ok(r) => {
                 let mut any = false;

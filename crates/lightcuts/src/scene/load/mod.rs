@@ -94,7 +94,10 @@
 //! materials join the scene under the `[[mesh]]` transform (area lights stay
 //! emissive); its camera and other lights are ignored, with a warning.
 
+#[doc(hidden)]
+pub mod fuzzing;
 mod gltf;
+pub(crate) mod input;
 mod obj;
 mod pbrt;
 mod ply;
@@ -155,7 +158,7 @@ pub fn load(path: &Path) -> Result<Scene> {
             ),
         ));
     }
-    let src = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let src = input::read_to_string(path).map_err(|e| Error::io(path, e))?;
     load_toml_str(path, &src)
 }
 

@@ -94,7 +94,7 @@ fn describe(e: &tobj::LoadError) -> String {
 /// Load `path`. With `with_materials` false the MTL files are not read (the
 /// scene file overrides the material) and every triangle gets material 0.
 pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = super::input::read(path).map_err(|e| Error::io(path, e))?;
     let text = String::from_utf8_lossy(&bytes);
     let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
     let state = RefCell::new(MtlState::default());
@@ -116,7 +116,7 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
         }
         let mut st = state.borrow_mut();
         let mtl_path = dir.join(lib);
-        let bytes = match std::fs::read(&mtl_path) {
+        let bytes = match super::input::read(&mtl_path) {
             Ok(b) => b,
             Err(e) => {
                 st.warnings.push(format!(

@@ -210,7 +210,7 @@ fn read_header(path: &Path, bytes: &[u8]) -> Result<(Header, usize, usize)> {
 
 /// Load a PLY file. Every triangle gets material 0, a diffuse 0.5 grey.
 pub(crate) fn load(path: &Path) -> Result<MeshData> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = super::input::read(path).map_err(|e| Error::io(path, e))?;
     parse(path, &bytes)
 }
 

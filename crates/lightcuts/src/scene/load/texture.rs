@@ -123,7 +123,7 @@ const MAX_TEXELS: u64 = 1 << 28;
 /// The error says what is wrong, without the file's name (callers put it in
 /// front).
 pub(crate) fn load(path: &Path) -> Result<Texture, String> {
-    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let bytes = super::input::read(path).map_err(|e| e.to_string())?;
     let (width, height, texels) = if is_pfm(&bytes) {
         pfm(&bytes)?
     } else if bytes.starts_with(&EXR_MAGIC) {

@@ -6,7 +6,7 @@ use super::*;
 
 /// Read and parse the file (JSON or GLB), checking the container and the version.
 pub(super) fn open(path: &Path) -> Result<::gltf::Gltf> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = super::super::input::read(path).map_err(|e| Error::io(path, e))?;
     let glb = bytes.starts_with(b"glTF");
     let json: &[u8] = if glb { glb_json_chunk(path, &bytes)? } else { &bytes };
     match ::gltf::Gltf::from_slice_without_validation(&bytes).and_then(validate) {
@@ -200,8 +200,35 @@ pub(super) fn read_uri(dir: &Path, uri: &str) -> std::result::Result<Vec<u8>, Ur
         )));
     }
     let decoded = String::from_utf8_lossy(&percent_decode(file)).into_owned();
+    if !stays_inside(Path::new(&decoded)) {
+        return Err(UriError::Bad(format!(
+            "`{uri}` points outside the glTF file's folder; buffers and images must lie in it or below it"
+        )));
+    }
     let p = dir.join(decoded);
-    std::fs::read(&p).map_err(|e| UriError::Io(p, e))
+    super::super::input::read(&p).map_err(|e| UriError::Io(p, e))
+}
+
+/// Whether relative path `p` stays in its base folder: not absolute, and no
+/// `..` that climbs above the start. (A glTF file names its buffers and images
+/// relative to itself; one from elsewhere must not make the loader read any
+/// file of the machine, e.g. `../../etc/passwd`. Symbolic links inside the
+/// folder are followed: the folder's owner put them there.)
+pub(super) fn stays_inside(p: &Path) -> bool {
+    use std::path::Component;
+    let mut depth = 0usize;
+    for c in p.components() {
+        match c {
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+            Component::ParentDir => match depth.checked_sub(1) {
+                Some(d) => depth = d,
+                None => return false,
+            },
+            Component::RootDir | Component::Prefix(_) => return false,
+        }
+    }
+    true
 }
 
 /// Decode `%XX` escapes (invalid escapes are kept as written).

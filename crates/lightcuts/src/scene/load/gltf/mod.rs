@@ -8,6 +8,12 @@
 //! short buffer, or an accessor reaching past its data, is an error naming the
 //! file, the buffer URI or the accessor (never a panic).
 //!
+//! Buffer and image URIs are relative paths (percent-decoded) or `data:`
+//! URIs. A URI that leaves the glTF file's folder (absolute, or climbing
+//! above it with `..`, e.g. `../../etc/passwd`) is **refused**: an error for
+//! a buffer, a warning and no texture for an image. Special files (FIFOs,
+//! devices) are refused too.
+//!
 //! * **Geometry.** The default scene's nodes (else scene 0's, else every root
 //!   node), with their world transforms; each primitive of mode `TRIANGLES`,
 //!   `TRIANGLE_STRIP` or `TRIANGLE_FAN` (strips and fans are converted; points

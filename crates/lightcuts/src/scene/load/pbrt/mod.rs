@@ -91,5 +91,26 @@ pub(crate) fn load_mesh(path: &Path) -> Result<MeshData> {
     Ok(build::build(path, build::Mode::Mesh)?.data)
 }
 
+/// Tokenize all of `src` (a fuzzing entry point: must not panic).
+pub(crate) fn fuzz_lex(src: &str) -> usize {
+    let mut lex = lexer::Lexer::new(src);
+    let mut n = 0;
+    while let Ok(Some(_)) = lex.next_token() {
+        n += 1;
+    }
+    n
+}
+
+/// Parse all of `src` into directives, stopping at the first error (a fuzzing
+/// entry point: must not panic).
+pub(crate) fn fuzz_parse(src: &str, file: &Path) -> usize {
+    let mut p = parser::Parser::new(src, std::sync::Arc::new(file.to_path_buf()));
+    let mut n = 0;
+    while let Ok(Some(_)) = p.next_directive() {
+        n += 1;
+    }
+    n
+}
+
 #[cfg(test)]
 mod tests;

@@ -221,7 +221,7 @@ fn f32_mat(m: DMat4) -> glam::Mat4 {
 impl Builder {
     /// Run the directives of `path`; `from` is the `Include` that names it.
     fn run_file(&mut self, path: &Path, from: Option<&Loc>) -> Result<()> {
-        let bytes = match std::fs::read(path) {
+        let bytes = match crate::scene::load::input::read(path) {
             Ok(b) => b,
             Err(e) => {
                 return Err(match from {
