@@ -147,6 +147,11 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
 
+    /// Memory the run may use, e.g. 8G, 512MiB (default: the machine's available memory). A
+    /// run whose estimate exceeds it is refused before any large allocation.
+    #[arg(long, value_name = "SIZE", value_parser = lightcuts::resources::parse_bytes)]
+    pub memory_limit: Option<u64>,
+
     /// Output image; the format follows the extension: .exr (linear 32-bit float RGB plus a
     /// `cut_size` channel) or .png (8-bit sRGB).
     #[arg(short, long = "output", value_name = "FILE", default_value = "out.png")]

@@ -228,6 +228,38 @@ fn prepare_scene(args: &RenderArgs, fill: bool) -> Result<(lightcuts::scene::Sce
     Ok((scene, config, load))
 }
 
+/// Refuse a run whose memory estimate exceeds `--memory-limit` or else the
+/// machine's available memory (no check where neither is known).
+fn check_memory(args: &RenderArgs, scene: &lightcuts::scene::Scene, config: &Config, threads: usize) -> Result<()> {
+    use lightcuts::resources::{Estimate, Limit, LimitSource, Workload};
+    let limit = match args.memory_limit {
+        Some(bytes) => Some(Limit {
+            bytes,
+            source: LimitSource::User,
+        }),
+        None => Limit::available(),
+    };
+    let gathers = !matches!(config.method, args::MethodArg::Brute | args::MethodArg::Lightcuts);
+    let mut w = Workload::new(
+        scene,
+        config.width,
+        config.height,
+        config.spp,
+        u64::from(config.indirect),
+        u64::from(config.area_samples),
+        u64::from(config.env_lights),
+        gathers,
+        threads,
+    );
+    if let Some(dir) = &args.cache {
+        w.cache_bytes = std::fs::metadata(cache_file(dir)).map_or(0, |m| m.len());
+    }
+    match limit {
+        Some(limit) => Ok(Estimate::of(&w).check(limit)?),
+        None => Ok(()),
+    }
+}
+
 /// The cache file inside a `--cache` directory.
 fn cache_file(dir: &Path) -> PathBuf {
     dir.join("precomputed.lcpc")
@@ -286,6 +318,7 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
         check_writable(path).context("--stats: cannot create a file there")?;
     }
     let (scene, config, load) = prepare_scene(args, false)?;
+    check_memory(args, &scene, &config, threads)?;
     if dir.exists() && !dir.is_dir() {
         bail!("--cache: {} is not a directory", dir.display());
     }
@@ -363,6 +396,7 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     // Load the scene, then settle the settings (the scene's [render] table is a default).
     let (scene, config, load) = prepare_scene(args, true)?;
     times.load = load;
+    check_memory(args, &scene, &config, threads)?;
 
     // Rays, lights, trees.
     let t = Instant::now();
