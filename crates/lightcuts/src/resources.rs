@@ -138,9 +138,9 @@ pub struct Estimate {
 }
 
 /// The process's footprint before the scene: code, Embree, allocator arenas.
-const BASE_BYTES: u64 = 24 << 20;
+const BASE_BYTES: u64 = 12 << 20;
 /// Stack and thread-local buffers per worker thread.
-const PER_THREAD_BYTES: u64 = 4 << 20;
+const PER_THREAD_BYTES: u64 = 1 << 20;
 /// Scene bytes per triangle: three indices, a material id, and per vertex
 /// (about one vertex per triangle in closed meshes, up to three in
 /// unindexed ones) a position, a normal and a uv; loaders hold a second copy
