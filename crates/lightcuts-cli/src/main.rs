@@ -28,7 +28,7 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use lightcuts::control::CancelToken;
 use lightcuts::image::{check_writable, false_colour, write_file_atomic, write_image, ImageFormat};
-use lightcuts::session::{peak_rss_bytes, Session};
+use lightcuts::session::{peak_rss_bytes, RenderRequest, Session};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -206,6 +206,40 @@ fn open_session(args: &RenderArgs) -> Result<Session> {
     Ok(session)
 }
 
+/// Refuse a run whose memory estimate exceeds `--memory-limit` or else the
+/// machine's available memory (no check where neither is known).
+fn check_memory(args: &RenderArgs, session: &Session, request: &RenderRequest, threads: usize) -> Result<()> {
+    use lightcuts::resources::{Estimate, Limit, LimitSource, Workload};
+    let limit = match args.memory_limit {
+        Some(bytes) => Some(Limit {
+            bytes,
+            source: LimitSource::User,
+        }),
+        None => Limit::available(),
+    };
+    let Some(limit) = limit else {
+        return Ok(());
+    };
+    let config = session.resolve(request)?;
+    let r = &config.render;
+    let gathers = !matches!(config.method, lightcuts::Method::Brute | lightcuts::Method::Lightcuts);
+    let mut w = Workload::new(
+        session.scene(),
+        r.width,
+        r.height,
+        r.spp,
+        u64::from(config.lights.indirect),
+        u64::from(config.lights.area_samples),
+        u64::from(config.lights.environment_lights),
+        gathers,
+        threads,
+    );
+    if let Some(dir) = &args.cache {
+        w.cache_bytes = std::fs::metadata(cache_file(dir)).map_or(0, |m| m.len());
+    }
+    Ok(Estimate::of(&w).check(limit)?)
+}
+
 /// The cache file inside a `--cache` directory.
 fn cache_file(dir: &Path) -> PathBuf {
     dir.join("precomputed.lcpc")
@@ -270,6 +304,7 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let mut request = args.request(&session)?;
     // The static part is what is cached: no filling.
     request.sockets.clear();
+    check_memory(args, &session, &request, threads)?;
     if dir.exists() && !dir.is_dir() {
         bail!("--cache: {} is not a directory", dir.display());
     }
@@ -344,9 +379,10 @@ fn precompute(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
 }
 
 /// `lightcuts render`, inside the worker pool: a session, one request, the files.
-fn render(args: &RenderArgs, _threads: usize, start: Instant) -> Result<()> {
+fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let mut session = open_session(args)?;
     let request = args.request(&session)?;
+    check_memory(args, &session, &request, threads)?;
     session.set_cache(args.cache.as_deref().map(cache_file));
     let bars = StageBars::new(args.quiet);
     let progress = |stage: &str, done: u64, total: u64| bars.report(stage, done, total);

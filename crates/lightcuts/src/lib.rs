@@ -41,6 +41,7 @@ pub mod precomputed;
 pub mod ray;
 pub mod regional;
 pub mod render;
+pub mod resources;
 pub mod scene;
 pub mod session;
 pub mod shade;

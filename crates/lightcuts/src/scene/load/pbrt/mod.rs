@@ -26,6 +26,8 @@
 //! a conductor with α < 10⁻³ is a mirror.
 
 mod build;
+mod diag;
+mod images;
 mod lexer;
 mod materials;
 mod parser;
@@ -87,6 +89,27 @@ pub(crate) fn load(path: &Path) -> Result<Scene> {
 /// a warning when it has lights).
 pub(crate) fn load_mesh(path: &Path) -> Result<MeshData> {
     Ok(build::build(path, build::Mode::Mesh)?.data)
+}
+
+/// Tokenize all of `src` (a fuzzing entry point: must not panic).
+pub(crate) fn fuzz_lex(src: &str) -> usize {
+    let mut lex = lexer::Lexer::new(src);
+    let mut n = 0;
+    while let Ok(Some(_)) = lex.next_token() {
+        n += 1;
+    }
+    n
+}
+
+/// Parse all of `src` into directives, stopping at the first error (a fuzzing
+/// entry point: must not panic).
+pub(crate) fn fuzz_parse(src: &str, file: &Path) -> usize {
+    let mut p = parser::Parser::new(src, std::sync::Arc::new(file.to_path_buf()));
+    let mut n = 0;
+    while let Ok(Some(_)) = p.next_directive() {
+        n += 1;
+    }
+    n
 }
 
 #[cfg(test)]
