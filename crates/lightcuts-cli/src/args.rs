@@ -42,6 +42,9 @@ pub enum Command {
     Bench(crate::bench::BenchArgs),
     /// Compare a render with a reference image (mean radiance ratio, relative RMSE, ...).
     Compare(crate::compare::CompareArgs),
+    /// Lightcuts Studio: the interactive scene-design page on a local web server
+    /// (prints `studio: http://127.0.0.1:PORT/` first).
+    Studio(crate::studio::StudioArgs),
 }
 
 const RENDER_AFTER_HELP: &str = "\

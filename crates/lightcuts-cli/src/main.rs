@@ -17,6 +17,7 @@
 mod args;
 mod bench;
 mod compare;
+mod studio;
 
 use anyhow::{bail, Context, Result};
 use args::{Cli, Command, RenderArgs};
@@ -127,6 +128,7 @@ fn run(cli: Cli, start: Instant) -> Result<()> {
             return pool.install(|| bench::run(&b));
         }
         Command::Compare(c) => return compare::run(&c),
+        Command::Studio(s) => return studio::run(&s),
         Command::Precompute(args) => {
             let pool = lightcuts::accel::thread_pool(args.threads).context("cannot start the worker threads")?;
             let threads = pool.current_num_threads();
