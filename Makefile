@@ -2,7 +2,8 @@
 #   make demo   set up, then render the built-in Cornell box to demo.png (and demo.exr)
 #   make test   set up, then run every test
 # `make setup` installs what a fresh Debian 12 machine with only the Rust
-# toolchain lacks: Intel Embree 3 (libembree-dev).
+# toolchain lacks: Intel Embree 3 (libembree-dev), and Debian's chromium and
+# chromium-driver for the studio's browser tests (crates/lightcuts-studio/tests/browser.rs).
 
 CARGO ?= cargo
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -13,6 +14,10 @@ setup:
 	@if ! ldconfig -p 2>/dev/null | grep -q libembree3.so || [ ! -e /usr/include/embree3/rtcore.h ]; then \
 		echo "installing libembree-dev (Intel Embree 3) ..."; \
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libembree-dev; \
+	fi
+	@if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then \
+		echo "installing chromium and chromium-driver (the studio's browser tests) ..."; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium chromium-driver; \
 	fi
 
 demo: setup

@@ -163,6 +163,7 @@ async fn run(server: &common::Server, c: &Client) -> Result<(), fantoccini::erro
     };
     let inside = mean(w, h, &diff, in_box, |p| p[0] as f64);
     let outside = mean(w, h, &diff, |x, y| !in_box(x, y), |p| p[0] as f64);
+    eprintln!("socket change: mean |diff| {inside:.1} inside the box, {outside:.1} outside");
     assert!(inside > 20.0, "the socket's pixels changed little: mean |diff| {inside:.1}");
     assert!(inside > 3.0 * outside, "the change is not concentrated in the socket: inside {inside:.1}, outside {outside:.1}");
 
@@ -179,6 +180,7 @@ async fn run(server: &common::Server, c: &Client) -> Result<(), fantoccini::erro
     .await?;
     let (id2, _, _, blue) = final_image(c, id1).await;
     let blue_after = mean(w, h, &blue, left_wall, blue_minus_red);
+    eprintln!("left wall blue - red: {red_before:.1} before, {blue_after:.1} after");
     assert!(blue_after > 40.0, "the left wall is blue after the edit: {blue_after:.1}");
     let (_, rec) = server.get_json(&format!("/api/render?id={id2}")).await;
     assert_eq!(rec["state"], "done");
