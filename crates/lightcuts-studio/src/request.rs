@@ -75,7 +75,9 @@ impl CameraSpec {
     pub fn apply(&self, base: &Camera) -> Result<Camera, BadRequest> {
         let finite = |v: &[f32; 3]| v.iter().all(|c| c.is_finite() && c.abs() < 1e7);
         if !finite(&self.position) || !finite(&self.look_at) || !self.up.as_ref().is_none_or(finite) {
-            return Err(BadRequest::unprocessable("camera: coordinates must be finite numbers below 1e7"));
+            return Err(BadRequest::unprocessable(
+                "camera: coordinates must be finite numbers below 1e7",
+            ));
         }
         if !(self.fov.is_finite() && (1.0..=170.0).contains(&self.fov)) {
             return Err(BadRequest::unprocessable("camera: fov must be within [1, 170] degrees"));
@@ -88,7 +90,9 @@ impl CameraSpec {
             return Err(BadRequest::unprocessable("camera: position and look_at must differ"));
         }
         if forward.normalize().cross(up.normalize_or_zero()).length() < 1e-4 {
-            return Err(BadRequest::unprocessable("camera: up must not be parallel to the view direction"));
+            return Err(BadRequest::unprocessable(
+                "camera: up must not be parallel to the view direction",
+            ));
         }
         let mut c = base.clone();
         c.position = position;
@@ -171,7 +175,9 @@ impl RenderBody {
     /// Check every name and value against `names`; `base` is the scene camera.
     pub fn check(&self, names: &Names, base: &Camera) -> Result<Checked, BadRequest> {
         if self.sockets.len() > 256 || self.kd.len() > 4096 {
-            return Err(BadRequest::unprocessable("too many sockets or materials in one request"));
+            return Err(BadRequest::unprocessable(
+                "too many sockets or materials in one request",
+            ));
         }
         let mut sockets = Vec::new();
         for (s, v) in &self.sockets {

@@ -30,14 +30,26 @@ const STYLE_CSS: &str = include_str!("../static/style.css");
 pub fn router(shared: Arc<Shared>) -> Router {
     Router::new()
         .route("/", get(|| async { asset(INDEX_HTML, "text/html; charset=utf-8") }))
-        .route("/index.html", get(|| async { asset(INDEX_HTML, "text/html; charset=utf-8") }))
-        .route("/app.js", get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }))
-        .route("/style.css", get(|| async { asset(STYLE_CSS, "text/css; charset=utf-8") }))
+        .route(
+            "/index.html",
+            get(|| async { asset(INDEX_HTML, "text/html; charset=utf-8") }),
+        )
+        .route(
+            "/app.js",
+            get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }),
+        )
+        .route(
+            "/style.css",
+            get(|| async { asset(STYLE_CSS, "text/css; charset=utf-8") }),
+        )
         .route("/api/scene", get(scene))
         .route("/api/render", get(job).post(render))
         .route("/api/image", get(image))
         .route("/api/events", get(events))
-        .route("/api/precompute", axum::routing::post(precompute).delete(cancel_precompute))
+        .route(
+            "/api/precompute",
+            axum::routing::post(precompute).delete(cancel_precompute),
+        )
         .route("/api/status", get(status))
         .fallback(|| async { error(StatusCode::NOT_FOUND, "not found") })
         .method_not_allowed_fallback(|| async { error(StatusCode::METHOD_NOT_ALLOWED, "method not allowed") })
@@ -67,7 +79,10 @@ pub fn error(status: StatusCode, message: impl Into<String>) -> Response {
 }
 
 fn bad(e: BadRequest) -> Response {
-    error(StatusCode::from_u16(e.status).unwrap_or(StatusCode::BAD_REQUEST), e.message)
+    error(
+        StatusCode::from_u16(e.status).unwrap_or(StatusCode::BAD_REQUEST),
+        e.message,
+    )
 }
 
 fn body_bytes(body: Result<Bytes, BytesRejection>) -> Result<Bytes, Response> {
@@ -109,7 +124,10 @@ async fn job(State(s): State<Arc<Shared>>, q: Result<Query<IdQuery>, QueryReject
     };
     match s.lock().job(q.id) {
         Some(j) => Json(j.to_json()).into_response(),
-        None => error(StatusCode::NOT_FOUND, format!("no render {} (only the last few are kept)", q.id)),
+        None => error(
+            StatusCode::NOT_FOUND,
+            format!("no render {} (only the last few are kept)", q.id),
+        ),
     }
 }
 
@@ -125,22 +143,36 @@ struct ImageQuery {
 
 async fn image(State(s): State<Arc<Shared>>, q: Result<Query<ImageQuery>, QueryRejection>) -> Response {
     let Ok(Query(q)) = q else {
-        return error(StatusCode::BAD_REQUEST, "expected ?id=N[&format=png|exr][&pass=latest|preview|final]");
+        return error(
+            StatusCode::BAD_REQUEST,
+            "expected ?id=N[&format=png|exr][&pass=latest|preview|final]",
+        );
     };
     let format = q.format.as_deref().unwrap_or("png");
     if format != "png" && format != "exr" {
-        return error(StatusCode::BAD_REQUEST, format!("format `{format}`: expected png or exr"));
+        return error(
+            StatusCode::BAD_REQUEST,
+            format!("format `{format}`: expected png or exr"),
+        );
     }
     let (rendered, state) = {
         let st = s.lock();
         let Some(j) = st.job(q.id) else {
-            return error(StatusCode::NOT_FOUND, format!("no render {} (only the last few are kept)", q.id));
+            return error(
+                StatusCode::NOT_FOUND,
+                format!("no render {} (only the last few are kept)", q.id),
+            );
         };
         let r = match q.pass.as_deref().unwrap_or("latest") {
             "latest" => j.latest().cloned(),
             "preview" => j.preview.clone(),
             "final" => j.final_.clone(),
-            p => return error(StatusCode::BAD_REQUEST, format!("pass `{p}`: expected latest, preview or final")),
+            p => {
+                return error(
+                    StatusCode::BAD_REQUEST,
+                    format!("pass `{p}`: expected latest, preview or final"),
+                )
+            }
         };
         (r, j.state.clone())
     };

@@ -1,7 +1,8 @@
 //! The render thread and the background precomputation.
 //!
 //! One thread owns the [`Session`] and renders one job at a time: the
-//! preview pass (hybrid MDLC at a reduced size, one gather point per pixel),
+//! preview pass (hybrid MDLC at a reduced size, one gather point per pixel,
+//! ε = 10%, cuts of at most 200),
 //! then, for `quality: "final"`, the final pass (Precomputed MDLC when the
 //! cache was made for the request's view, else hybrid MDLC at the full size
 //! with a note saying why). A new job replaces the pending one and cancels
@@ -34,7 +35,11 @@ use std::time::Instant;
 /// Jobs whose records (state, images) are kept; older ids answer 404.
 pub const KEPT_JOBS: usize = 8;
 /// Preview images have at most about this many pixels.
-pub const PREVIEW_PIXELS: u32 = 16_000;
+pub const PREVIEW_PIXELS: u32 = 12_000;
+/// The preview's relative error threshold ε (the final's default is 2%).
+pub const PREVIEW_ERROR: f32 = 0.1;
+/// The preview's largest cut.
+pub const PREVIEW_MAX_CUT: u32 = 200;
 /// Shortest interval between two progress events of one stage, milliseconds.
 const PROGRESS_MS: u64 = 50;
 
@@ -507,7 +512,9 @@ impl Shared {
             Some(c) if same_view(c, view) => ("pmdlc".parse().expect("pmdlc"), None),
             Some(_) => (
                 hybrid,
-                Some("the cache was made for another view: rendered with hybrid (precompute this view to use it)".into()),
+                Some(
+                    "the cache was made for another view: rendered with hybrid (precompute this view to use it)".into(),
+                ),
             ),
             None => (hybrid, Some("no cache for this view: rendered with hybrid".into())),
         }
@@ -520,6 +527,8 @@ impl Shared {
             settings.width = Some(w);
             settings.height = Some(h);
             settings.spp = Some(1);
+            settings.error = Some(PREVIEW_ERROR);
+            settings.max_cut = Some(PREVIEW_MAX_CUT);
         }
         RenderRequest {
             method: Some(method),
@@ -530,13 +539,7 @@ impl Shared {
         }
     }
 
-    fn render_pass(
-        &self,
-        session: &mut Session,
-        job: &Job,
-        pass: Pass,
-        method: Method,
-    ) -> lightcuts::Result<Rendered> {
+    fn render_pass(&self, session: &mut Session, job: &Job, pass: Pass, method: Method) -> lightcuts::Result<Rendered> {
         let req = self.request(&job.checked, pass, method);
         let throttle = Throttle::default();
         let progress = |stage: &str, done: u64, total: u64| {
@@ -613,7 +616,10 @@ impl Shared {
         // render that has the old cache open keeps reading the old file.
         let r = std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))
             .map_err(|e| lightcuts::Error::io(&path, e))
-            .and_then(|_| self.pool.install(|| session.precompute(&path, &req, &progress, &cancel)));
+            .and_then(|_| {
+                self.pool
+                    .install(|| session.precompute(&path, &req, &progress, &cancel))
+            });
         drop(session);
         let mut st = self.lock();
         let mine = st.cache.precomputing.as_ref().is_some_and(|(g, _)| *g == generation);
@@ -668,7 +674,10 @@ impl Throttle {
 pub fn preview_size(width: u32, height: u32) -> (u32, u32) {
     let area = width as f64 * height as f64;
     let f = (area / PREVIEW_PIXELS as f64).sqrt().max(2.0);
-    (((width as f64 / f).round() as u32).max(1), ((height as f64 / f).round() as u32).max(1))
+    (
+        ((width as f64 / f).round() as u32).max(1),
+        ((height as f64 / f).round() as u32).max(1),
+    )
 }
 
 /// Two cameras give the same view (within float noise from the page's JSON).
@@ -683,7 +692,13 @@ fn same_view(a: &Camera, b: &Camera) -> bool {
 /// The box `[x0, y0, x1, y1]` in pixels (top-left origin) that the axis-aligned
 /// box `min`–`max` covers on a `width × height` image from `camera`, clamped
 /// to the image; None when it is behind the camera or off the image.
-pub fn screen_box(camera: &Camera, width: u32, height: u32, min: lightcuts::math::Vec3, max: lightcuts::math::Vec3) -> Option<[f32; 4]> {
+pub fn screen_box(
+    camera: &Camera,
+    width: u32,
+    height: u32,
+    min: lightcuts::math::Vec3,
+    max: lightcuts::math::Vec3,
+) -> Option<[f32; 4]> {
     use lightcuts::math::Vec3;
     let forward = (camera.look_at - camera.position).normalize();
     let mut right = forward.cross(camera.up).normalize();

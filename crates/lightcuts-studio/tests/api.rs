@@ -23,7 +23,10 @@ async fn scene_render_image_and_events() {
     let s = common::start(48, 48).await;
     let (status, scene) = s.get_json("/api/scene").await;
     assert_eq!(status, 200);
-    assert_eq!((scene["width"].as_u64(), scene["height"].as_u64()), (Some(48), Some(48)));
+    assert_eq!(
+        (scene["width"].as_u64(), scene["height"].as_u64()),
+        (Some(48), Some(48))
+    );
     let sockets = scene["sockets"].as_array().unwrap();
     let names: Vec<&str> = sockets.iter().map(|s| s["name"].as_str().unwrap()).collect();
     assert!(names.contains(&"short") && names.contains(&"tall"), "{names:?}");
@@ -32,7 +35,12 @@ async fn scene_render_image_and_events() {
         let b = so["screen_box"].as_array().expect("socket box on screen");
         assert!(b[2].as_f64() > b[0].as_f64() && b[3].as_f64() > b[1].as_f64());
     }
-    let red = scene["materials"].as_array().unwrap().iter().find(|m| m["name"] == "red").unwrap();
+    let red = scene["materials"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "red")
+        .unwrap();
     assert_eq!(red["editable"], true);
     assert_eq!(scene["cache"]["loaded"], false);
 
@@ -47,7 +55,10 @@ async fn scene_render_image_and_events() {
     assert_eq!(rec["state"], "done", "{rec}");
     assert_eq!(rec["final"]["method"], "hybrid");
     assert!(rec["note"].as_str().unwrap().contains("no cache"), "{rec}");
-    let (w, h) = (rec["preview"]["width"].as_u64().unwrap(), rec["preview"]["height"].as_u64().unwrap());
+    let (w, h) = (
+        rec["preview"]["width"].as_u64().unwrap(),
+        rec["preview"]["height"].as_u64().unwrap(),
+    );
     assert!(w < 48 && h < 48, "preview is reduced: {w}x{h}");
     let (preview, hid) = s.image(id, "preview").await;
     assert_eq!((preview.width() as u64, preview.height() as u64, hid), (w, h, id));
@@ -59,7 +70,12 @@ async fn scene_render_image_and_events() {
     assert!(stats["shadow_rays"].as_u64().unwrap() > 0);
     assert!(stats["ran"].as_array().unwrap().iter().any(|s| s == "Pixels"));
 
-    let exr = s.http.get(s.url(&format!("/api/image?id={id}&format=exr"))).send().await.unwrap();
+    let exr = s
+        .http
+        .get(s.url(&format!("/api/image?id={id}&format=exr")))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(exr.status().as_u16(), 200);
     assert_eq!(exr.headers()["content-type"], "image/x-exr");
     assert_eq!(&exr.bytes().await.unwrap()[..4], &[0x76, 0x2f, 0x31, 0x01]);
@@ -67,7 +83,9 @@ async fn scene_render_image_and_events() {
     // the events stream saw the render's progress and images
     let mut seen = String::new();
     let t = Instant::now();
-    while !seen.contains(&format!("\"type\":\"done\",\"id\":{id}")) && !seen.contains(&format!("\"id\":{id},\"type\":\"done\"")) {
+    while !seen.contains(&format!("\"type\":\"done\",\"id\":{id}"))
+        && !seen.contains(&format!("\"id\":{id},\"type\":\"done\""))
+    {
         assert!(t.elapsed() < Duration::from_secs(20), "no done event: {seen}");
         match tokio::time::timeout(Duration::from_secs(5), ev.chunk()).await {
             Ok(Ok(Some(c))) => seen.push_str(&String::from_utf8_lossy(&c)),
@@ -79,7 +97,11 @@ async fn scene_render_image_and_events() {
         .filter_map(|l| l.strip_prefix("data: "))
         .filter_map(|d| serde_json::from_str(d).ok())
         .collect();
-    let kinds: Vec<&str> = events.iter().filter(|e| e["id"] == id).filter_map(|e| e["type"].as_str()).collect();
+    let kinds: Vec<&str> = events
+        .iter()
+        .filter(|e| e["id"] == id)
+        .filter_map(|e| e["type"].as_str())
+        .collect();
     for k in ["queued", "pass", "progress", "image", "done"] {
         assert!(kinds.contains(&k), "no {k} event for {id}: {kinds:?}");
     }
@@ -104,12 +126,20 @@ async fn latest_request_wins() {
         if rec["state"] == "cancelled" {
             cancelled += 1;
             if rec["final"].is_null() {
-                let r = s.http.get(s.url(&format!("/api/image?id={id}&pass=final"))).send().await.unwrap();
+                let r = s
+                    .http
+                    .get(s.url(&format!("/api/image?id={id}&pass=final")))
+                    .send()
+                    .await
+                    .unwrap();
                 assert_eq!(r.status().as_u16(), 410);
             }
         }
     }
-    assert!(cancelled >= 3, "newer requests cancel older ones: {cancelled} of 4 cancelled");
+    assert!(
+        cancelled >= 3,
+        "newer requests cancel older ones: {cancelled} of 4 cancelled"
+    );
     let (_, hid) = s.image(last, "final").await;
     assert_eq!(hid, last);
     let (status, st) = s.get_json("/api/status").await;
@@ -134,7 +164,9 @@ async fn precompute_then_pmdlc_and_another_view_falls_back() {
         assert!(t.elapsed() < Duration::from_secs(120), "precompute did not finish: {c}");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    let id = s.render(r#"{"sockets":{"short":"lamp"},"kd":{"red":[0.1,0.1,0.8]}}"#).await;
+    let id = s
+        .render(r#"{"sockets":{"short":"lamp"},"kd":{"red":[0.1,0.1,0.8]}}"#)
+        .await;
     let rec = s.wait(id).await;
     assert_eq!(rec["state"], "done", "{rec}");
     assert_eq!(rec["final"]["method"], "pmdlc", "{rec}");
@@ -177,7 +209,12 @@ async fn bad_requests_get_json_errors() {
     let (status, v) = s.post("/api/render", &big).await;
     assert_eq!(status, 413, "{v}");
     assert!(v["error"].is_string());
-    for path in ["/api/image?id=999", "/api/render?id=999", "/api/nothing", "/nothing.html"] {
+    for path in [
+        "/api/image?id=999",
+        "/api/render?id=999",
+        "/api/nothing",
+        "/nothing.html",
+    ] {
         let (status, v) = s.get_json(path).await;
         assert_eq!(status, 404, "{path}: {v}");
         assert!(v["error"].is_string());
@@ -195,7 +232,11 @@ async fn bad_requests_get_json_errors() {
         "//etc/passwd",
         "/app.js/../../Cargo.toml",
     ] {
-        let (code, text) = raw(s.addr, &format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")).await;
+        let (code, text) = raw(
+            s.addr,
+            &format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"),
+        )
+        .await;
         assert_eq!(code, 404, "{path}: {text}");
     }
     let (code, text) = raw(s.addr, "GET /app.js HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").await;

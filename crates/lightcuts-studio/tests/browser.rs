@@ -45,8 +45,13 @@ async fn browser() -> Option<(Driver, Client)> {
     }
     let missing = "needs Debian's chromium and chromium-driver (`make setup`, or apt-get install chromium chromium-driver); set LIGHTCUTS_SKIP_BROWSER=1 to skip";
     let driver = find(&["chromedriver"]).unwrap_or_else(|| panic!("chromedriver not found: this test {missing}"));
-    let chromium = find(&["chromium", "chromium-browser"]).unwrap_or_else(|| panic!("chromium not found: this test {missing}"));
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let chromium =
+        find(&["chromium", "chromium-browser"]).unwrap_or_else(|| panic!("chromium not found: this test {missing}"));
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let child = Command::new(&driver)
         .arg(format!("--port={port}"))
         .stdout(Stdio::null())
@@ -56,7 +61,10 @@ async fn browser() -> Option<(Driver, Client)> {
     let driver_guard = Driver(child);
     let t = Instant::now();
     while tokio::net::TcpStream::connect(("127.0.0.1", port)).await.is_err() {
-        assert!(t.elapsed() < Duration::from_secs(20), "chromedriver did not listen on {port}");
+        assert!(
+            t.elapsed() < Duration::from_secs(20),
+            "chromedriver did not listen on {port}"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let mut caps = serde_json::Map::new();
@@ -95,10 +103,23 @@ async fn final_image(c: &Client, after: u64) -> (u64, u32, u32, Vec<u8>) {
             .await
             .unwrap();
         if let Some(id) = v["id"].as_u64().filter(|&id| id > after) {
-            let data: Vec<u8> = v["data"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as u8).collect();
-            return (id, v["w"].as_u64().unwrap() as u32, v["h"].as_u64().unwrap() as u32, data);
+            let data: Vec<u8> = v["data"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_u64().unwrap() as u8)
+                .collect();
+            return (
+                id,
+                v["w"].as_u64().unwrap() as u32,
+                v["h"].as_u64().unwrap() as u32,
+                data,
+            );
         }
-        assert!(t.elapsed() < Duration::from_secs(90), "no final image after render {after}");
+        assert!(
+            t.elapsed() < Duration::from_secs(90),
+            "no final image after render {after}"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }
@@ -153,7 +174,10 @@ async fn run(server: &common::Server, c: &Client) -> Result<(), fantoccini::erro
         .chunks(4)
         .zip(after.chunks(4))
         .flat_map(|(a, b)| {
-            let d = (0..3).map(|i| (a[i] as i32 - b[i] as i32).unsigned_abs()).sum::<u32>().min(255) as u8;
+            let d = (0..3)
+                .map(|i| (a[i] as i32 - b[i] as i32).unsigned_abs())
+                .sum::<u32>()
+                .min(255) as u8;
             [d, d, d, 255]
         })
         .collect();
@@ -164,8 +188,14 @@ async fn run(server: &common::Server, c: &Client) -> Result<(), fantoccini::erro
     let inside = mean(w, h, &diff, in_box, |p| p[0] as f64);
     let outside = mean(w, h, &diff, |x, y| !in_box(x, y), |p| p[0] as f64);
     eprintln!("socket change: mean |diff| {inside:.1} inside the box, {outside:.1} outside");
-    assert!(inside > 20.0, "the socket's pixels changed little: mean |diff| {inside:.1}");
-    assert!(inside > 3.0 * outside, "the change is not concentrated in the socket: inside {inside:.1}, outside {outside:.1}");
+    assert!(
+        inside > 20.0,
+        "the socket's pixels changed little: mean |diff| {inside:.1}"
+    );
+    assert!(
+        inside > 3.0 * outside,
+        "the change is not concentrated in the socket: inside {inside:.1}, outside {outside:.1}"
+    );
 
     // the red (left) wall turned blue
     let left_wall = |x: u32, y: u32| x >= 1 && x < w / 8 && y > h / 5 && y < 4 * h / 5;
@@ -181,16 +211,26 @@ async fn run(server: &common::Server, c: &Client) -> Result<(), fantoccini::erro
     let (id2, _, _, blue) = final_image(c, id1).await;
     let blue_after = mean(w, h, &blue, left_wall, blue_minus_red);
     eprintln!("left wall blue - red: {red_before:.1} before, {blue_after:.1} after");
-    assert!(blue_after > 40.0, "the left wall is blue after the edit: {blue_after:.1}");
+    assert!(
+        blue_after > 40.0,
+        "the left wall is blue after the edit: {blue_after:.1}"
+    );
     let (_, rec) = server.get_json(&format!("/api/render?id={id2}")).await;
     assert_eq!(rec["state"], "done");
 
     // the progress bar showed the render running, then completed
     let trace = c.execute("return window.studio.trace;", vec![]).await?;
     let mine: Vec<&Value> = trace.as_array().unwrap().iter().filter(|t| t["id"] == id2).collect();
-    let running = mine.iter().position(|t| t["state"] == "running" && t["value"].as_f64() < Some(1.0));
-    let done = mine.iter().rposition(|t| t["state"] == "done" && t["value"].as_f64() == Some(1.0));
-    assert!(running.is_some() && done > running, "progress for render {id2}: {mine:?}");
+    let running = mine
+        .iter()
+        .position(|t| t["state"] == "running" && t["value"].as_f64() < Some(1.0));
+    let done = mine
+        .iter()
+        .rposition(|t| t["state"] == "done" && t["value"].as_f64() == Some(1.0));
+    assert!(
+        running.is_some() && done > running,
+        "progress for render {id2}: {mine:?}"
+    );
     let bar = c.find(Locator::Id("render-progress")).await?;
     assert_eq!(bar.attr("data-state").await?.as_deref(), Some("done"));
     let text = c.find(Locator::Id("stats")).await?.text().await?;

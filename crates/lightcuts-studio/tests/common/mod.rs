@@ -87,7 +87,10 @@ impl Server {
             if state != "queued" && state != "running" {
                 return v;
             }
-            assert!(t.elapsed() < Duration::from_secs(120), "render {id} did not finish: {v}");
+            assert!(
+                t.elapsed() < Duration::from_secs(120),
+                "render {id} did not finish: {v}"
+            );
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
     }
