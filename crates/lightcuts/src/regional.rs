@@ -27,7 +27,7 @@ use crate::scene::Scene;
 use rayon::prelude::*;
 
 /// Random stream of the regional pass's pixel samples (apart from the image's).
-pub(crate) const STREAM_REGIONAL: u64 = 11;
+pub(crate) const STREAM_REGIONAL: u64 = crate::streams::REGIONAL_SEED;
 
 /// Longest region side, in pixels, that [`crate::method::Footprint::Auto`] samples at the
 /// central pixel (measured: `Pixel` won at regions of 171×96 and 128² px and
@@ -93,6 +93,8 @@ pub(crate) fn region_rect(w: u32, h: u32, (rx, ry): (u32, u32), i: u32, j: u32) 
 /// image of `params` (the reduced image, as `render` makes them), each
 /// region sampled as `footprint` says, for the lights and trees of `ctx` (its
 /// roots). Precomputed MDLC seeds the pixels it cuts from scratch with them.
+/// Progress is reported as `"regional"`; once `ctl` is cancelled the cuts
+/// are not made (the caller checks `ctl` before using them).
 pub fn grid_cuts(
     scene: &Scene,
     accel: &Accel,
@@ -100,8 +102,9 @@ pub fn grid_cuts(
     params: &RenderParams,
     regions: (u32, u32),
     footprint: Footprint,
+    ctl: &Control,
 ) -> Vec<RegionalCut> {
-    grid_pass(scene, accel, ctx, params, regions, footprint, &Control::none())
+    grid_pass(scene, accel, ctx, params, regions, footprint, ctl)
         .into_iter()
         .map(|(cut, _)| cut)
         .collect()
