@@ -50,6 +50,7 @@
 pub mod cache;
 pub mod lights;
 pub mod particles;
+pub mod partial;
 mod precompute;
 mod resolve;
 
