@@ -317,9 +317,8 @@ def render_batch(
     if isinstance(combinations, str):
         if combinations != "all":
             raise ValueError("combinations: 'all' or a list of combinations")
-        combos = all_combinations(scene)
-    else:
-        combos = [_normalise(c) for c in combinations]
+        combinations = all_combinations(scene)
+    combos = [_normalise(c) for c in combinations]
     _settings_json(settings)  # unknown names fail here, not in every actor
     cache_path = None if cache is None else os.path.abspath(cache_file(cache))
     if method is None and cache_path is not None:
