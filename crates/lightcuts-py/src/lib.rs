@@ -25,13 +25,48 @@ use std::path::{Path, PathBuf};
 use std::sync::{mpsc, Mutex};
 use std::time::Duration;
 
-create_exception!(_lightcuts, LightcutsError, PyException, "Base of every error the renderer raises.");
-create_exception!(_lightcuts, SceneError, LightcutsError, "A scene file is malformed or cannot be rendered.");
-create_exception!(_lightcuts, CacheError, LightcutsError, "A precomputation cache is missing, corrupt or made for other inputs.");
-create_exception!(_lightcuts, ParameterError, LightcutsError, "A setting, socket, variant or material is unknown or out of range.");
-create_exception!(_lightcuts, RenderIOError, LightcutsError, "A file could not be read or written.");
-create_exception!(_lightcuts, ImageError, LightcutsError, "An image could not be encoded or written.");
-create_exception!(_lightcuts, Cancelled, LightcutsError, "The call was cancelled (no partial result).");
+create_exception!(
+    _lightcuts,
+    LightcutsError,
+    PyException,
+    "Base of every error the renderer raises."
+);
+create_exception!(
+    _lightcuts,
+    SceneError,
+    LightcutsError,
+    "A scene file is malformed or cannot be rendered."
+);
+create_exception!(
+    _lightcuts,
+    CacheError,
+    LightcutsError,
+    "A precomputation cache is missing, corrupt or made for other inputs."
+);
+create_exception!(
+    _lightcuts,
+    ParameterError,
+    LightcutsError,
+    "A setting, socket, variant or material is unknown or out of range."
+);
+create_exception!(
+    _lightcuts,
+    RenderIOError,
+    LightcutsError,
+    "A file could not be read or written."
+);
+create_exception!(
+    _lightcuts,
+    ImageError,
+    LightcutsError,
+    "An image could not be encoded or written."
+);
+create_exception!(
+    _lightcuts,
+    Cancelled,
+    LightcutsError,
+    "The call was cancelled (no partial result)."
+);
 
 fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
@@ -127,7 +162,12 @@ fn run<T: Send>(
     })
 }
 
-fn request(method: Option<&str>, settings: &str, sockets: Vec<(String, String)>, kd: Vec<(String, [f32; 3])>) -> PyResult<RenderRequest> {
+fn request(
+    method: Option<&str>,
+    settings: &str,
+    sockets: Vec<(String, String)>,
+    kd: Vec<(String, [f32; 3])>,
+) -> PyResult<RenderRequest> {
     let method = match method {
         Some(m) => Some(m.parse().map_err(to_py)?),
         None => None,
@@ -150,7 +190,9 @@ fn f32s(b: &[u8], what: &str) -> PyResult<Vec<f32>> {
     if b.len() % 4 != 0 {
         return Err(ParameterError::new_err(format!("{what}: not a buffer of float32")));
     }
-    Ok(b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    Ok(b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect())
 }
 
 /// One loaded scene kept prepared between renders (native half of `lightcuts.Session`).
@@ -162,7 +204,12 @@ struct NativeSession {
 }
 
 impl NativeSession {
-    fn input(&self, method: Option<&str>, settings: &str, kd: Vec<(String, [f32; 3])>) -> PyResult<(Scene, PrecomputeParams)> {
+    fn input(
+        &self,
+        method: Option<&str>,
+        settings: &str,
+        kd: Vec<(String, [f32; 3])>,
+    ) -> PyResult<(Scene, PrecomputeParams)> {
         let req = request(method, settings, Vec::new(), kd)?;
         partial::session_input(&self.session, &req).map_err(to_py)
     }
@@ -257,7 +304,9 @@ impl NativeSession {
     ) -> PyResult<String> {
         let req = request(method, settings, Vec::new(), kd)?;
         let session = &mut self.session;
-        let (st, _) = run(py, progress.as_ref(), threads, |p, c| session.precompute(&path, &req, p, c))?;
+        let (st, _) = run(py, progress.as_ref(), threads, |p, c| {
+            session.precompute(&path, &req, p, c)
+        })?;
         serde_json::to_string(&st).map_err(|e| LightcutsError::new_err(e.to_string()))
     }
 
@@ -324,14 +373,18 @@ impl NativeSession {
     ) -> PyResult<String> {
         let (scene, params) = self.input(method, settings, kd)?;
         let parts: Vec<&[u8]> = parts.iter().map(Vec::as_slice).collect();
-        let st = run(py, None, None, |_, _| partial::merge(&scene, &params, shared, &parts, &path))?;
+        let st = run(py, None, None, |_, _| {
+            partial::merge(&scene, &params, shared, &parts, &path)
+        })?;
         serde_json::to_string(&st).map_err(|e| LightcutsError::new_err(e.to_string()))
     }
 }
 
 /// FNV-1a of the shared bytes (to know whether a cached tile worker is still the right one).
 fn lightcuts_hash(b: &[u8]) -> u64 {
-    b.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| (h ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3))
+    b.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| {
+        (h ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// Write an image (`.exr` with a `cut_size` layer, or `.png` tone-mapped by `exposure` stops), atomically.
@@ -359,7 +412,10 @@ fn write_image(
         Some(c) => {
             let c = f32s(c, "cut_size")?;
             if c.len() != n {
-                return Err(ParameterError::new_err(format!("cut_size holds {} values, expected {n}", c.len())));
+                return Err(ParameterError::new_err(format!(
+                    "cut_size holds {} values, expected {n}",
+                    c.len()
+                )));
             }
             Some(c)
         }
@@ -368,7 +424,10 @@ fn write_image(
     let image = lightcuts::image::Image {
         width,
         height,
-        pixels: rgb.chunks_exact(3).map(|c| lightcuts::math::Vec3::new(c[0], c[1], c[2])).collect(),
+        pixels: rgb
+            .chunks_exact(3)
+            .map(|c| lightcuts::math::Vec3::new(c[0], c[1], c[2]))
+            .collect(),
     };
     py.allow_threads(|| {
         let aovs: Vec<(&str, &[f32])> = cut.as_deref().map(|c| ("cut_size", c)).into_iter().collect();

@@ -49,8 +49,8 @@
 
 pub mod cache;
 pub mod lights;
-pub mod particles;
 pub mod partial;
+pub mod particles;
 mod precompute;
 mod resolve;
 
