@@ -49,6 +49,7 @@
 
 pub mod cache;
 pub mod lights;
+pub mod partial;
 pub mod particles;
 mod precompute;
 mod resolve;
