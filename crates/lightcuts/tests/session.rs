@@ -44,7 +44,7 @@ fn rerenders_match_fresh_sessions_and_rerun_only_what_changed() {
     pool.install(|| {
         let mut s = Session::new(cornell_box_with_sockets());
         let base = base_request();
-        let mut camera = s.scene().camera.clone();
+        let mut camera = s.scene().camera;
         camera.position.x += 0.05;
         let mut lamp = base.clone();
         lamp.sockets = vec![("short".into(), "lamp".into()), ("tall".into(), "board".into())];
@@ -146,7 +146,7 @@ fn pmdlc_opens_its_cache_once_and_matches_fresh_sessions() {
         lamp.sockets = vec![("short".into(), "lamp".into())];
         let mut edited = base.clone();
         edited.kd = vec![("white".into(), [0.5, 0.5, 0.4])];
-        let mut camera = s.scene().camera.clone();
+        let mut camera = s.scene().camera;
         camera.position.x += 0.05;
         let moved = RenderRequest {
             camera: Some(camera),

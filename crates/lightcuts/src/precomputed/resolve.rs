@@ -529,7 +529,7 @@ fn render_pixels(
                     let mut clock = Instant::now();
                     let res = match base {
                         Some(b) => {
-                            let res = refine_from(ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, b, &dyn_roots);
+                            let res = refine_from(ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, b, dyn_roots);
                             c.t_dyn += lap(&mut clock);
                             res
                         }

@@ -353,9 +353,9 @@ impl Session {
             height: settings.render.height,
         };
         if let Some(c) = &request.camera {
-            filled.scene.camera = c.clone();
+            filled.scene.camera = *c;
         } else {
-            filled.scene.camera = self.scene.camera.clone();
+            filled.scene.camera = self.scene.camera;
         }
         let sockets = &filled.sockets;
         if !self
@@ -474,7 +474,7 @@ impl Session {
                 let key = cache_view_key(scene, &pp);
                 let t = Instant::now();
                 let mut opened_now = 0.0;
-                if !self.cache.as_ref().is_some_and(|c| c.key == key) {
+                if self.cache.as_ref().is_none_or(|c| c.key != key) {
                     self.cache = None;
                     let cache = OpenCache::open(scene, &path, &pp)?;
                     opened_now = cache.trees_seconds;
@@ -592,7 +592,7 @@ impl Session {
             height: settings.render.height,
         };
         if let Some(c) = &request.camera {
-            scene.camera = c.clone();
+            scene.camera = *c;
         }
         if self.cache_path.as_deref() == Some(path) {
             self.cache = None;
