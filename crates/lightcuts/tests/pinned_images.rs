@@ -33,7 +33,8 @@ const PINNED: &[(&str, &str)] = &[
     ("pmdlc-empty", "ee303747ba42b869"),
     ("pmdlc-filled", "aa27d3f293a8e92c"),
     // The kd edit made before the filling, as the CLI's --kd does (first pinned
-    // with the edit after it, 254fbad5fa7d10f3, which edited the socket content too).
+    // with the edit after it, 254fbad5fa7d10f3, which edited the socket content
+    // too); this value was computed at 0d32ca6 as well.
     ("pmdlc-kd", "09c021cb50f6e149"),
 ];
 
