@@ -506,6 +506,27 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
         .map_err(|e| Error::InvalidParam(format!("could not start {threads} threads: {e}")))
 }
 
+/// True if the segment `origin + t·dir`, `t ∈ [0, tfar]`, meets the box.
+#[inline]
+pub fn segment_meets_box(seg: &Segment, b: &Aabb) -> bool {
+    let inv = seg.dir.recip();
+    let t0 = (b.min - seg.origin) * inv;
+    let t1 = (b.max - seg.origin) * inv;
+    let (lo, hi) = (t0.min(t1), t0.max(t1));
+    // NaN (a zero direction component with the origin on a slab plane) must not
+    // hide a crossing: treat it as unconstrained.
+    let pick = |a: f32, fallback: f32| if a.is_nan() { fallback } else { a };
+    let tmin = pick(lo.x, f32::NEG_INFINITY)
+        .max(pick(lo.y, f32::NEG_INFINITY))
+        .max(pick(lo.z, f32::NEG_INFINITY))
+        .max(0.0);
+    let tmax = pick(hi.x, f32::INFINITY)
+        .min(pick(hi.y, f32::INFINITY))
+        .min(pick(hi.z, f32::INFINITY))
+        .min(seg.tfar);
+    tmin <= tmax
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -615,25 +636,4 @@ mod tests {
         });
         assert!(all);
     }
-}
-
-/// True if the segment `origin + t·dir`, `t ∈ [0, tfar]`, meets the box.
-#[inline]
-pub fn segment_meets_box(seg: &Segment, b: &Aabb) -> bool {
-    let inv = seg.dir.recip();
-    let t0 = (b.min - seg.origin) * inv;
-    let t1 = (b.max - seg.origin) * inv;
-    let (lo, hi) = (t0.min(t1), t0.max(t1));
-    // NaN (a zero direction component with the origin on a slab plane) must not
-    // hide a crossing: treat it as unconstrained.
-    let pick = |a: f32, fallback: f32| if a.is_nan() { fallback } else { a };
-    let tmin = pick(lo.x, f32::NEG_INFINITY)
-        .max(pick(lo.y, f32::NEG_INFINITY))
-        .max(pick(lo.z, f32::NEG_INFINITY))
-        .max(0.0);
-    let tmax = pick(hi.x, f32::INFINITY)
-        .min(pick(hi.y, f32::INFINITY))
-        .min(pick(hi.z, f32::INFINITY))
-        .min(seg.tfar);
-    tmin <= tmax
 }

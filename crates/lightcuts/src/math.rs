@@ -321,51 +321,6 @@ pub fn sample_uniform_triangle(u: Vec2) -> (f32, f32) {
     (1.0 - su, u.y * su)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn cone_union_contains_both() {
-        let mut rng = Rng::new(1, 2, 3);
-        for _ in 0..10_000 {
-            let a = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-            let b = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-            let ca = Cone {
-                axis: a,
-                cos_half: rng.next_f32() * 2.0 - 1.0,
-            };
-            let cb = Cone {
-                axis: b,
-                cos_half: rng.next_f32() * 2.0 - 1.0,
-            };
-            let u = ca.union(cb);
-            // Boundary directions of both cones must be inside the union.
-            for c in [ca, cb] {
-                let f = Frame::from_z(c.axis);
-                let s = c.cos_half.clamp(-1.0, 1.0);
-                let r = (1.0 - s * s).sqrt();
-                for k in 0..8 {
-                    let phi = k as f32 * 0.785;
-                    let d = f.to_world(Vec3::new(r * phi.cos(), r * phi.sin(), s));
-                    assert!(u.contains(d), "{ca:?} {cb:?} -> {u:?} misses {d:?}");
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn frame_is_orthonormal() {
-        let mut rng = Rng::new(7, 0, 0);
-        for _ in 0..1000 {
-            let n = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-            let f = Frame::from_z(n);
-            assert!(f.x.dot(f.y).abs() < 1e-5 && f.x.dot(f.z).abs() < 1e-5);
-            assert!((f.x.cross(f.y) - f.z).length() < 1e-4);
-        }
-    }
-}
-
 /// A frame about an axis, stored by columns in SIMD registers: what
 /// [`CosFrame::max_cos_in_box`] needs to take a box's extent in the frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -432,5 +387,50 @@ impl CosFrame {
         }
         // Round up by a hair so float error never makes the bound too small.
         (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cone_union_contains_both() {
+        let mut rng = Rng::new(1, 2, 3);
+        for _ in 0..10_000 {
+            let a = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let b = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let ca = Cone {
+                axis: a,
+                cos_half: rng.next_f32() * 2.0 - 1.0,
+            };
+            let cb = Cone {
+                axis: b,
+                cos_half: rng.next_f32() * 2.0 - 1.0,
+            };
+            let u = ca.union(cb);
+            // Boundary directions of both cones must be inside the union.
+            for c in [ca, cb] {
+                let f = Frame::from_z(c.axis);
+                let s = c.cos_half.clamp(-1.0, 1.0);
+                let r = (1.0 - s * s).sqrt();
+                for k in 0..8 {
+                    let phi = k as f32 * 0.785;
+                    let d = f.to_world(Vec3::new(r * phi.cos(), r * phi.sin(), s));
+                    assert!(u.contains(d), "{ca:?} {cb:?} -> {u:?} misses {d:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frame_is_orthonormal() {
+        let mut rng = Rng::new(7, 0, 0);
+        for _ in 0..1000 {
+            let n = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let f = Frame::from_z(n);
+            assert!(f.x.dot(f.y).abs() < 1e-5 && f.x.dot(f.z).abs() < 1e-5);
+            assert!((f.x.cross(f.y) - f.z).length() < 1e-4);
+        }
     }
 }

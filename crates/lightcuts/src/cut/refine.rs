@@ -710,7 +710,7 @@ impl Refiner<'_, '_> {
             ent.bmg = bmg;
             ent.bounded = true;
             let b = luminance(bmg * self.scale(e.kind, e.light, e.gather));
-            if !(b > 0.0) {
+            if b.is_nan() || b <= 0.0 {
                 continue;
             }
             let k = key(b, idx);
@@ -818,7 +818,7 @@ mod tests {
                 let k = key(rng.next_f32() * 10.0, i);
                 ours.push(k);
                 std_heap.push(k);
-                if rng.next_u32() % 3 == 0 {
+                if rng.next_u32().is_multiple_of(3) {
                     assert_eq!(ours.pop(), std_heap.pop());
                 }
                 assert_eq!(ours.peek(), std_heap.peek());
