@@ -55,7 +55,7 @@ pub fn session_input(session: &Session, request: &RenderRequest) -> Result<(Scen
         height: settings.render.height,
     };
     if let Some(c) = &request.camera {
-        scene.camera = c.clone();
+        scene.camera = *c;
     }
     Ok((scene, settings.precompute_params()))
 }
@@ -341,8 +341,9 @@ pub fn merge(
             (Some(s), Some(e)) if s <= e && e <= grid.count() => (s as usize, e as usize),
             _ => return Err(bad(format!("part {k} has a bad tile range"))),
         };
-        for i in start..end {
-            if std::mem::replace(&mut seen[i], true) {
+        for (j, done) in seen[start..end].iter_mut().enumerate() {
+            let i = start + j;
+            if std::mem::replace(done, true) {
                 return Err(bad(format!("tile {i} given twice")));
             }
             let mut c = [0u64; 6];
