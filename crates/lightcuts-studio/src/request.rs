@@ -94,7 +94,7 @@ impl CameraSpec {
                 "camera: up must not be parallel to the view direction",
             ));
         }
-        let mut c = base.clone();
+        let mut c = *base;
         c.position = position;
         c.look_at = look_at;
         c.up = up;

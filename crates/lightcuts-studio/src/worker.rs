@@ -253,8 +253,8 @@ impl Shared {
             }
         };
         let path = dir.join("precomputed.lcpc");
-        let cache_camera = path.is_file().then(|| scene.camera.clone());
-        let camera = scene.camera.clone();
+        let cache_camera = path.is_file().then_some(scene.camera);
+        let camera = scene.camera;
         let names = Names {
             sockets: session.sockets(),
             editable: {
@@ -304,7 +304,7 @@ impl Shared {
                 jobs: VecDeque::new(),
                 cache: CacheState {
                     path: path.clone(),
-                    camera: cache_camera.clone(),
+                    camera: cache_camera,
                     reload: false,
                     precomputing: None,
                     generation: 0,
@@ -535,7 +535,7 @@ impl Shared {
             settings,
             sockets: checked.sockets.clone(),
             kd: checked.kd.clone(),
-            camera: checked.camera.clone(),
+            camera: checked.camera,
         }
     }
 
@@ -603,7 +603,7 @@ impl Shared {
         let req = RenderRequest {
             method: Some("pmdlc".parse().expect("pmdlc")),
             settings: self.settings.clone(),
-            camera: camera.clone(),
+            camera,
             ..Default::default()
         };
         let throttle = Throttle::default();
@@ -629,7 +629,7 @@ impl Shared {
         match r {
             Ok(_) if !mine => {}
             Ok(_) => {
-                st.cache.camera = Some(camera.unwrap_or_else(|| self.camera.clone()));
+                st.cache.camera = Some(camera.unwrap_or(self.camera));
                 st.cache.reload = true;
                 drop(st);
                 self.emit(json!({"type": "precompute_done", "seconds": start.elapsed().as_secs_f64()}));

@@ -86,6 +86,10 @@ async fn browser() -> Option<(Driver, Client)> {
 
 /// The displayed image's pixels once it is a final image of a render newer than `after`.
 async fn final_image(c: &Client, after: u64) -> (u64, u32, u32, Vec<u8>) {
+    final_image_within(c, after, 90).await
+}
+
+async fn final_image_within(c: &Client, after: u64, seconds: u64) -> (u64, u32, u32, Vec<u8>) {
     let t = Instant::now();
     loop {
         let v = c
@@ -117,7 +121,7 @@ async fn final_image(c: &Client, after: u64) -> (u64, u32, u32, Vec<u8>) {
             );
         }
         assert!(
-            t.elapsed() < Duration::from_secs(90),
+            t.elapsed() < Duration::from_secs(seconds),
             "no final image after render {after}"
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
@@ -236,4 +240,36 @@ async fn run(server: &common::Server, c: &Client) -> Result<(), fantoccini::erro
     let text = c.find(Locator::Id("stats")).await?.text().await?;
     assert!(text.contains("Method") && text.contains("hybrid"), "statistics: {text}");
     Ok(())
+}
+
+/// The README's screenshot: `LIGHTCUTS_STUDIO_URL=http://127.0.0.1:PORT/ LIGHTCUTS_SCREENSHOT=docs/studio.png
+/// cargo test --release -p lightcuts-studio --test browser -- --ignored screenshot` against a running
+/// studio: waits for a final image, pins it, picks another variant of the first socket, waits for
+/// that final image, puts the A/B slider at the middle and saves a 1280x800 screenshot.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs a running studio (LIGHTCUTS_STUDIO_URL) and LIGHTCUTS_SCREENSHOT"]
+async fn screenshot() {
+    let url = std::env::var("LIGHTCUTS_STUDIO_URL").expect("LIGHTCUTS_STUDIO_URL");
+    let out = std::env::var("LIGHTCUTS_SCREENSHOT").expect("LIGHTCUTS_SCREENSHOT");
+    let Some((_driver, c)) = browser().await else { return };
+    c.goto(&url).await.unwrap();
+    let (id0, ..) = final_image_within(&c, 0, 900).await;
+    c.find(Locator::Id("pin")).await.unwrap().click().await.unwrap();
+    let first = c.find(Locator::Css("#sockets select")).await.unwrap();
+    let socket = first.attr("data-socket").await.unwrap().unwrap();
+    let variant = c
+        .execute(
+            "const s = document.querySelector('#sockets select'); \
+             const o = Array.from(s.options).map(o => o.value).filter(v => v !== s.value && v !== 'empty'); \
+             return o.includes('teapot') ? 'teapot' : o[0];",
+            vec![],
+        )
+        .await
+        .unwrap();
+    eprintln!("socket {socket} -> {variant}");
+    first.select_by_value(variant.as_str().unwrap()).await.unwrap();
+    final_image_within(&c, id0, 900).await;
+    let png = c.screenshot().await.unwrap();
+    std::fs::write(&out, png).unwrap();
+    let _ = c.close().await;
 }
