@@ -223,15 +223,13 @@ async fn events(State(s): State<Arc<Shared>>) -> Sse<impl futures_util::Stream<I
     let hello = json!({"type": "hello", "latest": latest, "cache": s.cache_json()}).to_string();
     let first = futures_util::stream::once(async move { Ok(Event::default().data(hello)) });
     let rest = futures_util::stream::unfold(rx, |mut rx| async move {
-        loop {
-            match rx.recv().await {
-                Ok(msg) => return Some((Ok(Event::default().data(&*msg)), rx)),
-                Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
-                    let lag = json!({"type": "lagged", "missed": n}).to_string();
-                    return Some((Ok(Event::default().data(lag)), rx));
-                }
-                Err(tokio::sync::broadcast::error::RecvError::Closed) => return None,
+        match rx.recv().await {
+            Ok(msg) => Some((Ok(Event::default().data(&*msg)), rx)),
+            Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
+                let lag = json!({"type": "lagged", "missed": n}).to_string();
+                Some((Ok(Event::default().data(lag)), rx))
             }
+            Err(tokio::sync::broadcast::error::RecvError::Closed) => None,
         }
     });
     use futures_util::StreamExt;
