@@ -155,7 +155,7 @@ async fn image(State(s): State<Arc<Shared>>, q: Result<Query<ImageQuery>, QueryR
             format!("format `{format}`: expected png or exr"),
         );
     }
-    let (rendered, state) = {
+    let (rendered, state, evicted) = {
         let st = s.lock();
         let Some(j) = st.job(q.id) else {
             return error(
@@ -174,9 +174,12 @@ async fn image(State(s): State<Arc<Shared>>, q: Result<Query<ImageQuery>, QueryR
                 )
             }
         };
-        (r, j.state.clone())
+        (r, j.state.clone(), j.evicted)
     };
     let Some(r) = rendered else {
+        if evicted {
+            return error(StatusCode::GONE, format!("render {}'s images are no longer kept (only the last few are)", q.id));
+        }
         let why = match &state {
             JobState::Cancelled => "was cancelled by a newer request before this image was rendered".to_string(),
             JobState::Failed(e) => format!("failed: {e}"),

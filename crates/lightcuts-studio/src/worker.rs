@@ -32,8 +32,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Instant;
 
-/// Jobs whose records (state, images) are kept; older ids answer 404.
-pub const KEPT_JOBS: usize = 8;
+/// Jobs whose records (state) are kept; older ids answer 404.
+pub const KEPT_JOBS: usize = 256;
+/// Jobs whose images are kept; older ones answer 410.
+pub const KEPT_IMAGES: usize = 8;
+/// Nice value of the render threads: the HTTP threads answer first.
+pub const RENDER_NICE: i32 = 10;
 /// Preview images have at most about this many pixels.
 pub const PREVIEW_PIXELS: u32 = 12_000;
 /// The preview's relative error threshold ε (the final's default is 2%).
@@ -104,6 +108,8 @@ pub struct JobRecord {
     pub preview: Option<Arc<Rendered>>,
     /// The final pass's image.
     pub final_: Option<Arc<Rendered>>,
+    /// Its images were dropped to make room for newer ones.
+    pub evicted: bool,
 }
 
 impl JobRecord {
@@ -244,6 +250,14 @@ impl Shared {
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
         let pool = Arc::new(lightcuts::accel::thread_pool(threads)?);
+        // Renders yield to the HTTP threads (Linux: a thread's nice value is its own).
+        #[cfg(target_os = "linux")]
+        pool.broadcast(|_| {
+            // SAFETY: setpriority on the calling thread's id only changes its scheduling priority.
+            unsafe {
+                libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, RENDER_NICE);
+            }
+        });
         let (tempdir, dir) = match &config.cache_dir {
             Some(d) => (None, d.clone()),
             None => {
@@ -374,9 +388,16 @@ impl Shared {
             note: None,
             preview: None,
             final_: None,
+            evicted: false,
         });
         while st.jobs.len() > KEPT_JOBS {
             st.jobs.pop_front();
+        }
+        let n = st.jobs.len();
+        for old in st.jobs.iter_mut().take(n.saturating_sub(KEPT_IMAGES)) {
+            old.preview = None;
+            old.final_ = None;
+            old.evicted = true;
         }
         st.pending = Some(Job {
             id,
@@ -484,7 +505,7 @@ impl Shared {
                         "width": rendered.image.width, "height": rendered.image.height,
                         "seconds": rendered.seconds, "note": note, "stats": rendered.stats,
                     });
-                    if let Some(rec) = self.lock().job_mut(job.id) {
+                    if let Some(rec) = self.lock().job_mut(job.id).filter(|r| !r.evicted) {
                         match pass {
                             Pass::Preview => rec.preview = Some(rendered),
                             Pass::Final => rec.final_ = Some(rendered),
