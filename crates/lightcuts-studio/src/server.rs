@@ -178,7 +178,10 @@ async fn image(State(s): State<Arc<Shared>>, q: Result<Query<ImageQuery>, QueryR
     };
     let Some(r) = rendered else {
         if evicted {
-            return error(StatusCode::GONE, format!("render {}'s images are no longer kept (only the last few are)", q.id));
+            return error(
+                StatusCode::GONE,
+                format!("render {}'s images are no longer kept (only the last few are)", q.id),
+            );
         }
         let why = match &state {
             JobState::Cancelled => "was cancelled by a newer request before this image was rendered".to_string(),
