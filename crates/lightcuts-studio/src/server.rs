@@ -155,7 +155,7 @@ async fn image(State(s): State<Arc<Shared>>, q: Result<Query<ImageQuery>, QueryR
             format!("format `{format}`: expected png or exr"),
         );
     }
-    let (rendered, state) = {
+    let (rendered, state, evicted) = {
         let st = s.lock();
         let Some(j) = st.job(q.id) else {
             return error(
@@ -174,9 +174,15 @@ async fn image(State(s): State<Arc<Shared>>, q: Result<Query<ImageQuery>, QueryR
                 )
             }
         };
-        (r, j.state.clone())
+        (r, j.state.clone(), j.evicted)
     };
     let Some(r) = rendered else {
+        if evicted {
+            return error(
+                StatusCode::GONE,
+                format!("render {}'s images are no longer kept (only the last few are)", q.id),
+            );
+        }
         let why = match &state {
             JobState::Cancelled => "was cancelled by a newer request before this image was rendered".to_string(),
             JobState::Failed(e) => format!("failed: {e}"),
@@ -223,15 +229,13 @@ async fn events(State(s): State<Arc<Shared>>) -> Sse<impl futures_util::Stream<I
     let hello = json!({"type": "hello", "latest": latest, "cache": s.cache_json()}).to_string();
     let first = futures_util::stream::once(async move { Ok(Event::default().data(hello)) });
     let rest = futures_util::stream::unfold(rx, |mut rx| async move {
-        loop {
-            match rx.recv().await {
-                Ok(msg) => return Some((Ok(Event::default().data(&*msg)), rx)),
-                Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
-                    let lag = json!({"type": "lagged", "missed": n}).to_string();
-                    return Some((Ok(Event::default().data(lag)), rx));
-                }
-                Err(tokio::sync::broadcast::error::RecvError::Closed) => return None,
+        match rx.recv().await {
+            Ok(msg) => Some((Ok(Event::default().data(&*msg)), rx)),
+            Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
+                let lag = json!({"type": "lagged", "missed": n}).to_string();
+                Some((Ok(Event::default().data(lag)), rx))
             }
+            Err(tokio::sync::broadcast::error::RecvError::Closed) => None,
         }
     });
     use futures_util::StreamExt;
