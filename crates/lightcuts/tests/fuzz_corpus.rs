@@ -35,8 +35,12 @@ fn every_saved_input_goes_through_its_parser_without_a_panic() {
             for f in files(&fuzz_dir().join(kind).join(t.name())) {
                 let data = std::fs::read(&f).unwrap();
                 let dir = scratch.path().join(format!("{}-{n}", t.name()));
+                let start = std::time::Instant::now();
                 let ok = std::panic::catch_unwind(|| t.run(&dir, &data))
                     .unwrap_or_else(|_| panic!("{} panicked on {}", t.name(), f.display()));
+                // The fuzzer's limit is 10 s an input; these take milliseconds.
+                let took = start.elapsed();
+                assert!(took.as_secs() < 10, "{} took {took:?} on {}", t.name(), f.display());
                 accepted += usize::from(ok);
                 n += 1;
             }

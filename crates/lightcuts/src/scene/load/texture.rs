@@ -119,6 +119,9 @@ fn srgb_table() -> [f32; 256] {
 /// that claims more is taken as corrupt before anything is allocated.
 const MAX_TEXELS: u64 = 1 << 28;
 
+/// Most texels an OpenEXR file may claim per byte of the file (see [`exr`]).
+const EXR_TEXELS_PER_BYTE: u64 = 4096;
+
 /// Read an image file (format from its content) into a linear-RGB texture.
 /// The error says what is wrong, without the file's name (callers put it in
 /// front).
@@ -302,6 +305,17 @@ fn exr(bytes: &[u8]) -> Result<Decoded, String> {
     let (w, h) = (header.layer_size.width(), header.layer_size.height());
     if (w as u64).saturating_mul(h as u64) > MAX_TEXELS {
         return Err(format!("OpenEXR image {w}×{h} is too large"));
+    }
+    // Compressed data may claim far more texels than its bytes could hold:
+    // the decoder would allocate and fill them all (a 455-byte file the
+    // fuzzer found claimed over 100 million). Real images compress a few
+    // times, a constant one perhaps a thousand; more is refused.
+    let most = (bytes.len() as u64).saturating_mul(EXR_TEXELS_PER_BYTE).max(1 << 20);
+    if (w as u64).saturating_mul(h as u64) > most {
+        return Err(format!(
+            "OpenEXR image {w}×{h} cannot be held in a file of {} bytes (corrupt header)",
+            bytes.len()
+        ));
     }
     let (width, height) = (
         u32::try_from(w).map_err(|_| "OpenEXR image too wide")?,
