@@ -207,3 +207,64 @@ fn a_cache_whose_header_claims_an_overflowing_tile_count() {
     std::fs::write(&path, &b).unwrap();
     assert_refused(&dir, &args, &["precomputed.lcpc", "truncated cache"]);
 }
+
+/// A PNG header of `w × h` pixels (IHDR only, no data).
+fn png_header(w: u32, h: u32) -> Vec<u8> {
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 2, 0, 0, 0]);
+    let mut b = b"\x89PNG\r\n\x1a\n".to_vec();
+    b.extend(13u32.to_be_bytes());
+    b.extend(&ihdr);
+    b.extend(crc32(&ihdr).to_be_bytes());
+    b
+}
+
+/// CRC-32 (IEEE), bit by bit.
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in data {
+        c ^= u32::from(b);
+        for _ in 0..8 {
+            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+/// A texture whose header claims 100,000 × 100,000 pixels is refused before
+/// anything is allocated. By the project's policy for textures (a missing or
+/// unreadable one is a warning and the plain colour is used), this is one
+/// warning line naming the file and the size, and the render goes on.
+#[test]
+fn a_texture_of_ten_billion_pixels_in_its_header() {
+    let dir = Dir::new();
+    dir.write("big.png", png_header(100_000, 100_000));
+    let mut pfm = b"PF\n100000 100000\n-1.0\n".to_vec();
+    pfm.extend([0u8; 64]);
+    dir.write("big.pfm", pfm);
+    for tex in ["big.png", "big.pfm"] {
+        dir.write("m.mtl", format!("newmtl t\nKd 1 1 1\nmap_Kd {tex}\n"));
+        dir.write("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl t\nf 1 2 3\n");
+        dir.write("scene.toml", toml_scene("m.obj"));
+        let t = Instant::now();
+        let out = dir.run(&[
+            "render",
+            "scene.toml",
+            "--indirect",
+            "100",
+            "--spp",
+            "1",
+            "-o",
+            "out.png",
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        let warnings: Vec<&str> = stderr.lines().filter(|l| l.starts_with("lightcuts: warning")).collect();
+        assert_eq!(warnings.len(), 1, "{stderr}");
+        assert!(warnings[0].contains(tex), "{stderr}");
+        assert!(t.elapsed() < Duration::from_secs(30));
+        std::fs::remove_file(dir.path("out.png")).unwrap();
+    }
+}
