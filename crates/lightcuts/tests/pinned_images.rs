@@ -25,17 +25,20 @@ use lightcuts::session::{RenderRequest, Session, Settings};
 /// only for an intended image change (see the module doc).
 const PINNED: &[(&str, &str)] = &[
     ("brute", "46b56266dee5051c"),
-    ("lightcuts", "3a1b4b995ad96e0c"),
-    ("mdlc", "9a8a9109a5fc1026"),
-    ("hybrid-4x3", "09e2d3004624db01"),
+    ("lightcuts", "be5ce74ad04cda42"),
+    ("mdlc", "0e83bcbbb811c811"),
+    ("hybrid-4x3", "5ff73128038a67c6"),
     ("hybrid-4x3-incoherent-region", "fda4755eeb08324d"),
     ("hybrid-adaptive", "30c36a76a539efe7"),
     ("pmdlc-empty", "ee303747ba42b869"),
     ("pmdlc-filled", "aa27d3f293a8e92c"),
-    // The kd edit made before the filling, as the CLI's --kd does (first pinned
-    // with the edit after it, 254fbad5fa7d10f3, which edited the socket content
-    // too); this value was computed at 0d32ca6 as well.
-    ("pmdlc-kd", "09c021cb50f6e149"),
+    // The kd edit made before the filling, as the CLI's --kd does. At 0d32ca6
+    // this case was 09c021cb50f6e149; lightcuts 3a1b4b995ad96e0c, mdlc
+    // 9a8a9109a5fc1026, hybrid-4x3 09e2d3004624db01. The cut engine's lazy
+    // bounds (issue 10: a pair keeps the smaller of its own and its parent's
+    // bound, both true bounds) changed those four; the session refactor and
+    // every other case kept 0d32ca6's bits.
+    ("pmdlc-kd", "6a08a76de358e409"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray

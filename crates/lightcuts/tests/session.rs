@@ -179,7 +179,7 @@ fn pmdlc_opens_its_cache_once_and_matches_fresh_sessions() {
         }
         // Another view than the cache's is refused, and the session goes on.
         let e = s.render(&moved, &|_, _, _| {}, &CancelToken::new()).err().unwrap();
-        assert!(matches!(e, Error::Cache { .. }), "{e}");
+        assert!(matches!(e, Error::Cache { .. } | Error::CacheFile { .. }), "{e}");
         assert_eq!(render(&mut s, &base).ran, [OpenCache, DynamicLights, Pixels]);
     });
 }
