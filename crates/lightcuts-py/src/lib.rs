@@ -72,7 +72,7 @@ fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
     match e {
         Error::Parse { .. } | Error::InvalidScene { .. } => SceneError::new_err(msg),
-        Error::Cache { .. } => CacheError::new_err(msg),
+        Error::Cache { .. } | Error::CacheFile { .. } => CacheError::new_err(msg),
         Error::InvalidParam(_) => ParameterError::new_err(msg),
         Error::Io { .. } => RenderIOError::new_err(msg),
         Error::Image { .. } => ImageError::new_err(msg),
