@@ -101,15 +101,16 @@ fn an_output_directory_made_read_only_mid_run_keeps_the_previous_image() {
     let stats = fs.mount.join("stats.json");
     let previous = b"the previous render".to_vec();
     std::fs::write(&out, &previous).unwrap();
-    // The run checks that it can write there first, then renders for a few
-    // seconds; the directory turns read-only meanwhile.
+    // The run checks that it can write there first, then renders for several
+    // seconds even on a quiet machine (96x72 finished inside the 800 ms once
+    // the cut engine got faster); the directory turns read-only meanwhile.
     let child = Command::new(env!("CARGO_BIN_EXE_lightcuts"))
         .args([
             "render",
             "--width",
-            "96",
+            "320",
             "--height",
-            "72",
+            "240",
             "--indirect",
             "5000",
             "--threads",
