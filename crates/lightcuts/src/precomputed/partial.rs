@@ -13,7 +13,7 @@
 //! other tiles it computed. The tests compare the merged file with
 //! [`super::precompute()`]'s byte for byte.
 
-use super::cache::{CacheWriter, CutNode, PixelRecord, TileGrid, Visibility};
+use super::cache::{CacheWriter, CutNode, PixelRecord, TileGrid};
 use super::lights::StaticLights;
 use super::particles::socket_boxes;
 use super::{
@@ -22,7 +22,7 @@ use super::{
 };
 use crate::accel::Accel;
 use crate::control::CancelToken;
-use crate::cut::refine::{refine, CutContext, CutScratch, PairVisibility};
+use crate::cut::refine::{refine, CutContext, CutScratch};
 use crate::error::{Error, Result};
 use crate::gather::point::points_for_pixel_watching;
 use crate::gather::{GatherPoint, GatherTree};
@@ -36,8 +36,6 @@ use std::ops::Range;
 use std::path::Path;
 use std::time::Instant;
 
-/// Largest light-tree node index a cached node can name (as `precompute`).
-const MAX_LIGHT_NODE: u32 = (1 << 30) - 1;
 /// First bytes of a [`TileWorker::compute`] result.
 const PART_MAGIC: &[u8; 8] = b"LCPTILE1";
 
@@ -172,42 +170,11 @@ impl TileWorker {
                             let res = refine(ctx, gt, &cut_params, scratch, &mut rng);
                             c[4] += res.cut_size as u64;
                             c[5] += res.shadow_rays as u64;
-                            let mut base = Vec3::ZERO;
-                            let mut nodes = Vec::new();
-                            for p in scratch.live_pairs(ctx, gt) {
-                                if p.visibility == PairVisibility::Unknown {
-                                    if p.light > MAX_LIGHT_NODE {
-                                        return Err(Error::InvalidParam(format!(
-                                            "precompute: light node {} exceeds the cache format's limit {MAX_LIGHT_NODE}",
-                                            p.light
-                                        )));
-                                    }
-                                    let light = ((p.kind.index() as u32) << 30) | p.light;
-                                    nodes.push(CutNode::new(light, p.gather, p.grep, Visibility::Unknown)?);
-                                } else {
-                                    base += p.estimate;
-                                }
-                            }
-                            let base = base.max(Vec3::ZERO).to_array();
-                            c[3] += nodes.len() as u64;
-                            let record = if nodes.is_empty() {
-                                PixelRecord::Resolved(base)
-                            } else {
-                                PixelRecord::Cut { base, nodes }
-                            };
-                            records.push(match conditional {
-                                Some(points) => {
-                                    c[2] += 1;
-                                    PixelRecord::Conditional {
-                                        points,
-                                        record: Box::new(record),
-                                    }
-                                }
-                                None => {
-                                    c[if matches!(record, PixelRecord::Resolved(_)) { 0 } else { 1 }] += 1;
-                                    record
-                                }
-                            });
+                            records.push(super::precompute::pixel_record(
+                                scratch.live_pairs(ctx, gt),
+                                conditional,
+                                &mut c,
+                            )?);
                         }
                     }
                     Ok((records, c))

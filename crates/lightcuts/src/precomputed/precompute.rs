@@ -129,46 +129,7 @@ pub fn precompute(
                         let res = refine(&ctx, gt, &cut_params, scratch, &mut rng);
                         c[4] += res.cut_size as u64;
                         c[5] += res.shadow_rays as u64;
-                        let mut base = Vec3::ZERO;
-                        let mut nodes = Vec::new();
-                        for p in scratch.live_pairs(&ctx, gt) {
-                            if p.visibility == PairVisibility::Unknown {
-                                if p.light > MAX_LIGHT_NODE {
-                                    return Err(Error::InvalidParam(format!(
-                                        "precompute: light node {} exceeds the cache format's limit {MAX_LIGHT_NODE}",
-                                        p.light
-                                    )));
-                                }
-                                let light = ((p.kind.index() as u32) << 30) | p.light;
-                                nodes.push(CutNode::new(light, p.gather, p.grep, Visibility::Unknown)?);
-                            } else {
-                                base += p.estimate;
-                            }
-                        }
-                        let base = base.max(Vec3::ZERO).to_array();
-                        c[3] += nodes.len() as u64;
-                        let record = if nodes.is_empty() {
-                            PixelRecord::Resolved(base)
-                        } else {
-                            PixelRecord::Cut { base, nodes }
-                        };
-                        records.push(match conditional {
-                            Some(points) => {
-                                c[2] += 1;
-                                PixelRecord::Conditional {
-                                    points,
-                                    record: Box::new(record),
-                                }
-                            }
-                            None => {
-                                c[if matches!(record, PixelRecord::Resolved(_)) {
-                                    0
-                                } else {
-                                    1
-                                }] += 1;
-                                record
-                            }
-                        });
+                        records.push(pixel_record(scratch.live_pairs(&ctx, gt), conditional, &mut c)?);
                     }
                 }
                 progress("static cuts", 1, tiles);
@@ -203,4 +164,56 @@ pub fn precompute(
     stats.write_seconds = t.elapsed().as_secs_f64();
     progress("write cache", 1, 1);
     Ok(stats)
+}
+
+/// Stage (c)'s record of one pixel from its finished cut: known pairs summed
+/// into the base colour, unknown ones kept; `conditional` wraps it with the
+/// hash of the gather points. Counts go into `c` (resolved, cut, conditional,
+/// unknown pairs). Shared with [`super::partial`], whose caches must be
+/// byte-identical to [`precompute`]'s.
+pub(crate) fn pixel_record(
+    pairs: impl Iterator<Item = crate::cut::refine::CutPair>,
+    conditional: Option<u64>,
+    c: &mut [u64; 6],
+) -> Result<PixelRecord> {
+    let mut base = Vec3::ZERO;
+    let mut nodes = Vec::new();
+    for p in pairs {
+        if p.visibility == PairVisibility::Unknown {
+            if p.light > MAX_LIGHT_NODE {
+                return Err(Error::InvalidParam(format!(
+                    "precompute: light node {} exceeds the cache format's limit {MAX_LIGHT_NODE}",
+                    p.light
+                )));
+            }
+            let light = ((p.kind.index() as u32) << 30) | p.light;
+            nodes.push(CutNode::new(light, p.gather, p.grep, Visibility::Unknown)?);
+        } else {
+            base += p.estimate;
+        }
+    }
+    let base = base.max(Vec3::ZERO).to_array();
+    c[3] += nodes.len() as u64;
+    let record = if nodes.is_empty() {
+        PixelRecord::Resolved(base)
+    } else {
+        PixelRecord::Cut { base, nodes }
+    };
+    Ok(match conditional {
+        Some(points) => {
+            c[2] += 1;
+            PixelRecord::Conditional {
+                points,
+                record: Box::new(record),
+            }
+        }
+        None => {
+            c[if matches!(record, PixelRecord::Resolved(_)) {
+                0
+            } else {
+                1
+            }] += 1;
+            record
+        }
+    })
 }
