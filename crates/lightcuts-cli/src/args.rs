@@ -98,6 +98,12 @@ pub struct RenderArgs {
     #[arg(value_name = "SCENE")]
     pub scene: Option<PathBuf>,
 
+    /// Render even when the scene names textures, environment images or MTL libraries that are
+    /// missing or unreadable (each is a warning, and the plain colour is used) [default: such a
+    /// scene is an error naming the first file].
+    #[arg(long)]
+    pub allow_missing_assets: bool,
+
     /// Shading method [default: scene's [render] method, else mdlc].
     #[arg(short, long, value_enum, value_name = "METHOD")]
     pub method: Option<MethodArg>,

@@ -196,8 +196,14 @@ fn open_session(args: &RenderArgs) -> Result<Session> {
         .scene
         .clone()
         .unwrap_or_else(|| PathBuf::from("builtin:cornell-box"));
-    let session = Session::load(&spec).map_err(|e| match e {
+    let opts = lightcuts::session::LoadOptions {
+        allow_missing_assets: args.allow_missing_assets,
+    };
+    let session = Session::load_with(&spec, &opts).map_err(|e| match e {
         lightcuts::Error::InvalidParam(msg) => anyhow::anyhow!(msg),
+        e @ lightcuts::Error::MissingAssets { .. } => {
+            anyhow::anyhow!("{e}; --allow-missing-assets renders without them")
+        }
         e => anyhow::Error::new(e).context("cannot load the scene"),
     })?;
     if !args.quiet {

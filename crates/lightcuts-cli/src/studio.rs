@@ -31,6 +31,10 @@ pub struct StudioArgs {
     /// Render threads [default: one per core]
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
     pub threads: Option<u16>,
+    /// Load the scene even when textures, environment images or MTL libraries it names are
+    /// missing or unreadable (warnings; plain colours instead).
+    #[arg(long)]
+    pub allow_missing_assets: bool,
 }
 
 /// Run the studio until interrupted; the first line on stdout is `studio: http://ADDR:PORT/`.
@@ -45,6 +49,7 @@ pub fn run(args: &StudioArgs) -> Result<()> {
     config.cache_dir = args.cache.clone();
     config.threads = args.threads.map(usize::from);
     config.size = args.width.zip(args.height);
+    config.load.allow_missing_assets = args.allow_missing_assets;
     lightcuts_studio::run_blocking(config, SocketAddr::new(args.bind, args.port))
         .with_context(|| format!("studio for {}", args.scene.display()))
 }

@@ -234,9 +234,10 @@ fn crc32(data: &[u8]) -> u32 {
 }
 
 /// A texture whose header claims 100,000 × 100,000 pixels is refused before
-/// anything is allocated. By the project's policy for textures (a missing or
-/// unreadable one is a warning and the plain colour is used), this is one
-/// warning line naming the file and the size, and the render goes on.
+/// anything is allocated: exit 2 and one line naming the file and the size
+/// (an unreadable asset is an error by default). With
+/// `--allow-missing-assets` the render goes on with the plain colour, one
+/// warning naming the file.
 #[test]
 fn a_texture_of_ten_billion_pixels_in_its_header() {
     let dir = Dir::new();
@@ -248,6 +249,9 @@ fn a_texture_of_ten_billion_pixels_in_its_header() {
         dir.write("m.mtl", format!("newmtl t\nKd 1 1 1\nmap_Kd {tex}\n"));
         dir.write("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl t\nf 1 2 3\n");
         dir.write("scene.toml", toml_scene("m.obj"));
+        let msg = assert_refused(&dir, &render_args("scene.toml"), &[tex, "100000"]);
+        assert!(msg.contains("--allow-missing-assets"), "{msg}");
+
         let t = Instant::now();
         let out = dir.run(&[
             "render",
@@ -256,6 +260,7 @@ fn a_texture_of_ten_billion_pixels_in_its_header() {
             "100",
             "--spp",
             "1",
+            "--allow-missing-assets",
             "-o",
             "out.png",
         ]);

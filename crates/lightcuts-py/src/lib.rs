@@ -71,7 +71,7 @@ create_exception!(
 fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
     match e {
-        Error::Parse { .. } | Error::InvalidScene { .. } => SceneError::new_err(msg),
+        Error::Parse { .. } | Error::InvalidScene { .. } | Error::MissingAssets { .. } => SceneError::new_err(msg),
         Error::Cache { .. } | Error::CacheFile { .. } => CacheError::new_err(msg),
         Error::InvalidParam(_) => ParameterError::new_err(msg),
         Error::Io { .. } => RenderIOError::new_err(msg),
@@ -218,8 +218,10 @@ impl NativeSession {
 #[pymethods]
 impl NativeSession {
     #[new]
-    fn new(py: Python<'_>, spec: PathBuf) -> PyResult<Self> {
-        let session = run(py, None, None, |_, _| Session::load(&spec))?;
+    #[pyo3(signature = (spec, allow_missing_assets = false))]
+    fn new(py: Python<'_>, spec: PathBuf, allow_missing_assets: bool) -> PyResult<Self> {
+        let opts = lightcuts::session::LoadOptions { allow_missing_assets };
+        let session = run(py, None, None, |_, _| Session::load_with(&spec, &opts))?;
         Ok(NativeSession { session, worker: None })
     }
 

@@ -59,6 +59,8 @@ pub struct Config {
     pub indirect: Option<u32>,
     /// Render threads; `None`: one per core.
     pub threads: Option<usize>,
+    /// How the scene is loaded (default: missing textures are an error).
+    pub load: lightcuts::session::LoadOptions,
 }
 
 impl Config {
@@ -70,6 +72,7 @@ impl Config {
             size: None,
             indirect: None,
             threads: None,
+            load: Default::default(),
         }
     }
 }

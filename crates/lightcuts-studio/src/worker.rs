@@ -232,7 +232,7 @@ pub struct Shared {
 impl Shared {
     /// Load the scene of `config`, start the render thread.
     pub fn start(config: Config) -> Result<Arc<Shared>, StudioError> {
-        let session = Session::load(&config.scene)?;
+        let session = Session::load_with(&config.scene, &config.load)?;
         let scene = Arc::new(session.scene().clone());
         let settings = Settings {
             width: config.size.map(|s| s.0),

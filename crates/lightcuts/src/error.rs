@@ -64,6 +64,18 @@ pub enum Error {
         /// What is wrong with it.
         source: crate::precomputed::cache::CacheError,
     },
+    /// A scene names assets (textures, environment images, MTL libraries)
+    /// that are missing or unreadable, and loading was not told to go on
+    /// without them ([`crate::scene::load::LoadOptions::allow_missing_assets`]).
+    #[error("{first}{}", if *more > 0 { format!(" (and {more} more missing or unreadable assets)") } else { String::new() })]
+    MissingAssets {
+        /// The scene file.
+        path: PathBuf,
+        /// The first problem, naming the asset's file and where the scene uses it.
+        first: String,
+        /// How many more there are.
+        more: usize,
+    },
     /// An image could not be encoded or written.
     #[error("{path}: {msg}")]
     Image {

@@ -208,6 +208,10 @@ class Session:
             ``precomputed.lcpc``, or the ``.lcpc`` file) for ``method="pmdlc"``.
         threads: worker threads of each render (default: every core; the
             image does not depend on it).
+        allow_missing_assets: load the scene even when textures, environment
+            images or MTL libraries it names are missing or unreadable (each
+            becomes a warning and the plain colour is used); by default such a
+            scene raises SceneError naming the first file.
         **settings: defaults for every render (see :data:`SETTINGS`),
             e.g. ``width=683, height=384, spp=8``.
 
@@ -221,13 +225,14 @@ class Session:
         *,
         cache: Optional[Union[str, os.PathLike]] = None,
         threads: Optional[int] = None,
+        allow_missing_assets: bool = False,
         **settings: object,
     ) -> None:
         _settings_json(settings)  # reject unknown names now
         self.scene = os.fspath(scene)
         self.defaults: Dict[str, object] = dict(settings)
         self.threads = threads
-        self._native = _lightcuts.NativeSession(self.scene)
+        self._native = _lightcuts.NativeSession(self.scene, allow_missing_assets)
         if cache is not None:
             self.set_cache(cache)
 

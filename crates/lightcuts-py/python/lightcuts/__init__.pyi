@@ -48,7 +48,13 @@ class Session:
     defaults: Dict[str, Setting]
     threads: Optional[int]
     def __init__(
-        self, scene: _Path, *, cache: Optional[_Path] = None, threads: Optional[int] = None, **settings: Setting
+        self,
+        scene: _Path,
+        *,
+        cache: Optional[_Path] = None,
+        threads: Optional[int] = None,
+        allow_missing_assets: bool = False,
+        **settings: Setting,
     ) -> None: ...
     @property
     def sockets(self) -> Dict[str, List[str]]: ...

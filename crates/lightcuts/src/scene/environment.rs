@@ -861,7 +861,11 @@ mod tests {
             eprintln!("skipping: {} is absent", dir.display());
             return;
         }
-        let scene = crate::scene::load::load(&dir.join("scene-v4.pbrt")).expect("the breakfast room loads");
+        // Its copy lacks the picture textures: those are allowed to be missing here.
+        let opts = crate::scene::load::LoadOptions {
+            allow_missing_assets: true,
+        };
+        let scene = crate::scene::load::load_with(&dir.join("scene-v4.pbrt"), &opts).expect("the breakfast room loads");
         let loaded = scene.environment.clone().expect("the scene has an infinite light");
         let id = loaded.texture.expect("Skydome.pfm was read");
         let t = &scene.textures[id.0 as usize];

@@ -184,6 +184,11 @@ pub struct Scene {
     pub skipped_degenerate: usize,
     /// Problems loading recovered from (e.g. a missing texture), for the front end to print.
     pub warnings: Vec<String>,
+    /// The warnings that are a missing or unreadable asset (a texture, an
+    /// environment image, an MTL library), each also in `warnings`. Loading
+    /// through [`load::load_with`] refuses a scene with any unless
+    /// [`load::LoadOptions::allow_missing_assets`] is set.
+    pub missing_assets: Vec<String>,
     /// Sockets (boxes whose content is chosen later, see [`socket`]); filled by [`Scene::with_variants`].
     pub sockets: Vec<Socket>,
 }
@@ -211,6 +216,7 @@ impl Scene {
             render: RenderDefaults::default(),
             skipped_degenerate: 0,
             warnings: Vec::new(),
+            missing_assets: Vec::new(),
             sockets: Vec::new(),
         }
     }

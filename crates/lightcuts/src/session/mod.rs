@@ -43,6 +43,7 @@ mod settings;
 
 pub use report::{peak_rss_bytes, socket_choice, CutSize, LightCounts, Report, Times};
 pub use settings::{Resolved, Settings, MAX_SIDE};
+pub use crate::scene::load::LoadOptions;
 
 use crate::accel::{Accel, AccelParams, AccelParts};
 use crate::control::{CancelToken, Control, Progress};
@@ -194,13 +195,18 @@ pub struct Session {
 /// built-in scene, `builtin:cornell-box` or `builtin:cornell-sockets` (the
 /// box with sockets `short` and `tall`).
 pub fn load_scene(spec: &Path) -> Result<Scene> {
+    load_scene_with(spec, &LoadOptions::default())
+}
+
+/// [`load_scene`] with loading options (e.g. going on without missing textures).
+pub fn load_scene_with(spec: &Path, opts: &LoadOptions) -> Result<Scene> {
     match spec.to_str() {
         Some("builtin:cornell-box") => Ok(crate::scene::cornell::cornell_box()),
         Some("builtin:cornell-sockets") => Ok(crate::scene::cornell::cornell_box_with_sockets()),
         Some(s) if s.starts_with("builtin:") => Err(Error::InvalidParam(format!(
             "unknown built-in scene `{s}` (built-in: builtin:cornell-box, builtin:cornell-sockets)"
         ))),
-        _ => crate::scene::load::load(spec),
+        _ => crate::scene::load::load_with(spec, opts),
     }
 }
 
@@ -228,8 +234,13 @@ impl Session {
 
     /// Load the scene `spec` names ([`load_scene`]) into a new session.
     pub fn load(spec: impl AsRef<Path>) -> Result<Session> {
+        Session::load_with(spec, &LoadOptions::default())
+    }
+
+    /// [`Session::load`] with loading options ([`LoadOptions`]).
+    pub fn load_with(spec: impl AsRef<Path>, opts: &LoadOptions) -> Result<Session> {
         let t = Instant::now();
-        let scene = load_scene(spec.as_ref())?;
+        let scene = load_scene_with(spec.as_ref(), opts)?;
         let mut s = Session::new(scene);
         s.load_seconds = t.elapsed().as_secs_f64();
         Ok(s)

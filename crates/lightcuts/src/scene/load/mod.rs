@@ -64,7 +64,10 @@
 //! [`Scene::skipped_degenerate`]; a NaN or infinite vertex is an error naming
 //! the file and vertex; a scene with no light at all (no `[[light]]` and no
 //! emissive triangle) is [`Error::InvalidScene`]. Problems recovered from
-//! (missing textures or MTL files) are listed in [`Scene::warnings`].
+//! are listed in [`Scene::warnings`]; missing or unreadable textures,
+//! environment images and MTL files are [`Error::MissingAssets`] unless
+//! [`LoadOptions::allow_missing_assets`] (then warnings, also listed in
+//! [`Scene::missing_assets`]).
 //! `[render] method` is not checked here: the front end parses it.
 //!
 //! **Sockets** ([`Scene::sockets`], see [`super::socket`]): each variant is
@@ -132,14 +135,49 @@ pub(crate) struct MeshData {
     pub materials: Vec<Material>,
     pub textures: Vec<Texture>,
     pub warnings: Vec<String>,
+    /// The warnings that are missing or unreadable assets (see [`Scene::missing_assets`]).
+    pub missing_assets: Vec<String>,
     /// Faces with fewer than 3 vertices dropped while reading.
     pub skipped_degenerate: usize,
 }
 
+/// How loading treats what a scene file names but cannot be had.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// Go on when a texture, environment image or MTL library is missing or
+    /// unreadable (including one refused for its size): the material keeps
+    /// its plain colour (pbrt: a constant 0.5 or the constant colour), the
+    /// environment a constant, and each problem is a warning in
+    /// [`Scene::warnings`] and [`Scene::missing_assets`]. Default `false`:
+    /// such a scene is [`Error::MissingAssets`], naming the first file, as
+    /// pbrt-v4 and Mitsuba refuse it.
+    pub allow_missing_assets: bool,
+}
+
+/// Load a scene file with the default [`LoadOptions`] (missing assets are an
+/// error): see [`load_with`].
+pub fn load(path: &Path) -> Result<Scene> {
+    load_with(path, &LoadOptions::default())
+}
+
 /// Load a scene file: a TOML scene (`.toml`), a glTF 2.0 file (`.gltf`,
 /// `.glb`) or a pbrt-v4 file (`.pbrt`); OBJ and PLY meshes are named from a
-/// scene file.
-pub fn load(path: &Path) -> Result<Scene> {
+/// scene file. Missing or unreadable assets are an error unless `opts` allow them.
+pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<Scene> {
+    let scene = load_any(path)?;
+    if !opts.allow_missing_assets {
+        if let Some(first) = scene.missing_assets.first() {
+            return Err(Error::MissingAssets {
+                path: path.into(),
+                first: first.clone(),
+                more: scene.missing_assets.len() - 1,
+            });
+        }
+    }
+    Ok(scene)
+}
+
+fn load_any(path: &Path) -> Result<Scene> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if matches!(ext.as_deref(), Some("gltf" | "glb")) {
         return gltf::load(path);
@@ -265,6 +303,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         render,
         skipped_degenerate: 0,
         warnings: Vec::new(),
+        missing_assets: Vec::new(),
         sockets: Vec::new(),
     };
     let mut static_meshes = Vec::new();
@@ -277,6 +316,7 @@ pub fn load_toml_str(path: &Path, src: &str) -> Result<Scene> {
         scene.environment = b.environment;
         scene.skipped_degenerate = b.skipped_degenerate;
         scene.warnings = b.warnings;
+        scene.missing_assets = b.missing_assets;
     }
 
     // Meshes.
@@ -568,6 +608,7 @@ fn merge(scene: &mut Scene, data: MeshData, file: &Path) -> Result<()> {
         return Err(Error::parse(file, None, format!("vertex {i} is NaN or infinite")));
     }
     scene.warnings.extend(data.warnings);
+    scene.missing_assets.extend(data.missing_assets);
     scene.skipped_degenerate += data.skipped_degenerate;
     let mat_base = scene.materials.len() as u32;
     let tex_base = scene.textures.len() as u32;

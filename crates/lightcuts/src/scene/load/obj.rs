@@ -72,6 +72,8 @@ struct MtlState {
     /// The first MTL parse error.
     error: Option<Error>,
     warnings: Vec<String>,
+    /// The warnings that are a missing or unreadable MTL library.
+    missing: Vec<String>,
 }
 
 /// Plain-words description of a `tobj` error.
@@ -119,11 +121,13 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
         let bytes = match super::input::read(&mtl_path) {
             Ok(b) => b,
             Err(e) => {
-                st.warnings.push(format!(
-                    "{}: material library {} could not be read ({e}); its materials get the default grey",
+                let problem = format!(
+                    "{}: material library {} could not be read ({e})",
                     path.display(),
                     mtl_path.display()
-                ));
+                );
+                st.warnings.push(format!("{problem}; its materials get the default grey"));
+                st.missing.push(problem);
                 return Err(tobj::LoadError::OpenFileFailed);
             }
         };
@@ -160,6 +164,7 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
     let materials = materials.unwrap_or_default();
     let mut data = MeshData {
         warnings: std::mem::take(&mut st.warnings),
+        missing_assets: std::mem::take(&mut st.missing),
         ..MeshData::default()
     };
 
@@ -171,7 +176,14 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
     let mut cache: HashMap<PathBuf, Option<TextureId>> = HashMap::new();
     for (i, m) in materials.iter().enumerate() {
         let mtl = lib_of.get(i).cloned().unwrap_or_else(|| path.to_path_buf());
-        let mat = convert_material(m, &mtl, &mut data.textures, &mut cache, &mut data.warnings)?;
+        let mat = convert_material(
+            m,
+            &mtl,
+            &mut data.textures,
+            &mut cache,
+            &mut data.warnings,
+            &mut data.missing_assets,
+        )?;
         data.materials.push(mat);
     }
     if with_materials {
@@ -240,6 +252,7 @@ fn convert_material(
     textures: &mut Vec<Texture>,
     cache: &mut HashMap<PathBuf, Option<TextureId>>,
     warnings: &mut Vec<String>,
+    missing: &mut Vec<String>,
 ) -> Result<Material> {
     let rgb = |c: [f32; 3]| Vec3::from(c);
     let emission = match m.emissive {
@@ -271,12 +284,9 @@ fn convert_material(
                 Some(p)
             }
             Resolved::Missing(p) => {
-                warnings.push(format!(
-                    "{}: material `{}`: texture {} not found, using the plain Kd",
-                    mtl.display(),
-                    m.name,
-                    p.display()
-                ));
+                let problem = format!("{}: material `{}`: texture {} not found", mtl.display(), m.name, p.display());
+                warnings.push(format!("{problem}, using the plain Kd"));
+                missing.push(problem);
                 None
             }
         };
@@ -290,12 +300,14 @@ fn convert_material(
                             Some(TextureId(textures.len() as u32 - 1))
                         }
                         Err(e) => {
-                            warnings.push(format!(
-                                "{}: material `{}`: texture {} could not be read ({e}), using the plain Kd",
+                            let problem = format!(
+                                "{}: material `{}`: texture {} could not be read ({e})",
                                 mtl.display(),
                                 m.name,
                                 p.display()
-                            ));
+                            );
+                            warnings.push(format!("{problem}, using the plain Kd"));
+                            missing.push(problem);
                             None
                         }
                     };

@@ -113,6 +113,11 @@ pub(super) fn load_socket(
                 scene.warnings.push(w);
             }
         }
+        for w in part.missing_assets {
+            if !scene.missing_assets.contains(&w) {
+                scene.missing_assets.push(w);
+            }
+        }
         scene.skipped_degenerate += part.skipped_degenerate;
         socket.variants.push(Variant {
             name: vname,

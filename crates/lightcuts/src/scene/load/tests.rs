@@ -105,6 +105,22 @@ fn obj_mtl_with_texture_and_every_material_key() {
     );
 }
 
+const ALLOW_MISSING: LoadOptions = LoadOptions {
+    allow_missing_assets: true,
+};
+
+/// The error a scene with missing assets gets by default: the first asset's
+/// file, and how many more.
+fn missing_assets_error(path: &Path) -> (String, usize) {
+    match load(path) {
+        Err(Error::MissingAssets { first, more, path: p }) => {
+            assert_eq!(p, path);
+            (first, more)
+        }
+        other => panic!("expected MissingAssets, got {other:?}"),
+    }
+}
+
 #[test]
 fn missing_texture_warns_and_a_same_stem_image_is_used() {
     let dir = tempfile::tempdir().unwrap();
@@ -121,7 +137,12 @@ fn missing_texture_warns_and_a_same_stem_image_is_used() {
         "m.obj",
         format!("mtllib m.mtl\n{TRI_OBJ}usemtl a\nf 1 2 3\nusemtl b\nf 1 2 3\n"),
     );
-    let s = load(&scene_with(&dir, "[[mesh]]\nfile = \"m.obj\"\n")).unwrap();
+    let scene = scene_with(&dir, "[[mesh]]\nfile = \"m.obj\"\n");
+    // By default the missing texture is an error naming it (the substitute is not).
+    let (first, more) = missing_assets_error(&scene);
+    assert!(first.contains("gone.png") && first.contains("m.mtl") && more == 0, "{first}");
+    let s = load_with(&scene, &ALLOW_MISSING).unwrap();
+    assert_eq!(s.missing_assets, vec![first]);
     assert_eq!(s.materials[0].diffuse_texture, None);
     assert_eq!(s.materials[0].diffuse, Vec3::splat(0.3), "plain Kd");
     assert_eq!(s.materials[1].diffuse_texture, Some(TextureId(0)), "b.tga → b.png");
@@ -138,7 +159,10 @@ fn missing_texture_warns_and_a_same_stem_image_is_used() {
 fn missing_mtl_and_unknown_usemtl_are_warnings() {
     let dir = tempfile::tempdir().unwrap();
     write(&dir, "m.obj", format!("mtllib nothere.mtl\nusemtl ghost\n{TRI_OBJ}"));
-    let s = load(&scene_with(&dir, "[[mesh]]\nfile = \"m.obj\"\n")).unwrap();
+    let scene = scene_with(&dir, "[[mesh]]\nfile = \"m.obj\"\n");
+    let (first, _) = missing_assets_error(&scene);
+    assert!(first.contains("nothere.mtl"), "{first}");
+    let s = load_with(&scene, &ALLOW_MISSING).unwrap();
     assert_eq!(s.mesh.len(), 1);
     assert_eq!(s.materials[s.mesh.material[0].0 as usize], Material::default());
     assert!(s.warnings.iter().any(|w| w.contains("nothere.mtl")), "{:?}", s.warnings);

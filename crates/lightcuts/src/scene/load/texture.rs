@@ -158,8 +158,24 @@ fn srgb_image(bytes: &[u8], path: &Path) -> Result<Decoded, String> {
         reader.set_format(format);
     }
     let reader = reader.with_guessed_format().map_err(|e| e.to_string())?;
-    if reader.format().is_none() {
+    let Some(format) = reader.format() else {
         return Err("not an image format this renderer reads (PNG, JPEG, TGA, PFM, OpenEXR)".into());
+    };
+    // The size from the header first (`imagesize` reads it without decoding,
+    // even from a file cut short after its header), so that a file claiming
+    // billions of texels is refused before anything is allocated for it.
+    let header = imagesize::blob_size(bytes).ok().map(|s| (s.width as u64, s.height as u64));
+    let header = header.or_else(|| {
+        let mut r = image::ImageReader::new(Cursor::new(bytes));
+        r.set_format(format);
+        r.into_dimensions().ok().map(|(w, h)| (u64::from(w), u64::from(h)))
+    });
+    if let Some((w, h)) = header {
+        if w.saturating_mul(h) > MAX_TEXELS {
+            return Err(format!(
+                "the image is {w}×{h} texels, more than the {MAX_TEXELS} a texture may have"
+            ));
+        }
     }
     let img = reader.decode().map_err(|e| e.to_string())?;
     let (width, height) = (img.width(), img.height());

@@ -37,6 +37,14 @@ impl Reader<'_> {
             self.out.warnings.push(msg);
         }
     }
+    /// Add a missing or unreadable asset: `problem` (for the error when
+    /// missing assets are refused) and the warning `problem; fallback`.
+    pub(super) fn missing_asset(&mut self, problem: String, fallback: &str) {
+        self.warn(format!("{problem}; {fallback}"));
+        if !self.out.missing_assets.contains(&problem) {
+            self.out.missing_assets.push(problem);
+        }
+    }
     /// Add a warning for `topic` only the first time.
     pub(super) fn warn_once(&mut self, topic: &'static str, msg: String) {
         if !self.warned.contains(&topic) {

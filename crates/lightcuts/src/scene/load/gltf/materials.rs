@@ -41,12 +41,8 @@ impl Reader<'_> {
         let result = match decoded {
             Ok(i) => Some(Rc::new(i)),
             Err(e) => {
-                let msg = format!(
-                    "{}: image {} could not be read ({e}); using the material's factor alone",
-                    self.path.display(),
-                    img.index()
-                );
-                self.warn(msg);
+                let problem = format!("{}: image {} could not be read ({e})", self.path.display(), img.index());
+                self.missing_asset(problem, "using the material's factor alone");
                 None
             }
         };

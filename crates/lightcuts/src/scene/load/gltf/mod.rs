@@ -114,6 +114,7 @@ pub(crate) fn load(path: &Path) -> Result<Scene> {
         render: RenderDefaults::default(),
         skipped_degenerate: 0,
         warnings: Vec::new(),
+        missing_assets: Vec::new(),
         sockets: Vec::new(),
     };
     merge(&mut scene, data.mesh, path)?;

@@ -292,7 +292,14 @@ fn materials_map_metallic_roughness_emission_and_transmission() {
                                                       "baseColorTexture": {"index": 2}}},
         ],
     });
-    let s = load(&bin.write_gltf(d, "mats", rest)).unwrap();
+    let file = bin.write_gltf(d, "mats", rest);
+    // Image 2 of material "lost" cannot be read: an error by default.
+    let e = load(&file).unwrap_err();
+    assert!(matches!(e, Error::MissingAssets { .. }) && e.to_string().contains("image 2"), "{e}");
+    let opts = crate::scene::load::LoadOptions {
+        allow_missing_assets: true,
+    };
+    let s = crate::scene::load::load_with(&file, &opts).unwrap();
     let by_name = |n: &str| {
         s.materials
             .iter()

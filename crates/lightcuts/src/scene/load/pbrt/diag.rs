@@ -35,6 +35,8 @@ impl fmt::Display for Loc {
 pub(crate) struct Warnings {
     /// The messages in order.
     pub list: Vec<String>,
+    /// The messages that are a missing or unreadable asset (also in `list`).
+    pub assets: Vec<String>,
     seen: HashSet<String>,
 }
 
@@ -42,6 +44,15 @@ impl Warnings {
     /// Add `msg` unless it was added before.
     pub fn push(&mut self, msg: String) {
         if self.seen.insert(msg.clone()) {
+            self.list.push(msg);
+        }
+    }
+    /// Add a missing or unreadable asset: `problem` (for the error when
+    /// missing assets are refused) and, as the warning, `problem; fallback`.
+    pub fn asset(&mut self, problem: String, fallback: impl std::fmt::Display) {
+        let msg = format!("{problem}; {fallback}");
+        if self.seen.insert(msg.clone()) {
+            self.assets.push(problem);
             self.list.push(msg);
         }
     }

@@ -108,10 +108,10 @@ impl Images {
             *slot = Slot::Ready(match r {
                 Ok(t) => t,
                 Err(e) => {
-                    warnings.push(format!(
-                        "{used_at}: cannot read texture {}: {e}; using a constant 0.5",
-                        path.display()
-                    ));
+                    warnings.asset(
+                        format!("{used_at}: cannot read texture {}: {e}", path.display()),
+                        "using a constant 0.5",
+                    );
                     Texture {
                         path: path.display().to_string(),
                         width: 1,

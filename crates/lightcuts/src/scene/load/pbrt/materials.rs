@@ -203,10 +203,10 @@ impl Materials {
                         }
                     }
                     Resolved::Missing(path) => {
-                        warnings.push(format!(
-                            "{loc}: texture \"{name}\": file {} not found; materials use their constant colour",
-                            path.display()
-                        ));
+                        warnings.asset(
+                            format!("{loc}: texture \"{name}\": file {} not found", path.display()),
+                            "materials use their constant colour",
+                        );
                         TexDef::Unusable
                     }
                 }

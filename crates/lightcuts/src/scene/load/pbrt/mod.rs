@@ -54,6 +54,7 @@ pub(crate) fn load(path: &Path) -> Result<Scene> {
         render: RenderDefaults::default(),
         skipped_degenerate: 0,
         warnings: Vec::new(),
+        missing_assets: Vec::new(),
         sockets: Vec::new(),
     };
     super::merge(&mut scene, out.data, path)?;

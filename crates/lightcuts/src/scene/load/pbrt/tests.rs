@@ -34,8 +34,13 @@ fn scene(dir: &Path, body: &str) -> PathBuf {
     write(dir, "scene.pbrt", format!("{HEADER}{body}"))
 }
 
+/// Load `p`; the shared interiors name a few pictures that their copies lack,
+/// so missing assets are allowed (and listed as warnings).
 fn load_ok(p: &Path) -> Scene {
-    match load(p) {
+    let opts = crate::scene::load::LoadOptions {
+        allow_missing_assets: true,
+    };
+    match crate::scene::load::load_with(p, &opts) {
         Ok(s) => s,
         Err(e) => panic!("{} did not load: {e}", p.display()),
     }

@@ -322,6 +322,7 @@ impl Builder {
         let env = self.env.take();
         let environment = env.map(|(source, ctm, loc)| self.environment(source, ctm, &loc));
         data.warnings = self.warnings.list;
+        data.missing_assets = self.warnings.assets;
         Ok(Output {
             camera,
             film,

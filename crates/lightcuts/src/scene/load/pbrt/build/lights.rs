@@ -182,10 +182,10 @@ impl Builder {
                         p
                     }
                     Resolved::Missing(p) => {
-                        self.warnings.push(format!(
-                            "{loc}: environment image {} not found; the environment is a constant {scale}",
-                            p.display()
-                        ));
+                        self.warnings.asset(
+                            format!("{loc}: environment image {} not found", p.display()),
+                            format_args!("the environment is a constant {scale}"),
+                        );
                         return constant(Vec3::splat(scale));
                     }
                 };
@@ -213,10 +213,10 @@ impl Builder {
                         }
                     }
                     Err(e) => {
-                        self.warnings.push(format!(
-                            "{loc}: cannot read environment image {}: {e}; the environment is a constant {scale}",
-                            path.display()
-                        ));
+                        self.warnings.asset(
+                            format!("{loc}: cannot read environment image {}: {e}", path.display()),
+                            format_args!("the environment is a constant {scale}"),
+                        );
                         constant(Vec3::splat(scale))
                     }
                 }
