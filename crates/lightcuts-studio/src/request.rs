@@ -138,7 +138,7 @@ pub struct PrecomputeBody {
 pub struct Names {
     /// Socket → its variants (`empty` first).
     pub sockets: Vec<(String, Vec<String>)>,
-    /// Materials whose diffuse colour may be edited (the scene's static ones).
+    /// Materials whose diffuse colour may be edited (all of them: static and socket content's).
     pub editable: Vec<String>,
     /// Every material name (static, then socket content's).
     pub all: Vec<String>,
@@ -202,7 +202,7 @@ impl RenderBody {
         for (m, rgb) in &self.kd {
             if !names.editable.iter().any(|x| x == m) {
                 let msg = if names.all.iter().any(|x| x == m) {
-                    format!("material `{m}` belongs to socket content, whose colours cannot be edited yet")
+                    format!("material `{m}` cannot be edited")
                 } else {
                     format!("no material named `{m}`")
                 };

@@ -269,18 +269,13 @@ impl Shared {
         let path = dir.join("precomputed.lcpc");
         let cache_camera = path.is_file().then_some(scene.camera);
         let camera = scene.camera;
+        // Every material takes kd edits, static ones and socket content's
+        // (the session edits every material of a name, in whatever variant).
+        let all: Vec<String> = session.materials().into_iter().map(|m| m.0).collect();
         let names = Names {
             sockets: session.sockets(),
-            editable: {
-                let mut v: Vec<String> = Vec::new();
-                for m in &scene.materials {
-                    if !v.contains(&m.name) {
-                        v.push(m.name.clone());
-                    }
-                }
-                v
-            },
-            all: session.materials().into_iter().map(|m| m.0).collect(),
+            editable: all.clone(),
+            all,
         };
         let info = SceneInfo {
             name: scene.name.clone(),
@@ -302,7 +297,10 @@ impl Shared {
             materials: session
                 .materials()
                 .into_iter()
-                .map(|(n, kd)| json!({"name": n, "kd": kd, "editable": names.editable.contains(&n)}))
+                .map(|(n, kd)| {
+                    let content = !scene.materials.iter().any(|m| m.name == n);
+                    json!({"name": n, "kd": kd, "editable": names.editable.contains(&n), "socket_content": content})
+                })
                 .collect(),
         };
         let (events, _) = tokio::sync::broadcast::channel(512);

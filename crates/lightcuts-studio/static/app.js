@@ -228,7 +228,14 @@ function buildControls() {
   }
   const mats = $("materials");
   mats.replaceChildren();
+  let contentHeading = false;
   for (const m of sc.materials) {
+    if (m.socket_content && !contentHeading) {
+      // The socket content's materials after the room's, under a heading.
+      const h = document.createElement("div"); h.className = "subhead"; h.textContent = "Socket content";
+      mats.append(h);
+      contentHeading = true;
+    }
     const id = "kd-" + m.name;
     const label = document.createElement("label"); label.htmlFor = id; label.textContent = m.name;
     const input = document.createElement("input"); input.type = "color"; input.id = id; input.dataset.material = m.name;

@@ -42,6 +42,14 @@ async fn scene_render_image_and_events() {
         .find(|m| m["name"] == "red")
         .unwrap();
     assert_eq!(red["editable"], true);
+    assert_eq!(red["socket_content"], false);
+    let lamp = scene["materials"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "lamp")
+        .expect("the lamp variant's material is listed");
+    assert_eq!((&lamp["editable"], &lamp["socket_content"]), (&true.into(), &true.into()));
     assert_eq!(scene["cache"]["loaded"], false);
 
     // the events stream opens with a hello
@@ -49,6 +57,12 @@ async fn scene_render_image_and_events() {
     assert_eq!(ev.headers()["content-type"], "text/event-stream");
     let first = ev.chunk().await.unwrap().unwrap();
     assert!(String::from_utf8_lossy(&first).contains("\"hello\""));
+
+    // A socket content's material takes an edit.
+    let id = s
+        .render(r#"{"sockets":{"short":"lamp"},"kd":{"lamp":[0.1,0.2,0.3]},"quality":"preview"}"#)
+        .await;
+    assert_eq!(s.wait(id).await["state"], "done");
 
     let id = s.render(r#"{"sockets":{"short":"lamp"},"quality":"final"}"#).await;
     let rec = s.wait(id).await;

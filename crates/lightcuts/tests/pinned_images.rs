@@ -32,13 +32,15 @@ const PINNED: &[(&str, &str)] = &[
     ("hybrid-adaptive", "30c36a76a539efe7"),
     ("pmdlc-empty", "ee303747ba42b869"),
     ("pmdlc-filled", "aa27d3f293a8e92c"),
-    // The kd edit made before the filling, as the CLI's --kd does. At 0d32ca6
+    // The kd edit of "white", static and socket content alike (since socket
+    // content's materials take edits; before, only the static white took it:
+    // 6a08a76de358e409). At 0d32ca6
     // this case was 09c021cb50f6e149; lightcuts 3a1b4b995ad96e0c, mdlc
     // 9a8a9109a5fc1026, hybrid-4x3 09e2d3004624db01. The cut engine's lazy
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "6a08a76de358e409"),
+    ("pmdlc-kd", "254fbad5fa7d10f3"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray
@@ -169,12 +171,13 @@ fn outputs() -> Vec<(&'static str, RenderOutput)> {
     let base = cornell_box_with_sockets();
     precomputed::precompute(&base, &pp, &cache, &|_, _, _| {}).unwrap();
     let empty = base.with_variants(&[]).unwrap();
-    // The edit before the filling, as the CLI's --kd (and the session) make it.
-    let mut edited = base.clone();
+    // The edit after the filling, as the session (and so the CLI's --kd)
+    // makes it: every material of the name, the static one and the chosen
+    // variants' (the blocks are white too).
+    let mut edited = base.with_variants(&filling()).unwrap();
     edited
         .set_diffuse("white", lightcuts::math::Vec3::new(0.5, 0.6, 0.7))
         .unwrap();
-    let edited = edited.with_variants(&filling()).unwrap();
     for (name, s) in [("pmdlc-empty", &empty), ("pmdlc-filled", &scene), ("pmdlc-kd", &edited)] {
         let a = Accel::build(s).unwrap();
         let o = precomputed::render(s, &a, &cache, &pp, &|_, _, _| {}).unwrap();

@@ -269,3 +269,46 @@ fn bad_requests_are_errors_naming_the_problem() {
     // The session still renders.
     render(&mut s, &base_request());
 }
+
+/// A socket content's material takes a kd edit like a static one: where its
+/// variant is chosen the image changes (most inside the socket's box, which
+/// the blocks' white of a fresh fill shows), where it is not the image is
+/// that of no edit; both with MDLC and with Precomputed MDLC from a cache.
+#[test]
+fn socket_content_materials_take_kd_edits() {
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = dir.path().join("c.lcpc");
+        let mut s = Session::new(cornell_box_with_sockets());
+        assert!(s.materials().iter().any(|(n, _)| n == "lamp"), "lamp is listed");
+        let mut lamp = base_request();
+        lamp.sockets = vec![("short".into(), "lamp".into())];
+        s.precompute(&cache, &lamp, &|_, _, _| {}, &CancelToken::new()).unwrap();
+        s.set_cache(Some(cache.clone()));
+        for method in [Method::Mdlc, Method::Pmdlc(PmdlcParams::default())] {
+            let mut lamp = lamp.clone();
+            lamp.method = Some(method);
+            let plain = render(&mut s, &lamp);
+            let mut dark = lamp.clone();
+            dark.kd = vec![("lamp".into(), [0.0, 0.0, 0.0])];
+            let edited = render(&mut s, &dark);
+            assert_eq!(edited.image.pixels, fresh(&dark, Some(&cache)).image.pixels, "{method:?}");
+            let lum = |im: &lightcuts::image::Image| im.pixels.iter().map(|p| p.x + p.y + p.z).sum::<f32>();
+            assert!(
+                lum(&edited.image) < lum(&plain.image),
+                "{method:?}: a black lamp body reflects nothing: {} vs {}",
+                lum(&edited.image),
+                lum(&plain.image)
+            );
+            // The lamp not chosen: the edit changes nothing.
+            let mut block = dark.clone();
+            block.sockets = vec![("short".into(), "block".into())];
+            let mut unedited = block.clone();
+            unedited.kd.clear();
+            if matches!(method, Method::Mdlc) {
+                assert_eq!(render(&mut s, &block).image.pixels, render(&mut s, &unedited).image.pixels);
+            }
+        }
+    });
+}

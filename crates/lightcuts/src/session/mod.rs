@@ -22,7 +22,7 @@
 //! | change from the previous render | stages run again ([`Stage`]) |
 //! |---|---|
 //! | a socket's variant | `Fill`, `Accel`, `Lights`, `Trees` (pmdlc: `Fill`, `Accel`, `DynamicLights`), `Pixels` |
-//! | a diffuse colour (`kd`) | `Fill`, `Lights`, `Trees` (pmdlc: `Fill`, `DynamicLights`), `Pixels` |
+//! | a diffuse colour (`kd`, of a static material or of socket content) | `Fill`, `Lights`, `Trees` (pmdlc: `Fill`, `DynamicLights`), `Pixels` |
 //! | camera or image size | `Pixels` (pmdlc: the cache is for one view and size: `OpenCache`, `DynamicLights`, `Pixels`) |
 //! | method, ε, max cut, spp, specular depth | `Pixels` (pmdlc: `DynamicLights`, `Pixels`) |
 //! | light settings (indirect, seed, area samples, clamp, env lights) | `Lights`, `Trees`, `Pixels` |
@@ -298,6 +298,20 @@ impl Session {
         Resolved::resolve(&self.scene, request.method, &request.settings)
     }
 
+    /// An error unless `name` is a material of the scene (static, or of any
+    /// socket variant), listing the names.
+    fn check_material_name(&self, name: &str) -> Result<()> {
+        if self.materials().iter().any(|(n, _)| n == name) {
+            return Ok(());
+        }
+        let mut names: Vec<String> = self.materials().into_iter().map(|(n, _)| n).collect();
+        names.sort_unstable();
+        Err(Error::InvalidParam(format!(
+            "no material named `{name}` (materials: {})",
+            names.join(", ")
+        )))
+    }
+
     /// The filled scene of `request` (cached).
     fn fill(&mut self, request: &RenderRequest, ran: &mut Vec<Stage>, times: &mut StageTimes) -> Result<()> {
         let (sockets, kd) = (sorted(&request.sockets), request.kd.clone());
@@ -314,11 +328,25 @@ impl Session {
         if !self.scene.sockets.is_empty() || !sockets.is_empty() {
             scene.fill_sockets(&request.sockets)?;
         }
-        // The static materials as loaded, then the request's edits.
+        // The static materials as loaded (the filling appended fresh copies of
+        // the chosen variants' materials), then the request's edits: a name
+        // may be a static material or a socket content's (a variant not
+        // chosen now takes the edit when it is).
         let n = self.scene.materials.len();
         scene.materials[..n].clone_from_slice(&self.scene.materials);
         for (name, rgb) in &kd {
-            crate::scene::set_diffuse_of(&mut scene.materials[..n], name, crate::math::Vec3::from_array(*rgb))?;
+            self.check_material_name(name)?;
+            let rgb = crate::math::Vec3::from_array(*rgb);
+            if scene.materials.iter().any(|m| &m.name == name) {
+                crate::scene::set_diffuse_of(&mut scene.materials, name, rgb)?;
+            } else {
+                // Only in a variant that is not chosen: check the value alone.
+                let mut probe = [crate::scene::Material {
+                    name: name.clone(),
+                    ..Default::default()
+                }];
+                crate::scene::set_diffuse_of(&mut probe, name, rgb)?;
+            }
         }
         self.filled = Some(Filled { sockets, kd, scene });
         ran.push(Stage::Fill);
@@ -596,7 +624,11 @@ impl Session {
         ctl.check()?;
         let mut scene = self.scene.clone();
         for (name, rgb) in &request.kd {
-            scene.set_diffuse(name, crate::math::Vec3::from_array(*rgb))?;
+            self.check_material_name(name)?;
+            // Socket content's materials do not enter the precomputation.
+            if scene.materials.iter().any(|m| &m.name == name) {
+                scene.set_diffuse(name, crate::math::Vec3::from_array(*rgb))?;
+            }
         }
         scene.film = Film {
             width: settings.render.width,
