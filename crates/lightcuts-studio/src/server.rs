@@ -2,7 +2,10 @@
 //! names below exist, so `/../` and encoded traversals are 404), the JSON API
 //! under `/api/` and the server-sent events stream. Every error is a JSON
 //! object `{"error": "..."}` with a 4xx status; request bodies are limited to
-//! [`BODY_LIMIT`] bytes. See `docs/studio.md` for the API.
+//! [`BODY_LIMIT`] bytes. A request whose `Host` header names neither an IP
+//! address nor `localhost` is refused (421), so a web page whose domain an
+//! attacker re-points at 127.0.0.1 (DNS rebinding) cannot drive the studio
+//! from a browser. See `docs/studio.md` for the API.
 
 use crate::request::{parse_json, BadRequest, PrecomputeBody, RenderBody};
 use crate::worker::{JobState, Shared};
@@ -54,7 +57,46 @@ pub fn router(shared: Arc<Shared>) -> Router {
         .fallback(|| async { error(StatusCode::NOT_FOUND, "not found") })
         .method_not_allowed_fallback(|| async { error(StatusCode::METHOD_NOT_ALLOWED, "method not allowed") })
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(axum::middleware::from_fn(check_host))
         .with_state(shared)
+}
+
+/// Whether a `Host` header value is an IP address or `localhost` (with or
+/// without a port): the names that no other site's DNS can point here.
+pub fn host_allowed(host: &str) -> bool {
+    let name = if let Some(rest) = host.strip_prefix('[') {
+        // [v6]:port
+        match rest.split_once(']') {
+            Some((v6, tail)) if tail.is_empty() || tail.starts_with(':') => {
+                return v6.parse::<std::net::Ipv6Addr>().is_ok();
+            }
+            _ => return false,
+        }
+    } else {
+        host.rsplit_once(':').map_or(host, |(h, port)| {
+            if port.chars().all(|c| c.is_ascii_digit()) {
+                h
+            } else {
+                host
+            }
+        })
+    };
+    let name = name.trim_end_matches('.').to_ascii_lowercase();
+    name == "localhost" || name.ends_with(".localhost") || name.parse::<std::net::IpAddr>().is_ok()
+}
+
+/// Refuse requests for another host name (DNS rebinding): 421 with a JSON error.
+async fn check_host(req: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    if let Some(h) = req.headers().get(header::HOST) {
+        let ok = h.to_str().map(host_allowed).unwrap_or(false);
+        if !ok {
+            return error(
+                StatusCode::MISDIRECTED_REQUEST,
+                "the studio answers requests for localhost or an IP address only (Host header refused)",
+            );
+        }
+    }
+    next.run(req).await
 }
 
 fn asset(body: &'static str, kind: &'static str) -> Response {
@@ -283,4 +325,19 @@ pub fn rss_bytes() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/statm").ok()?;
     let pages: u64 = s.split_whitespace().nth(1)?.parse().ok()?;
     Some(pages * 4096)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::host_allowed;
+
+    #[test]
+    fn only_ip_addresses_and_localhost_are_hosts() {
+        for h in ["localhost", "localhost:80", "a.localhost:1", "127.0.0.1", "127.0.0.1:5", "[::1]", "[::1]:9", "10.0.0.7:80", "localhost."] {
+            assert!(host_allowed(h), "{h}");
+        }
+        for h in ["evil.example", "evil.example:80", "localhost.evil.example", "127.0.0.1.nip.io", "[::1", "[::1]x", ""] {
+            assert!(!host_allowed(h), "{h}");
+        }
+    }
 }

@@ -248,18 +248,36 @@ async fn bad_requests_get_json_errors() {
     ] {
         let (code, text) = raw(
             s.addr,
-            &format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"),
+            &format!("GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n"),
         )
         .await;
         assert_eq!(code, 404, "{path}: {text}");
     }
-    let (code, text) = raw(s.addr, "GET /app.js HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").await;
+    let (code, text) = raw(s.addr, "GET /app.js HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n").await;
     assert_eq!(code, 200);
     assert!(text.contains("text/javascript"));
+    // DNS rebinding: a page of another domain re-pointed at 127.0.0.1 sends its own Host.
+    for (host, want) in [
+        ("evil.example", 421),
+        ("evil.example:8080", 421),
+        ("127.0.0.1.evil.example", 421),
+        ("127.0.0.1:8080", 200),
+        ("[::1]:8080", 200),
+        ("LOCALHOST", 200),
+    ] {
+        for path in ["/", "/api/scene"] {
+            let (code, text) = raw(
+                s.addr,
+                &format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
+            )
+            .await;
+            assert_eq!(code, want, "Host {host} {path}: {text}");
+        }
+    }
     // a client that sends half a request and goes away costs nothing
     {
         let mut c = tokio::net::TcpStream::connect(s.addr).await.unwrap();
-        c.write_all(b"POST /api/render HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n{\"so")
+        c.write_all(b"POST /api/render HTTP/1.1\r\nHost: localhost\r\nContent-Length: 100\r\n\r\n{\"so")
             .await
             .unwrap();
     }
