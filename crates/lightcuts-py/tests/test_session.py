@@ -91,6 +91,20 @@ def test_write_image_png_and_array(tmp_path, session):
         lightcuts.write_image(tmp_path / "d.exr", np.zeros((4, 4)))
 
 
+def test_missing_textures_are_an_error_unless_allowed(tmp_path):
+    (tmp_path / "m.mtl").write_text("newmtl t\nKd 1 1 1\nmap_Kd gone.png\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\nv -1 -1 0\nv 1 -1 0\nv 0 1 0\nusemtl t\nf 1 2 3\n")
+    scene = tmp_path / "s.toml"
+    scene.write_text(
+        "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n[film]\nwidth = 8\nheight = 8\n"
+        '[[mesh]]\nfile = "m.obj"\n[[light]]\ntype = "point"\nposition = [0, 2, 2]\nintensity = 1\n'
+    )
+    with pytest.raises(lightcuts.SceneError, match="gone.png"):
+        lightcuts.Session(scene)
+    s = lightcuts.Session(scene, allow_missing_assets=True, indirect=10)
+    assert s.render(method="lightcuts").rgb.shape == (8, 8, 3)
+
+
 def test_errors_carry_the_library_messages(tmp_path, session):
     bad = tmp_path / "bad.toml"
     bad.write_text("[camera\nposition = 1")
