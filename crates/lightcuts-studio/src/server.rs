@@ -333,10 +333,28 @@ mod tests {
 
     #[test]
     fn only_ip_addresses_and_localhost_are_hosts() {
-        for h in ["localhost", "localhost:80", "a.localhost:1", "127.0.0.1", "127.0.0.1:5", "[::1]", "[::1]:9", "10.0.0.7:80", "localhost."] {
+        for h in [
+            "localhost",
+            "localhost:80",
+            "a.localhost:1",
+            "127.0.0.1",
+            "127.0.0.1:5",
+            "[::1]",
+            "[::1]:9",
+            "10.0.0.7:80",
+            "localhost.",
+        ] {
             assert!(host_allowed(h), "{h}");
         }
-        for h in ["evil.example", "evil.example:80", "localhost.evil.example", "127.0.0.1.nip.io", "[::1", "[::1]x", ""] {
+        for h in [
+            "evil.example",
+            "evil.example:80",
+            "localhost.evil.example",
+            "127.0.0.1.nip.io",
+            "[::1",
+            "[::1]x",
+            "",
+        ] {
             assert!(!host_allowed(h), "{h}");
         }
     }

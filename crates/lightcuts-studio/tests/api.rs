@@ -49,7 +49,10 @@ async fn scene_render_image_and_events() {
         .iter()
         .find(|m| m["name"] == "lamp")
         .expect("the lamp variant's material is listed");
-    assert_eq!((&lamp["editable"], &lamp["socket_content"]), (&true.into(), &true.into()));
+    assert_eq!(
+        (&lamp["editable"], &lamp["socket_content"]),
+        (&true.into(), &true.into())
+    );
     assert_eq!(scene["cache"]["loaded"], false);
 
     // the events stream opens with a hello
@@ -253,7 +256,11 @@ async fn bad_requests_get_json_errors() {
         .await;
         assert_eq!(code, 404, "{path}: {text}");
     }
-    let (code, text) = raw(s.addr, "GET /app.js HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n").await;
+    let (code, text) = raw(
+        s.addr,
+        "GET /app.js HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n",
+    )
+    .await;
     assert_eq!(code, 200);
     assert!(text.contains("text/javascript"));
     // DNS rebinding: a page of another domain re-pointed at 127.0.0.1 sends its own Host.

@@ -293,7 +293,11 @@ fn socket_content_materials_take_kd_edits() {
             let mut dark = lamp.clone();
             dark.kd = vec![("lamp".into(), [0.0, 0.0, 0.0])];
             let edited = render(&mut s, &dark);
-            assert_eq!(edited.image.pixels, fresh(&dark, Some(&cache)).image.pixels, "{method:?}");
+            assert_eq!(
+                edited.image.pixels,
+                fresh(&dark, Some(&cache)).image.pixels,
+                "{method:?}"
+            );
             let lum = |im: &lightcuts::image::Image| im.pixels.iter().map(|p| p.x + p.y + p.z).sum::<f32>();
             assert!(
                 lum(&edited.image) < lum(&plain.image),
@@ -307,7 +311,10 @@ fn socket_content_materials_take_kd_edits() {
             let mut unedited = block.clone();
             unedited.kd.clear();
             if matches!(method, Method::Mdlc) {
-                assert_eq!(render(&mut s, &block).image.pixels, render(&mut s, &unedited).image.pixels);
+                assert_eq!(
+                    render(&mut s, &block).image.pixels,
+                    render(&mut s, &unedited).image.pixels
+                );
             }
         }
     });

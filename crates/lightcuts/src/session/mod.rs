@@ -41,9 +41,9 @@
 mod report;
 mod settings;
 
+pub use crate::scene::load::LoadOptions;
 pub use report::{peak_rss_bytes, socket_choice, CutSize, LightCounts, Report, Times};
 pub use settings::{Resolved, Settings, MAX_SIDE};
-pub use crate::scene::load::LoadOptions;
 
 use crate::accel::{Accel, AccelParams, AccelParts};
 use crate::control::{CancelToken, Control, Progress};

@@ -126,7 +126,8 @@ pub(crate) fn load(path: &Path, with_materials: bool) -> Result<MeshData> {
                     path.display(),
                     mtl_path.display()
                 );
-                st.warnings.push(format!("{problem}; its materials get the default grey"));
+                st.warnings
+                    .push(format!("{problem}; its materials get the default grey"));
                 st.missing.push(problem);
                 return Err(tobj::LoadError::OpenFileFailed);
             }
@@ -284,7 +285,12 @@ fn convert_material(
                 Some(p)
             }
             Resolved::Missing(p) => {
-                let problem = format!("{}: material `{}`: texture {} not found", mtl.display(), m.name, p.display());
+                let problem = format!(
+                    "{}: material `{}`: texture {} not found",
+                    mtl.display(),
+                    m.name,
+                    p.display()
+                );
                 warnings.push(format!("{problem}, using the plain Kd"));
                 missing.push(problem);
                 None

@@ -140,7 +140,10 @@ fn missing_texture_warns_and_a_same_stem_image_is_used() {
     let scene = scene_with(&dir, "[[mesh]]\nfile = \"m.obj\"\n");
     // By default the missing texture is an error naming it (the substitute is not).
     let (first, more) = missing_assets_error(&scene);
-    assert!(first.contains("gone.png") && first.contains("m.mtl") && more == 0, "{first}");
+    assert!(
+        first.contains("gone.png") && first.contains("m.mtl") && more == 0,
+        "{first}"
+    );
     let s = load_with(&scene, &ALLOW_MISSING).unwrap();
     assert_eq!(s.missing_assets, vec![first]);
     assert_eq!(s.materials[0].diffuse_texture, None);

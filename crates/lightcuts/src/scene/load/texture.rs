@@ -164,7 +164,9 @@ fn srgb_image(bytes: &[u8], path: &Path) -> Result<Decoded, String> {
     // The size from the header first (`imagesize` reads it without decoding,
     // even from a file cut short after its header), so that a file claiming
     // billions of texels is refused before anything is allocated for it.
-    let header = imagesize::blob_size(bytes).ok().map(|s| (s.width as u64, s.height as u64));
+    let header = imagesize::blob_size(bytes)
+        .ok()
+        .map(|s| (s.width as u64, s.height as u64));
     let header = header.or_else(|| {
         let mut r = image::ImageReader::new(Cursor::new(bytes));
         r.set_format(format);

@@ -295,7 +295,10 @@ fn materials_map_metallic_roughness_emission_and_transmission() {
     let file = bin.write_gltf(d, "mats", rest);
     // Image 2 of material "lost" cannot be read: an error by default.
     let e = load(&file).unwrap_err();
-    assert!(matches!(e, Error::MissingAssets { .. }) && e.to_string().contains("image 2"), "{e}");
+    assert!(
+        matches!(e, Error::MissingAssets { .. }) && e.to_string().contains("image 2"),
+        "{e}"
+    );
     let opts = crate::scene::load::LoadOptions {
         allow_missing_assets: true,
     };
