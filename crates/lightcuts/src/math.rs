@@ -170,7 +170,19 @@ impl Cone {
         let rot = t - ta;
         let w = o.axis - self.axis * self.axis.dot(o.axis);
         if w.length_squared() < 1e-12 {
-            return Cone::SPHERE;
+            // Axes (nearly) opposite: no cone narrower than the sphere is sure.
+            if self.axis.dot(o.axis) <= 0.0 {
+                return Cone::SPHERE;
+            }
+            // Axes (nearly) the same, too close to rotate one towards the
+            // other in f32 (two normals of one flat surface): every direction
+            // of `o` is within `tb + td` of this axis. (This used to return
+            // the sphere, which made a pixel's gather cluster on a flat but
+            // rotated face bound as if it faced every way.)
+            return Cone {
+                axis: self.axis,
+                cos_half: (ta.max(tb) + td + 1e-3).min(std::f32::consts::PI).cos(),
+            };
         }
         let w = w.normalize();
         let axis = (self.axis * rot.cos() + w * rot.sin()).normalize();
@@ -321,6 +333,40 @@ pub fn sample_uniform_triangle(u: Vec2) -> (f32, f32) {
     (1.0 - su, u.y * su)
 }
 
+/// Largest `w·y` over the points `y` of box `b` (a linear function's
+/// maximum over a box is at a corner: per axis the larger end).
+#[inline(always)]
+pub fn corner_max(w: Vec3, b: &Aabb) -> f32 {
+    (w * b.min).max(w * b.max).element_sum()
+}
+
+/// Smallest `w·y` over the points `y` of box `b`.
+#[inline(always)]
+pub fn corner_min(w: Vec3, b: &Aabb) -> f32 {
+    (w * b.min).min(w * b.max).element_sum()
+}
+
+/// A slab `[lo, hi]` along unit-or-not axis `w` holding every point of a
+/// cluster known to lie in box `b` and in slab `slab` along `axis`: the box's
+/// own extent along `w`, intersected with `slab + extent of (w − axis)·y
+/// over the box` (since `w·y = axis·y + (w − axis)·y`). Exact when `w` is
+/// `axis`; widened by a relative hair (1e-6 of the magnitudes) so float
+/// error never makes it too thin.
+#[inline(always)]
+pub fn slab_along(w: Vec3, axis: Vec3, slab: [f32; 2], b: &Aabb) -> [f32; 2] {
+    let dw = w - axis;
+    let lo = corner_min(w, b).max(slab[0] + corner_min(dw, b));
+    let hi = corner_max(w, b).min(slab[1] + corner_max(dw, b));
+    let e = 1e-6 * (lo.abs().max(hi.abs()) + (w * b.min).abs().max((w * b.max).abs()).element_sum());
+    [lo - e, hi + e]
+}
+
+/// The slab holding two slabs along the same axis.
+#[inline(always)]
+pub fn slab_union(a: [f32; 2], b: [f32; 2]) -> [f32; 2] {
+    [a[0].min(b[0]), a[1].max(b[1])]
+}
+
 /// A frame about an axis, stored by columns in SIMD registers: what
 /// [`CosFrame::max_cos_in_box`] needs to take a box's extent in the frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -388,11 +434,75 @@ impl CosFrame {
         // Round up by a hair so float error never makes the bound too small.
         (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
     }
+    /// Largest `dot(axis, v/|v|)` over the vectors `v` of box `b`, in
+    /// [−1, 1]: as [`CosFrame::max_cos_in_box`] where it is positive, and
+    /// where the whole box lies behind the plane through the origin normal to
+    /// the axis (`z_max < 0`), the negative `z_max / sqrt(r²_max + z_max²)`
+    /// (for `z < 0`, `z/|v|` grows with `z` and with the distance `r` from
+    /// the axis), so that widening it by a cone ([`crate::cut::bound::widen_by_cone`])
+    /// can still come out at zero. A box holding the origin gives 1.
+    #[inline(always)]
+    pub fn max_cos_signed_in_box(&self, b: &Aabb) -> f32 {
+        self.max_cos_signed_in_box_capped(b, f32::INFINITY)
+    }
+    /// [`CosFrame::max_cos_signed_in_box`] over the vectors of `b` whose
+    /// component along the axis is at most `zcap` (a bound known from
+    /// elsewhere, e.g. slabs): the bound is monotone in `z_max`, so it takes
+    /// `min(z_max, zcap)`.
+    #[inline(always)]
+    pub fn max_cos_signed_in_box_capped(&self, b: &Aabb, zcap: f32) -> f32 {
+        let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
+        for i in 0..3 {
+            let a = self.cols[i] * b.min[i];
+            let c = self.cols[i] * b.max[i];
+            lo += a.min(c);
+            hi += a.max(c);
+        }
+        let zmax = hi.z.min(zcap);
+        if zmax < 0.0 {
+            let f = lo.abs().max(hi.abs());
+            let r2 = f.x * f.x + f.y * f.y;
+            // Round towards zero (up) by a hair.
+            return (zmax / (r2 + zmax * zmax).sqrt() * (1.0 - 1e-5)).max(-1.0);
+        }
+        if zmax == 0.0 {
+            return 0.0;
+        }
+        let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
+        let r2 = d.x * d.x + d.y * d.y;
+        if r2 <= 0.0 {
+            return 1.0;
+        }
+        (zmax / (r2 + zmax * zmax).sqrt() * (1.0 + 1e-5)).min(1.0)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two directions a float's rounding apart (normals of one flat face
+    /// computed at different points) unite into a narrow cone holding both,
+    /// not the sphere.
+    #[test]
+    fn cone_union_of_nearly_equal_directions_is_narrow() {
+        let mut rng = Rng::new(4, 5, 6);
+        for _ in 0..10_000 {
+            let a = sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let e = 1e-7 * (rng.next_f32() * 20.0);
+            let b = (a + Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5) * e).normalize();
+            let u = Cone::direction(a).union(Cone::direction(b));
+            assert!(u.cos_half > 0.999, "{a} {b} -> {u:?}");
+            assert!(u.contains(a) && u.contains(b));
+            assert!(
+                a.dot(u.axis) >= u.cos_half - 1e-6 && b.dot(u.axis) >= u.cos_half - 1e-6,
+                "{a} {b} -> {u:?}"
+            );
+            let wide = Cone { axis: b, cos_half: 0.9 };
+            let w = Cone::direction(a).union(wide);
+            assert!(w.cos_half <= 0.9 && w.cos_half > 0.89, "{w:?}");
+        }
+    }
 
     #[test]
     fn cone_union_contains_both() {

@@ -24,7 +24,7 @@
 pub use crate::gather::tree::GatherBound;
 use crate::lights::LightKind;
 pub use crate::math::CosFrame;
-use crate::math::{Aabb, Cone, Vec3};
+use crate::math::{slab_along, Aabb, Cone, Vec3};
 use std::f32::consts::FRAC_1_PI;
 
 /// Largest `dot(axis, v/|v|)` over the vectors `v` of box `b`, clamped to [0, 1]
@@ -41,43 +41,62 @@ pub fn max_cos_in_frame(f: &CosFrame, b: &Aabb) -> f32 {
 }
 
 /// Widen a cosine bound by a cone of axes: `cos(max(0, θ − β))` with
-/// `cos θ = c`, clamped at 0 past 90°. Computed as `c·cos β + sin θ·sin β`
-/// (no inverse trigonometry), plus a margin of 2e-3 for the float error of
-/// `sin θ = sqrt(1 − c²)` near `c = 1`.
+/// `cos θ = c` (`c` in [−1, 1]: a negative `c` from
+/// [`CosFrame::max_cos_signed_in_box`] can stay negative after widening),
+/// clamped to [0, 1]. Computed as `c·cos β + sin θ·sin β` (no inverse
+/// trigonometry) with the sines taken as `sqrt((1 − c)(1 + c))`, which keeps
+/// their relative error at a few ulps even near `c = 1`, plus an absolute
+/// margin of 1e-4 for the float error of the cosines themselves.
 #[inline]
 pub fn widen_by_cone(c: f32, cone: &Cone) -> f32 {
     let cb = cone.cos_half;
     if cb >= 1.0 || c >= 1.0 {
-        return c;
+        return c.max(0.0);
     }
     if c >= cb {
         return 1.0;
     }
-    let sb = (1.0 - cb * cb).max(0.0).sqrt();
-    let s = (1.0 - c * c).max(0.0).sqrt();
-    (c * cb + s * sb + 2e-3).clamp(0.0, 1.0)
+    let sb = ((1.0 - cb) * (1.0 + cb)).max(0.0).sqrt();
+    let s = ((1.0 - c) * (1.0 + c)).max(0.0).sqrt();
+    (c * cb + s * sb + 1e-4).clamp(0.0, 1.0)
+}
+
+/// [`CosFrame::max_cos_signed_in_box`] widened by `cone` ([`widen_by_cone`]):
+/// a bound in [0, 1] of the cosine between any axis of the cone and any vector of `b`.
+#[inline(always)]
+pub fn max_cos_in_cone(f: &CosFrame, cone: &Cone, b: &Aabb) -> f32 {
+    widen_by_cone(f.max_cos_signed_in_box(b), cone)
 }
 
 /// Upper bound of `M` for lights in direction box `dirs` (vectors from gather points to lights).
 #[inline]
 pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
+    bound_material_capped(g, dirs, f32::INFINITY, f32::INFINITY)
+}
+
+/// [`bound_material`] for directions `v` of `dirs` known to have
+/// `a·v ≤ front` and `−a·v ≤ back` along the gather normal cone's axis `a`
+/// (from slabs: [`bound_pair`]); infinite caps give [`bound_material`].
+#[inline]
+pub fn bound_material_capped(g: &GatherBound, dirs: &Aabb, front: f32, back: f32) -> Vec3 {
+    let zback = back;
     let back = if g.kt_max.max_element() > 0.0 {
         let below = Aabb {
             min: -dirs.max,
             max: -dirs.min,
         };
-        let cos_b = widen_by_cone(max_cos_in_frame(&g.nframe, &below), &g.normal_cone);
+        let cos_b = widen_by_cone(g.nframe.max_cos_signed_in_box_capped(&below, zback), &g.normal_cone);
         g.kt_max * (FRAC_1_PI * cos_b)
     } else {
         Vec3::ZERO
     };
-    let cos_n = widen_by_cone(max_cos_in_frame(&g.nframe, dirs), &g.normal_cone);
+    let cos_n = widen_by_cone(g.nframe.max_cos_signed_in_box_capped(dirs, front), &g.normal_cone);
     if cos_n <= 0.0 {
         return back;
     }
     let mut m = g.kd_max * (FRAC_1_PI * cos_n);
     if g.ks_max.max_element() > 0.0 {
-        let cos_r = widen_by_cone(max_cos_in_frame(&g.rframe, dirs), &g.refl_cone);
+        let cos_r = max_cos_in_cone(&g.rframe, &g.refl_cone, dirs);
         if cos_r > 0.0 {
             let lobe = (g.n_max + 2.0) * (0.5 * FRAC_1_PI) * cos_r.powf(g.n_min);
             m += g.ks_max * (lobe * cos_n);
@@ -88,15 +107,36 @@ pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
 
 /// Upper bound of `M·G` (RGB, per unit light intensity) over all member pairs
 /// of gather cluster `g` and a light cluster of `kind` with box `lb` and normal
-/// cone `lcone` (`lframe`: the frame about its axis). `clamp2` is the squared
-/// VPL clamp distance when every light of the cluster is a VPL, else 0.
+/// cone `lcone` (`lframe`: the frame about its axis; `lslab`: the lights'
+/// slab along that axis, see [`crate::cut::refine::CutNode::slab`]). `clamp2`
+/// is the squared VPL clamp distance when every light of the cluster is a
+/// VPL, else 0.
+///
+/// The cosines' numerators are capped by slabs as well as boxes: along the
+/// gather axis `a`, `a·(y − x) ≤ max a·y − g.slab[0]`, with `max a·y` over
+/// the lights from their box and slab ([`slab_along`]); along the light axis
+/// `b`, `b·(x − y) ≤ max b·x − lslab[0]` likewise. For clusters on one
+/// surface not aligned with the world axes (a rotated box's face: its boxes
+/// stick out of the plane, its slabs do not), this is what tells that lights
+/// behind a surface, or on it, give nothing.
+#[allow(clippy::too_many_arguments)]
 #[inline]
-pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, lframe: &CosFrame, clamp2: f32) -> Vec3 {
+pub fn bound_pair(
+    g: &GatherBound,
+    kind: LightKind,
+    lb: &Aabb,
+    lcone: &Cone,
+    lframe: &CosFrame,
+    lslab: [f32; 2],
+    clamp2: f32,
+) -> Vec3 {
     match kind {
         LightKind::Directional => bound_material(g, lb),
         LightKind::Omni | LightKind::Oriented => {
             let dirs = lb.minus(&g.bounds);
-            let m = bound_material(g, &dirs);
+            let (a, b) = (g.normal_cone.axis, lcone.axis);
+            let ly = slab_along(a, b, lslab, lb);
+            let m = bound_material_capped(g, &dirs, ly[1] - g.slab[0], g.slab[1] - ly[0]);
             if m == Vec3::ZERO {
                 return Vec3::ZERO;
             }
@@ -106,7 +146,8 @@ pub fn bound_pair(g: &GatherBound, kind: LightKind, lb: &Aabb, lcone: &Cone, lfr
                 // A cone of half-angle ≥ 90° admits every direction within 90° of its axis: no bound.
                 if lcone.cos_half > 0.0 {
                     let back = g.bounds.minus(lb);
-                    geo = widen_by_cone(max_cos_in_frame(lframe, &back), lcone);
+                    let gx = slab_along(b, a, g.slab, &g.bounds);
+                    geo = widen_by_cone(lframe.max_cos_signed_in_box_capped(&back, gx[1] - lslab[0]), lcone);
                 }
                 if geo <= 0.0 {
                     return Vec3::ZERO;
@@ -233,7 +274,11 @@ mod tests {
                 lights.push(l);
             }
             let cone = cone.unwrap();
-            let bound = bound_pair(&gb, kind, &lb, &cone, &CosFrame::new(cone.axis), clamp2);
+            let lslab = lights.iter().fold([f32::INFINITY, f32::NEG_INFINITY], |s, l| {
+                let t = cone.axis.dot(l.position);
+                [s[0].min(t), s[1].max(t)]
+            });
+            let bound = bound_pair(&gb, kind, &lb, &cone, &CosFrame::new(cone.axis), lslab, clamp2);
             for &(p, n, wo, b) in &gps {
                 for l in &lights {
                     let exact = eval_mg(p, n, wo, &b, l, kind, clamp2).0;
@@ -281,6 +326,63 @@ mod tests {
                 check(kind, mat, 100_000, 12, 4);
             }
         }
+    }
+
+    /// The signed bound covers the signed cosine of every vector of the box,
+    /// is never far above the box corners' largest cosine when the box lies
+    /// behind the plane (so the test can fail both ways), and widened by a
+    /// cone covers every axis of the cone.
+    #[test]
+    fn signed_max_cos_covers_boxes_behind_and_in_front() {
+        let mut rng = Rng::new(98, 0, 0);
+        let (mut behind, mut zero_after_widening) = (0, 0);
+        for _ in 0..50_000 {
+            let a = rand_dir(&mut rng);
+            let c = rand_in(&mut rng, Vec3::ZERO, 2.0);
+            let r = rng.next_f32();
+            let b = Aabb::point(rand_in(&mut rng, c, r)).grow(rand_in(&mut rng, c, r));
+            let f = CosFrame::new(a);
+            let bound = f.max_cos_signed_in_box(&b);
+            assert!((-1.0..=1.0).contains(&bound));
+            let cone = Cone {
+                axis: a,
+                cos_half: 1.0 - rng.next_f32() * rng.next_f32(),
+            };
+            let widened = max_cos_in_cone(&f, &cone, &b);
+            let mut best = -1.0f32;
+            for k in 0..16 {
+                let t = if k < 8 {
+                    // The corners, where a behind-the-plane box's largest cosine often is.
+                    Vec3::new((k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32)
+                } else {
+                    Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32())
+                };
+                let v = (b.min + (b.max - b.min) * t).normalize();
+                let cos = a.dot(v);
+                best = best.max(cos);
+                assert!(cos <= bound + 1e-5, "{cos} > {bound}");
+                // Any axis of the cone: rotate a towards v by up to the half-angle.
+                let beta = cone.cos_half.clamp(-1.0, 1.0).acos() * rng.next_f32();
+                let perp = (v - a * a.dot(v)).normalize_or_zero();
+                let axis = (a * beta.cos() + perp * beta.sin()).normalize();
+                assert!(
+                    axis.dot(v) <= widened + 1e-5,
+                    "cone axis cos {} > {widened}",
+                    axis.dot(v)
+                );
+            }
+            if bound < 0.0 {
+                behind += 1;
+                assert!(bound <= best * 0.5 || bound - best < 0.5, "{bound} far above {best}");
+                if widened == 0.0 {
+                    zero_after_widening += 1;
+                }
+            }
+        }
+        assert!(
+            behind > 5_000 && zero_after_widening > 1_000,
+            "{behind} {zero_after_widening}"
+        );
     }
 
     #[test]

@@ -36,7 +36,7 @@ use crate::gather::tree::GatherTree;
 use crate::gather::GatherPoint;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{Light, LightKind, LightSet};
-use crate::math::{luminance, Aabb, Cone, Rng, Vec3};
+use crate::math::{luminance, slab_along, slab_union, Aabb, Cone, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
@@ -82,17 +82,23 @@ pub struct CutNode {
     pub right: u32,
     /// The representative's index.
     pub rep: u32,
-    /// Squared clamp distance for the node: the VPL clamp if every light below
-    /// is a VPL, else 0.
-    pub clamp2: f32,
     /// True if the representative is a VPL.
     pub is_vpl: bool,
+    /// True if every light below is a VPL of an oriented tree: the node is
+    /// bounded with the VPL clamp ([`CutNode::clamp2`]).
+    pub clamped: bool,
+    /// Number of lights below (1 for a leaf), saturated at 255; the subtree
+    /// is the `2·count − 1` nodes from this one on (depth-first layout).
+    pub count: u8,
     /// Box of the members' positions (directional: of their directions).
     pub bounds: Aabb,
     /// Cosine of the half-angle of the members' normal cone.
     pub cos_half: f32,
     /// The frame about the normal cone's axis ([`CosFrame::pack`]).
     pub frame: [f32; 9],
+    /// Slab of the members' positions along the normal cone's axis `b`:
+    /// `slab[0] ≤ b·y ≤ slab[1]` for every member `y` ([`crate::math::slab_along`]).
+    pub slab: [f32; 2],
 }
 
 const _: () = assert!(std::mem::size_of::<CutNode>() == 128);
@@ -102,6 +108,16 @@ impl CutNode {
     #[inline]
     pub fn is_leaf(&self) -> bool {
         self.right == u32::MAX
+    }
+    /// Squared clamp distance for bounding the node: the VPL clamp `clamp2`
+    /// if every light below is a VPL ([`CutNode::clamped`]), else 0.
+    #[inline(always)]
+    pub fn clamp2(&self, clamp2: f32) -> f32 {
+        if self.clamped {
+            clamp2
+        } else {
+            0.0
+        }
     }
     /// The representative light, for evaluating `M·G` and the shadow ray;
     /// its intensity is not kept (zero): estimates scale by the node's.
@@ -190,10 +206,26 @@ impl<'a> CutContext<'a> {
                     all_vpl[i + 1] && all_vpl[n.right as usize]
                 };
             }
+            // Slabs along each node's cone axis, children before parents.
+            let mut slab = vec![[0.0f32; 2]; tree.nodes.len()];
+            for i in (0..tree.nodes.len()).rev() {
+                let n = &tree.nodes[i];
+                let b = n.cone.axis;
+                slab[i] = if n.is_leaf() {
+                    [b.dot(ls[n.representative.0 as usize].position); 2]
+                } else {
+                    let (l, r) = (&tree.nodes[i + 1], &tree.nodes[n.right as usize]);
+                    slab_union(
+                        slab_along(b, l.cone.axis, slab[i + 1], &l.bounds),
+                        slab_along(b, r.cone.axis, slab[n.right as usize], &r.bounds),
+                    )
+                };
+            }
             tree.nodes
                 .iter()
                 .zip(&all_vpl)
-                .map(|(n, &v)| {
+                .zip(&slab)
+                .map(|((n, &v), &slab)| {
                     let l = &ls[n.representative.0 as usize];
                     CutNode {
                         position: l.position,
@@ -203,11 +235,13 @@ impl<'a> CutContext<'a> {
                         cos_inner: l.cos_inner,
                         right: n.right,
                         rep: n.representative.0,
-                        clamp2: if v && kind == LightKind::Oriented { clamp2 } else { 0.0 },
                         is_vpl: l.is_vpl,
+                        clamped: v && kind == LightKind::Oriented,
+                        count: n.count.min(255) as u8,
                         bounds: n.bounds,
                         cos_half: n.cone.cos_half,
                         frame: CosFrame::new(n.cone.axis).pack(),
+                        slab,
                     }
                 })
                 .collect()
@@ -304,8 +338,21 @@ struct Entry {
     /// taken off the heap), false while it is still its parent's.
     bounded: bool,
     /// An upper bound of `M·G` over the pair's members, per unit intensity
-    /// and strength (see [`Refiner::push`]).
+    /// and strength (see [`Refiner::push`]); for a small pair, of its summed
+    /// contribution over its scale ([`Refiner::exact_bound`]). Either way
+    /// `bmg ⊙ I_L·S_G` bounds the pair's contribution.
     bmg: Vec3,
+}
+
+/// Largest pair, in (gather point, light) members, bounded exactly
+/// ([`Refiner::exact_bound`]): one `M·G` evaluation per member, no ray.
+pub const SMALL_PAIR: u32 = 8;
+
+/// True if a pair of a gather node of `gather_count` points and a light node
+/// of `light_count` lights is bounded exactly.
+#[inline(always)]
+fn is_small(gather_count: u32, light_count: u32) -> bool {
+    gather_count * light_count <= SMALL_PAIR
 }
 
 /// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
@@ -617,18 +664,61 @@ impl Refiner<'_, '_> {
         }
     }
 
-    /// The pair's own bound of `M·G` (per unit intensity and strength).
+    /// The pair's own bound (per unit intensity and strength): of `M·G`
+    /// over its members from the clusters' bound data, or for a small pair
+    /// ([`is_small`]) its exact unoccluded contribution ([`Refiner::exact_bound`]).
     #[inline(always)]
     fn own_bound(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
         let ln = ctx.node(kind, light);
+        if is_small(gn.count, ln.count as u32) {
+            return self.exact_bound(kind, light, gather);
+        }
         let lframe = CosFrame::unpack(&ln.frame);
         let cone = Cone {
             axis: lframe.axis(),
             cos_half: ln.cos_half,
         };
-        bound_pair(&gn.bound, kind, &ln.bounds, &cone, &lframe, ln.clamp2)
+        bound_pair(
+            &gn.bound,
+            kind,
+            &ln.bounds,
+            &cone,
+            &lframe,
+            ln.slab,
+            ln.clamp2(ctx.clamp2),
+        )
+    }
+
+    /// The exact bound of a small pair: its contribution with every shadow
+    /// ray unblocked, `U = Σ_(x, y) S_x·I_y ⊙ M·G(x, y)` over all its (gather
+    /// point, light) members, divided by the pair's scale `I_L ⊙ S_G` (channel
+    /// by channel; 0 where the scale is). Visibility is at most 1, so `U`
+    /// bounds the pair's contribution, and no bound can be smaller without
+    /// knowing visibility. It is a bound of the pair's *sum*, not of `M·G` at
+    /// each member, so a child may not inherit it as a lazy bound; children of
+    /// a small pair are small and are bounded exactly themselves
+    /// ([`Refiner::refine_entry`]).
+    #[inline(never)]
+    fn exact_bound(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
+        let ctx = self.ctx;
+        let gn = &self.gt.nodes[gather as usize];
+        let ln = ctx.node(kind, light);
+        let nodes = &ctx.nodes[kind as usize][light as usize..(light + 2 * ln.count as u32 - 1) as usize];
+        let points = &self.gt.points[gn.first as usize..(gn.first + gn.count) as usize];
+        let mut u = Vec3::ZERO;
+        for l in nodes.iter().filter(|n| n.is_leaf()) {
+            let light = l.light();
+            let mut s = Vec3::ZERO;
+            for gp in points {
+                let (mg, _) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, &light, kind, ctx.clamp2);
+                s += mg * gp.strength;
+            }
+            u += s * l.intensity;
+        }
+        let scale = ln.intensity * gn.strength;
+        Vec3::select(scale.cmpgt(Vec3::ZERO), u / scale, Vec3::ZERO)
     }
 
     /// The scale of a pair's `M·G`: `I_L ⊙ S_G`.
@@ -740,10 +830,13 @@ impl Refiner<'_, '_> {
         let gt = self.gt;
         let e = &mut self.entries[idx];
         e.refined = true;
-        let (kind, light, gather, grep, bmg) = (e.kind, e.light, e.gather, e.grep, Some(e.bmg));
+        let (kind, light, gather, grep) = (e.kind, e.light, e.gather, e.grep);
         let (mgv, mgv_u, vis) = (e.mgv, e.mgv_u, e.vis);
         let ln = ctx.node(kind, light);
         let gn = &gt.nodes[gather as usize];
+        // Children inherit a bound of `M·G` lazily, not a small pair's exact
+        // sum (its children are small: bounded exactly when pushed).
+        let bmg = (!is_small(gn.count, ln.count as u32)).then_some(e.bmg);
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
         let refine_gather = !gn.is_leaf()
@@ -901,7 +994,12 @@ mod tests {
                 } else {
                     0.0
                 };
-                assert_eq!(c.clamp2, clamp2);
+                assert_eq!(c.clamp2(ctx.clamp2), clamp2);
+                assert_eq!(c.count as u32, n.count.min(255));
+                for &j in &m {
+                    let b = ls[j as usize].position.dot(n.cone.axis);
+                    assert!(c.slab[0] <= b && b <= c.slab[1], "node {i}: {b} outside {:?}", c.slab);
+                }
                 checked += 1;
             }
         }

@@ -13,7 +13,7 @@
 //! `u32::MAX` for a leaf.
 
 use super::GatherPoint;
-use crate::math::{Aabb, Cone, CosFrame, Vec3};
+use crate::math::{slab_along, slab_union, Aabb, Cone, CosFrame, Vec3};
 use crate::scene::material::SurfaceBsdf;
 
 /// What a bound needs to know of a gather point or a cluster of them.
@@ -39,6 +39,11 @@ pub struct GatherBound {
     pub nframe: CosFrame,
     /// Frame about `refl_cone.axis`.
     pub rframe: CosFrame,
+    /// Slab of the positions along `normal_cone.axis` (`a`): every member
+    /// `x` has `slab[0] ≤ a·x ≤ slab[1]` (exact for a point, conservative for
+    /// a union: [`crate::math::slab_union`]). Tighter than the box where the
+    /// points lie on a surface not aligned with the axes.
+    pub slab: [f32; 2],
 }
 
 impl GatherBound {
@@ -56,6 +61,7 @@ impl GatherBound {
             n_max: bsdf.exponent,
             nframe: CosFrame::new(normal_cone.axis),
             rframe: CosFrame::new(refl_cone.axis),
+            slab: [normal_cone.axis.dot(position); 2],
         }
     }
     /// The bound data of the union of two clusters.
@@ -68,7 +74,13 @@ impl GatherBound {
         };
         let normal_cone = self.normal_cone.union(o.normal_cone);
         let refl_cone = self.refl_cone.union(o.refl_cone);
+        let a = normal_cone.axis;
+        let slab = slab_union(
+            slab_along(a, self.normal_cone.axis, self.slab, &self.bounds),
+            slab_along(a, o.normal_cone.axis, o.slab, &o.bounds),
+        );
         GatherBound {
+            slab,
             bounds: self.bounds.union(o.bounds),
             normal_cone,
             refl_cone,
