@@ -24,21 +24,30 @@ use lightcuts::session::{RenderRequest, Session, Settings};
 /// THE PINNED TABLE: (case, hash of image + cut sizes + counters). Update
 /// only for an intended image change (see the module doc).
 const PINNED: &[(&str, &str)] = &[
+    // Issue 10's second pass changed every case but brute force on purpose:
+    // `Cone::union` of two nearly equal directions no longer returns the
+    // sphere (gather clusters on the blocks' rotated faces bounded as facing
+    // every way), cosine bounds keep their sign and are capped by slabs, and
+    // pairs of <= 8 members are bounded exactly. Before it (main 3510a34):
+    // lightcuts be5ce74ad04cda42, mdlc 0e83bcbbb811c811, hybrid-4x3
+    // 5ff73128038a67c6, hybrid-4x3-incoherent-region fda4755eeb08324d,
+    // hybrid-adaptive 30c36a76a539efe7, pmdlc-empty ee303747ba42b869,
+    // pmdlc-filled aa27d3f293a8e92c, pmdlc-kd 6a08a76de358e409.
     ("brute", "46b56266dee5051c"),
-    ("lightcuts", "be5ce74ad04cda42"),
-    ("mdlc", "0e83bcbbb811c811"),
-    ("hybrid-4x3", "5ff73128038a67c6"),
-    ("hybrid-4x3-incoherent-region", "fda4755eeb08324d"),
-    ("hybrid-adaptive", "30c36a76a539efe7"),
-    ("pmdlc-empty", "ee303747ba42b869"),
-    ("pmdlc-filled", "aa27d3f293a8e92c"),
+    ("lightcuts", "c2777c6360029db7"),
+    ("mdlc", "3fbec07b7fd5c762"),
+    ("hybrid-4x3", "b52f483043aa2aea"),
+    ("hybrid-4x3-incoherent-region", "434525286ce81ca7"),
+    ("hybrid-adaptive", "c9650dfb30e4180e"),
+    ("pmdlc-empty", "bcbd500eca292888"),
+    ("pmdlc-filled", "be103faf2c4f6bd1"),
     // The kd edit made before the filling, as the CLI's --kd does. At 0d32ca6
     // this case was 09c021cb50f6e149; lightcuts 3a1b4b995ad96e0c, mdlc
     // 9a8a9109a5fc1026, hybrid-4x3 09e2d3004624db01. The cut engine's lazy
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "6a08a76de358e409"),
+    ("pmdlc-kd", "24e6e366873a3cb6"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray

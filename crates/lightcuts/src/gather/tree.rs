@@ -258,6 +258,53 @@ mod tests {
     use super::*;
     use crate::math::Rng;
 
+    /// Every node's slab along its normal cone's axis holds its members, and
+    /// for points on one plane not aligned with the world axes (a rotated
+    /// face) it stays thin where the box does not.
+    #[test]
+    fn slabs_hold_their_members_and_stay_thin_on_a_rotated_plane() {
+        let mut rng = Rng::new(10, 0, 0);
+        let mut tree = GatherTree::default();
+        for round in 0..200 {
+            let n = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5).normalize();
+            let (t, b) = (n.any_orthonormal_vector(), n.cross(n.any_orthonormal_vector()));
+            let planar = round % 2 == 0;
+            let points: Vec<GatherPoint> = (0..(1 + round % 12))
+                .map(|_| {
+                    let (u, v, w) = (rng.next_f32(), rng.next_f32(), rng.next_f32());
+                    let off = if planar { 0.0 } else { w - 0.5 };
+                    let ns = if planar {
+                        n
+                    } else {
+                        (n + Vec3::splat(w - 0.5)).normalize()
+                    };
+                    GatherPoint {
+                        position: Vec3::splat(3.0) + t * u + b * v + n * off,
+                        ng: ns,
+                        ns,
+                        wo: ns,
+                        refl: ns,
+                        bsdf: SurfaceBsdf::reflective(Vec3::splat(0.5), Vec3::ZERO, 0.0),
+                        strength: 1.0,
+                        emitted: Vec3::ZERO,
+                    }
+                })
+                .collect();
+            tree.build(&points);
+            for node in &tree.nodes {
+                let a = node.bound.normal_cone.axis;
+                let s = node.bound.slab;
+                for p in &tree.points[node.first as usize..(node.first + node.count) as usize] {
+                    let d = a.dot(p.position);
+                    assert!(s[0] <= d && d <= s[1], "{d} outside {s:?}");
+                }
+                if planar {
+                    assert!(s[1] - s[0] < 1e-4, "slab {s:?} on a plane");
+                }
+            }
+        }
+    }
+
     /// The counting draw picks the member a binary search of the prefix sums picks.
     #[test]
     fn member_draws_match_a_binary_search() {
