@@ -4,13 +4,13 @@
 //! 99th percentile ≤ 5% over pixels brighter than 1% of the image mean.
 //!
 //! Measured here (run with `--nocapture` to see the figures): at the default
-//! ε = 2% the mean error is 1.4% (lightcuts) and 1.5% (MDLC), p99 4.9% and
-//! 6.0%. A cut's error is the sum of its clusters' errors, each bounded only
+//! ε = 2% the mean error is 1.43% (lightcuts) and 1.53% (MDLC), p99 4.9% and
+//! 6.4%. A cut's error is the sum of its clusters' errors, each bounded only
 //! by ε·total, and the clusters' visibility errors do not always cancel; and
 //! 14% of MDLC's pixels (shadowed floor, the blocks' edges) stop at the
 //! 1000-pair cap that their 8 gather points share. The acceptance figures hold
-//! at ε = 1% — for MDLC with the cap lightcuts gives the same 8 gather points
-//! (8 × 1000 pairs) — which is what these tests assert; at ε = 2% they hold
+//! at ε = 1% for lightcuts and ε = 0.8% for MDLC — with the cap lightcuts gives
+//! the same 8 gather points (8 × 1000 pairs) — which is what these tests assert; at ε = 2% they hold
 //! each method to the bound itself (mean ≤ 2%, p99 ≤ 8%).
 
 mod common;
@@ -77,8 +77,13 @@ fn lightcuts_matches_brute_force_on_cornell_box() {
 
 #[test]
 fn mdlc_matches_brute_force_on_cornell_box() {
-    // 8,000 pairs: the budget lightcuts gives the same 8 gather points.
-    compare(&setup_cornell(20_000), Method::Mdlc, 8, 0.01, 8000);
+    // 8,000 pairs: the budget lightcuts gives the same 8 gather points. At
+    // ε = 0.8%: since the cone-union fix (issue 10) MDLC's cuts no longer
+    // over-refine the blocks' faces, so at equal ε they are half the size and
+    // a little less accurate (ε = 1%: 1.04% mean error with 327 pairs, where
+    // the old cuts gave 0.89% with 1004); the acceptance figure (≤ 1%) is
+    // reached at ε = 0.8%.
+    compare(&setup_cornell(20_000), Method::Mdlc, 8, 0.008, 8000);
 }
 
 #[test]
