@@ -83,6 +83,7 @@ pub fn bound_material(g: &GatherBound, dirs: &Aabb) -> Vec3 {
             m += g.ks_max * (lobe * cos_n);
         }
     }
+    m += super::microfacet_bound::bound_microfacet(g, dirs);
     m.max(back)
 }
 

@@ -3,6 +3,7 @@
 //! trees for one gather point ([`refine`]).
 
 pub mod bound;
+pub mod microfacet_bound;
 pub mod refine;
 
 pub use refine::{CutParams, CutResult};

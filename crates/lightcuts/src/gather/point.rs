@@ -181,52 +181,71 @@ pub fn follow_specular_watching(
         } else {
             emitted += sp.emitted(scene, wo) * throughput;
             let mut bsdf = sp.bsdf(scene);
-            let sharp = bsdf.ks.max_element() > 0.0 && bsdf.exponent >= glossy_follow;
+            // A microfacet lobe as sharp as a Phong lobe of exponent `glossy_follow`
+            // (the same peak, α = sqrt(2/(n+2))) is followed too.
+            let follow_alpha = (2.0 / (glossy_follow + 2.0)).sqrt();
+            let (ns, ng) = if sp.ng.dot(wo) < 0.0 {
+                (-sp.ns, -sp.ng)
+            } else {
+                (sp.ns, sp.ng)
+            };
+            let sharp_mf = bsdf.mf.present() && bsdf.mf.alpha_max() <= follow_alpha;
+            let sharp = sharp_mf || (bsdf.ks.max_element() > 0.0 && bsdf.exponent >= glossy_follow);
             let p_g = if !sharp {
                 0.0
             } else {
-                let rest = luminance(bsdf.kd) + luminance(bsdf.kt);
+                let lobe = if sharp_mf {
+                    luminance(bsdf.mf.albedo_hint(ns, wo))
+                } else {
+                    luminance(bsdf.ks)
+                };
+                let rest = luminance(bsdf.kd) + luminance(bsdf.kt) + if sharp_mf { luminance(bsdf.ks) } else { 0.0 };
                 if rest <= 0.0 {
                     1.0
                 } else {
-                    (luminance(bsdf.ks) / (rest + luminance(bsdf.ks))).clamp(0.1, 0.9)
+                    (lobe / (rest + lobe)).clamp(0.1, 0.9)
                 }
             };
             if p_g > 0.0 && rng.next_f32() < p_g {
-                // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
-                // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
-                let (ns, ng) = if sp.ng.dot(wo) < 0.0 {
-                    (-sp.ns, -sp.ng)
-                } else {
-                    (sp.ns, sp.ng)
-                };
-                let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
                 let (u1, u2) = (rng.next_f32(), rng.next_f32());
-                let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
-                let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                let phi = 2.0 * std::f32::consts::PI * u2;
-                let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
-                let cos_i = ns.dot(wi);
-                if cos_i <= 0.0 || wi.dot(ng) <= 0.0 {
+                let sampled = if sharp_mf {
+                    // Sample the visible normals: f·cos θ/pdf = F·G/G1.
+                    bsdf.mf.sample(ns, wo, crate::math::Vec2::new(u1, u2))
+                } else {
+                    // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
+                    // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
+                    let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+                    let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
+                    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+                    let phi = 2.0 * std::f32::consts::PI * u2;
+                    let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
+                    let cos_i = ns.dot(wi);
+                    (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
+                };
+                let Some((wi, weight)) = sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0) else {
                     return if emitted.max_element() > 0.0 {
                         Some(PathEnd::Escaped { radiance: emitted })
                     } else {
                         None
                     };
-                }
-                throughput *= bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i / p_g);
+                };
+                throughput *= weight / p_g;
                 origin = offset_ray_origin(sp.position, ng);
                 dir = wi;
             } else {
                 if p_g > 0.0 {
                     let w = 1.0 / (1.0 - p_g);
-                    bsdf.ks = Vec3::ZERO;
+                    if sharp_mf {
+                        bsdf.mf = crate::scene::material::MicrofacetLobe::NONE;
+                        bsdf.ks *= w;
+                    } else {
+                        bsdf.ks = Vec3::ZERO;
+                        bsdf.mf.tint *= w;
+                    }
                     bsdf.kd *= w;
                     bsdf.kt *= w;
                 }
-                bsdf.kd *= throughput;
-                bsdf.ks *= throughput;
-                bsdf.kt *= throughput;
+                bsdf.scale(throughput);
                 return Some(PathEnd::Surface { sp, wo, bsdf, emitted });
             }
         }

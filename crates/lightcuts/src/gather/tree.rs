@@ -13,6 +13,7 @@
 //! `u32::MAX` for a leaf.
 
 use super::GatherPoint;
+use crate::cut::microfacet_bound::MicrofacetBound;
 use crate::math::{Aabb, Cone, CosFrame, Vec3};
 use crate::scene::material::SurfaceBsdf;
 
@@ -39,6 +40,8 @@ pub struct GatherBound {
     pub nframe: CosFrame,
     /// Frame about `refl_cone.axis`.
     pub rframe: CosFrame,
+    /// The microfacet lobes' bound data (`cut::microfacet_bound`).
+    pub mf: MicrofacetBound,
 }
 
 impl GatherBound {
@@ -56,6 +59,7 @@ impl GatherBound {
             n_max: bsdf.exponent,
             nframe: CosFrame::new(normal_cone.axis),
             rframe: CosFrame::new(refl_cone.axis),
+            mf: MicrofacetBound::point(ns, refl, bsdf),
         }
     }
     /// The bound data of the union of two clusters.
@@ -79,6 +83,7 @@ impl GatherBound {
             n_max,
             nframe: CosFrame::new(normal_cone.axis),
             rframe: CosFrame::new(refl_cone.axis),
+            mf: self.mf.union(&o.mf),
         }
     }
 }

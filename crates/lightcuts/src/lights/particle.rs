@@ -281,20 +281,37 @@ pub(crate) fn scatter(scene: &Scene, hit: &Hit, p: &mut Particle, vpls: &mut Vec
         vpls.push(Light::oriented(sp.position, -ns, *power * kt * (1.0 / PI), true));
     }
     let ks = bsdf.ks;
-    let albedo = kd + kt + ks;
+    let wo = -*dir;
+    // The microfacet lobe's share, by its Fresnel reflectance seen from the
+    // particle (its albedo is at most that: G ≤ 1 loses, never adds).
+    let km = bsdf.mf.albedo_hint(ns, wo);
+    let albedo = kd + kt + ks + km;
     let q = albedo.max_element().min(1.0);
     if q <= 0.0 || rng.next_f32() >= q {
         return false;
     }
     // Choose the term to scatter by, in proportion to luminance.
-    let (ld, lt, ls) = (luminance(kd), luminance(kt), luminance(ks));
-    let total = (ld + lt + ls).max(1e-12);
+    let (ld, lt, ls, lm) = (luminance(kd), luminance(kt), luminance(ks), luminance(km));
+    let total = (ld + lt + ls + lm).max(1e-12);
     let u = rng.next_f32() * total;
+    if u >= ld + lt + ls && lm > 0.0 {
+        // Microfacet reflection: sample the visible normals; weight f·cos/pdf = F·G/G1.
+        let p_m = lm / total;
+        let Some((wi, w)) = bsdf.mf.sample(ns, wo, Vec2::new(rng.next_f32(), rng.next_f32())) else {
+            return false;
+        };
+        if ns.dot(wi) <= 0.0 || wi.dot(ng) <= 0.0 {
+            return false;
+        }
+        *power *= w / (q * p_m);
+        *dir = wi;
+        *origin = offset_ray_origin(sp.position, ng);
+        return true;
+    }
     if u >= ld + lt && ls > 0.0 {
         // Glossy reflection: sample the normalised Phong lobe about the
         // mirror direction; weight f·cos/pdf = ks·(n+2)/(n+1)·cos θ.
         let p_s = ls / total;
-        let wo = -*dir;
         let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
         let (u1, u2) = (rng.next_f32(), rng.next_f32());
         let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));

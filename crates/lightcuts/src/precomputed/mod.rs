@@ -208,6 +208,10 @@ fn points_hash(points: &[crate::gather::GatherPoint]) -> u64 {
             v.to_array().into_iter().for_each(&mut eat);
         }
         eat(p.bsdf.exponent);
+        let mf = &p.bsdf.mf;
+        eat(mf.alpha_x);
+        eat(mf.alpha_y);
+        mf.tint.to_array().into_iter().for_each(&mut eat);
         eat(p.strength);
     }
     h

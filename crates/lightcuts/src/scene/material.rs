@@ -22,6 +22,7 @@
 //! `kd` and `kt`. Roughness α becomes the Phong exponent `2/α² − 2`
 //! ([`phong_exponent_from_alpha`]).
 
+pub use super::microfacet::{Fresnel, MicrofacetLobe};
 use crate::math::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::f32::consts::{FRAC_1_PI, PI};
@@ -59,6 +60,12 @@ pub struct Material {
     pub emission: Vec3,
     /// Emits from both faces (the default is the front face only).
     pub two_sided: bool,
+    /// A GGX microfacet reflection lobe (pbrt-v4 conductors, coats, rough
+    /// dielectric interfaces, glTF metal/rough), beside or instead of the Phong
+    /// lobe; absent ([`MicrofacetLobe::NONE`]) by default. `specular_texture`
+    /// multiplies its tint.
+    #[serde(default)]
+    pub microfacet: MicrofacetLobe,
 }
 
 impl Default for Material {
@@ -74,6 +81,7 @@ impl Default for Material {
             exponent: 0.0,
             emission: Vec3::ZERO,
             two_sided: false,
+            microfacet: MicrofacetLobe::NONE,
         }
     }
 }
@@ -168,7 +176,7 @@ impl Material {
     }
     /// True when it has a glossy lobe.
     pub fn is_glossy(&self) -> bool {
-        self.specular.max_element() > 0.0
+        self.specular.max_element() > 0.0 || self.microfacet.present()
     }
     /// True for a specular (delta) surface, which paths are followed through.
     pub fn is_specular(&self) -> bool {
@@ -193,6 +201,8 @@ pub struct SurfaceBsdf {
     pub exponent: f32,
     /// Diffuse transmittance (light from below the surface).
     pub kt: Vec3,
+    /// GGX reflection lobe (absent: zero tint).
+    pub mf: MicrofacetLobe,
 }
 
 impl SurfaceBsdf {
@@ -208,12 +218,26 @@ impl SurfaceBsdf {
             ks,
             exponent,
             kt: Vec3::ZERO,
+            mf: MicrofacetLobe::NONE,
         }
+    }
+    /// True when the BSDF has a glossy term (Phong or microfacet).
+    #[inline]
+    pub fn glossy(&self) -> bool {
+        self.ks.max_element() > 0.0 || self.mf.present()
+    }
+    /// Multiply every term by `w` (a path's throughput).
+    #[inline]
+    pub fn scale(&mut self, w: Vec3) {
+        self.kd *= w;
+        self.ks *= w;
+        self.kt *= w;
+        self.mf.tint *= w;
     }
     /// True when any term is non-zero.
     #[inline]
     pub fn scatters(&self) -> bool {
-        self.kd.max_element() > 0.0 || self.ks.max_element() > 0.0 || self.kt.max_element() > 0.0
+        self.kd.max_element() > 0.0 || self.ks.max_element() > 0.0 || self.kt.max_element() > 0.0 || self.mf.present()
     }
     /// `M = f(ωo, ωi) · |n·ωi|` for shading normal `n` (on the viewer's side), unit view direction
     /// `wo` (towards the viewer) and unit light direction `wi` (towards the light).
@@ -231,7 +255,12 @@ impl SurfaceBsdf {
                 f += self.ks * (self.lobe_norm() * c.powf(self.exponent));
             }
         }
-        f * cos_i
+        let m = f * cos_i;
+        if self.mf.present() {
+            m + self.mf.eval_m(n, wo, wi)
+        } else {
+            m
+        }
     }
 }
 

@@ -12,6 +12,7 @@ pub mod cornell;
 pub mod environment;
 pub mod load;
 pub mod material;
+pub mod microfacet;
 pub mod socket;
 pub mod surface;
 

@@ -60,14 +60,18 @@ impl SurfacePoint {
             kd *= scene.textures[tex.0 as usize].lookup(self.uv);
         }
         let mut ks = m.specular;
+        let mut mf = m.microfacet;
         if let Some(tex) = m.specular_texture {
-            ks *= scene.textures[tex.0 as usize].lookup(self.uv);
+            let t = scene.textures[tex.0 as usize].lookup(self.uv);
+            ks *= t;
+            mf.tint *= t;
         }
         SurfaceBsdf {
             kd,
             ks,
             exponent: m.exponent,
             kt: m.transmission,
+            mf,
         }
     }
 

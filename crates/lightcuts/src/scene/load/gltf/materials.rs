@@ -163,9 +163,16 @@ impl Reader<'_> {
             name,
             diffuse: base * (1.0 - metallic),
             diffuse_texture: texture.filter(|_| metallic < 1.0).map(TextureId),
-            specular: Vec3::splat(f0 * (1.0 - metallic)) + base * metallic,
             specular_texture: None,
-            exponent: phong_exponent_from_alpha(roughness * roughness),
+            // glTF's metal/rough specular term: GGX of α = roughness², Schlick's Fresnel.
+            microfacet: MicrofacetLobe::new(
+                roughness * roughness,
+                roughness * roughness,
+                Fresnel::Schlick {
+                    f0: Vec3::splat(f0 * (1.0 - metallic)) + base * metallic,
+                },
+                Vec3::ONE,
+            ),
             two_sided: m.double_sided(),
             ..Material::default()
         };
@@ -174,7 +181,9 @@ impl Reader<'_> {
                 material.specular_texture = Some(TextureId(t));
             } else if metallic > 0.0 {
                 let mean = texture_mean(&self.out.textures[t as usize]);
-                material.specular = Vec3::splat(f0 * (1.0 - metallic)) + base * mean * metallic;
+                material.microfacet.fresnel = Fresnel::Schlick {
+                    f0: Vec3::splat(f0 * (1.0 - metallic)) + base * mean * metallic,
+                };
             }
         }
 

@@ -24,10 +24,10 @@
 //!   reverses the winding. Skins and morph targets are ignored (bind pose /
 //!   base shape, with a warning).
 //! * **Materials.** With base colour `b` (factor × texture, sRGB decoded),
-//!   metallic `m` and roughness `r`: `diffuse = b·(1 − m)`, glossy
-//!   `specular = F0·(1 − m) + b·m` with `F0 = 0.04` (or `((ior − 1)/(ior + 1))²`
-//!   with `KHR_materials_ior`), Phong exponent
-//!   [`phong_exponent_from_alpha`]`(r²)`. The base-colour texture textures the
+//!   metallic `m` and roughness `r`: `diffuse = b·(1 − m)`, a GGX lobe
+//!   (`scene::microfacet`) of `α = r²` with Schlick's Fresnel of
+//!   `F0·(1 − m) + b·m`, `F0 = 0.04` (or `((ior − 1)/(ior + 1))²`
+//!   with `KHR_materials_ior`). The base-colour texture textures the
 //!   diffuse term, and also the glossy term when `m ≥ 0.5` (for `m < 0.5` the
 //!   glossy term uses the texture's mean colour). We have no per-texel
 //!   roughness or metalness: a `metallicRoughnessTexture` is averaged over the
@@ -71,7 +71,7 @@ use super::texture::srgb_to_linear;
 use super::{merge, MeshData};
 use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
-use crate::scene::material::{dielectric_f0, phong_exponent_from_alpha, Specular};
+use crate::scene::material::{dielectric_f0, Fresnel, MicrofacetLobe, Specular};
 use crate::scene::{
     Camera, EnvMapping, Environment, Film, FovAxis, Material, RenderDefaults, Scene, SceneLight, Texture, TextureId,
     TriangleMesh,

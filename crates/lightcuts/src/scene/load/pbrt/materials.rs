@@ -14,7 +14,8 @@ use super::spectrum;
 use crate::error::Result;
 use crate::math::{Vec2, Vec3};
 use crate::scene::load::texture::{self, Resolved};
-use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
+use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, Fresnel, MicrofacetLobe, Specular};
+use crate::scene::microfacet::ALPHA_MIN;
 use crate::scene::{Material, TextureId};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -348,8 +349,7 @@ impl Materials {
             "coateddiffuse" => {
                 let r = self.input(p, "reflectance", Vec3::splat(0.5), loc, images, warnings)?;
                 let eta = self.eta(p, loc, warnings)?;
-                let a = self.roughness(p, "", loc, warnings)?;
-                let f0 = dielectric_f0(eta);
+                let (au, av) = self.roughness_uv(p, "", loc, warnings)?;
                 // The coat darkens the base (smooth-plastic model); a textured
                 // base is taken at albedo 0.5 for the inter-reflection term.
                 let rho = if r.texture.is_some() {
@@ -358,37 +358,38 @@ impl Materials {
                     crate::math::luminance(r.value)
                 };
                 set_diffuse(&mut m, &mut map, &r, coated_diffuse_factor(eta, rho));
-                m.specular = Vec3::splat(f0);
-                m.exponent = phong_exponent_from_alpha(a);
+                // The coat: a GGX lobe with the interface's Fresnel reflectance.
+                m.microfacet = MicrofacetLobe::new(au, av, Fresnel::Dielectric { eta }, Vec3::ONE);
             }
             "conductor" | "coatedconductor" => {
                 let prefix = if ty == "conductor" { "" } else { "conductor." };
-                let f0 = if p.has(&format!("{prefix}reflectance")) {
+                let (f0, fresnel) = if p.has(&format!("{prefix}reflectance")) {
                     let r = self.input(p, &format!("{prefix}reflectance"), Vec3::ONE, loc, images, warnings)?;
                     if let Some((slot, tmap)) = r.texture {
                         m.specular_texture = Some(TextureId(slot as u32));
                         map = Some(tmap);
                     }
-                    r.value
+                    // pbrt-v4: index 1 and the k that reflects `r` at normal incidence
+                    // (with a texture, `r` is its scale and the texture tints the lobe).
+                    (r.value, Fresnel::conductor_from_reflectance(r.value))
                 } else {
                     let eta = self.conductor_spectrum(p, &format!("{prefix}eta"), "metal-Cu-eta", loc, warnings)?;
                     let k = self.conductor_spectrum(p, &format!("{prefix}k"), "metal-Cu-k", loc, warnings)?;
-                    conductor_f0(eta, k)
+                    (conductor_f0(eta, k), Fresnel::Conductor { eta, k })
                 };
-                let a = self.roughness(p, prefix, loc, warnings)?;
+                let (au, av) = self.roughness_uv(p, prefix, loc, warnings)?;
                 if ty == "coatedconductor" {
-                    // The coating's Fresnel reflection on top of the metal's, one glossy lobe
-                    // with the metal's roughness (it reflects most of the light).
+                    // The coating's Fresnel reflection on top of the metal's: one GGX lobe
+                    // with the metal's roughness and Schlick's Fresnel of the summed
+                    // normal-incidence reflectance (it reflects most of the light).
                     let fc = dielectric_f0(self.eta_named(p, "interface.eta", loc, warnings)?);
                     self.roughness(p, "interface.", loc, warnings)?;
                     let ks = (Vec3::splat(fc) + (1.0 - fc) * f0).min(Vec3::ONE);
-                    m.specular = ks;
-                    m.exponent = phong_exponent_from_alpha(a);
-                } else if a < 1e-3 && m.specular_texture.is_none() {
+                    m.microfacet = MicrofacetLobe::new(au, av, Fresnel::Schlick { f0: ks }, Vec3::ONE);
+                } else if au.max(av) < ALPHA_MIN && m.specular_texture.is_none() {
                     m.specular_kind = Specular::Mirror { reflectance: f0 };
                 } else {
-                    m.specular = f0;
-                    m.exponent = phong_exponent_from_alpha(a);
+                    m.microfacet = MicrofacetLobe::new(au, av, fresnel, Vec3::ONE);
                 }
             }
             "dielectric" | "thindielectric" => {
@@ -559,6 +560,14 @@ impl Materials {
     /// α of a microfacet material: `{prefix}uroughness`/`vroughness` (each defaulting to
     /// `{prefix}roughness`, default 0), averaged, remapped unless `remaproughness false`.
     fn roughness(&self, p: &Params, prefix: &str, loc: &Loc, warnings: &mut Warnings) -> Result<f32> {
+        let (u, v) = self.roughness_uv(p, prefix, loc, warnings)?;
+        Ok(0.5 * (u + v))
+    }
+
+    /// The GGX roughness `(αx, αy)` of `uroughness`/`vroughness` (each
+    /// defaulting to `roughness`, then 0), through pbrt-v4's `remaproughness`
+    /// (default true: `α = sqrt(roughness)`).
+    fn roughness_uv(&self, p: &Params, prefix: &str, loc: &Loc, warnings: &mut Warnings) -> Result<(f32, f32)> {
         let r = self.float_input(p, &format!("{prefix}roughness"), loc, warnings)?;
         let u = self
             .float_input(p, &format!("{prefix}uroughness"), loc, warnings)?
@@ -569,7 +578,7 @@ impl Materials {
             .or(r)
             .unwrap_or(0.0);
         let remap = p.bool("remaproughness", true)?;
-        Ok(0.5 * (alpha(u, remap) + alpha(v, remap)))
+        Ok((alpha(u, remap), alpha(v, remap)))
     }
 
     /// `eta` of a dielectric or coating: a float or a named spectrum (default 1.5).
