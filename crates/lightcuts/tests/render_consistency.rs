@@ -293,6 +293,38 @@ fn brute_force_matches_analytic_values() {
 /// must stay within the error threshold of brute force on the same lights.
 #[test]
 fn glossy_floor_under_many_lights_agrees_with_brute_force() {
+    glossy_floor_agrees("Phong", |m| {
+        m.diffuse = Vec3::splat(0.3);
+        m.specular = Vec3::splat(0.4);
+        m.exponent = 40.0;
+    });
+}
+
+/// The same with GGX microfacet floors (`cut::microfacet_bound`): a rough
+/// copper conductor, an anisotropic one, and a coated diffuse (coat lobe +
+/// diffuse base), all too rough to be followed, so they are gathered and bounded.
+#[test]
+fn microfacet_floors_under_many_lights_agree_with_brute_force() {
+    use lightcuts::scene::material::{Fresnel, MicrofacetLobe};
+    let copper = Fresnel::Conductor {
+        eta: Vec3::new(0.2, 0.92, 1.1),
+        k: Vec3::new(3.9, 2.45, 2.14),
+    };
+    glossy_floor_agrees("GGX conductor", |m| {
+        m.diffuse = Vec3::ZERO;
+        m.microfacet = MicrofacetLobe::new(0.3, 0.3, copper, Vec3::ONE);
+    });
+    glossy_floor_agrees("anisotropic GGX conductor", |m| {
+        m.diffuse = Vec3::ZERO;
+        m.microfacet = MicrofacetLobe::new(0.2, 0.5, copper, Vec3::ONE);
+    });
+    glossy_floor_agrees("GGX coated diffuse", |m| {
+        m.diffuse = Vec3::splat(0.4);
+        m.microfacet = MicrofacetLobe::new(0.25, 0.25, Fresnel::Dielectric { eta: 1.5 }, Vec3::ONE);
+    });
+}
+
+fn glossy_floor_agrees(what: &str, set: impl Fn(&mut lightcuts::scene::Material)) {
     let mut rng = lightcuts::math::Rng::new(5, 0, 0);
     let mut lights: Vec<SceneLight> = (0..150)
         .map(|_| SceneLight::Point {
@@ -309,9 +341,7 @@ fn glossy_floor_under_many_lights_agrees_with_brute_force() {
         irradiance: Vec3::splat(0.3),
     });
     let mut scene = floor_scene(lights, true);
-    scene.materials[0].diffuse = Vec3::splat(0.3);
-    scene.materials[0].specular = Vec3::splat(0.4);
-    scene.materials[0].exponent = 40.0;
+    set(&mut scene.materials[0]);
     let s = setup(scene, 2000);
     let p = RenderParams {
         width: 16,
@@ -330,17 +360,17 @@ fn glossy_floor_under_many_lights_agrees_with_brute_force() {
         let out = run(&s, &RenderParams { method, ..p.clone() });
         let (err, lit) = mean_rel_error(&out, &brute);
         println!(
-            "glossy floor, {method}: mean rel. error {:.3}% over {lit} pixels, mean cut {:.1}, {} lights",
+            "{what} floor, {method}: mean rel. error {:.3}% over {lit} pixels, mean cut {:.1}, {} lights",
             err * 100.0,
             out.stats.cut_mean,
             s.lights.len()
         );
-        assert!(lit > 100, "too few lit pixels: {lit}");
-        assert!(err < 0.02, "{method}: mean relative error {err}");
-        assert!(out.stats.cut_mean > 2.0, "{method}: the cut never refined");
+        assert!(lit > 100, "{what}: too few lit pixels: {lit}");
+        assert!(err < 0.02, "{what}, {method}: mean relative error {err}");
+        assert!(out.stats.cut_mean > 2.0, "{what}, {method}: the cut never refined");
         assert!(
             out.stats.shadow_rays * 3 < brute.stats.shadow_rays,
-            "{method}: no saving over brute force"
+            "{what}, {method}: no saving over brute force"
         );
     }
 }

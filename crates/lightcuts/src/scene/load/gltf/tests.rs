@@ -4,7 +4,7 @@
 use super::super::{load, shared_scenes};
 use crate::error::Error;
 use crate::math::{Vec2, Vec3};
-use crate::scene::material::{phong_exponent_from_alpha, Specular};
+use crate::scene::material::{Fresnel, MicrofacetLobe, Specular};
 use crate::scene::{Scene, SceneLight, TextureId};
 use base64::Engine as _;
 use serde_json::{json, Value};
@@ -302,8 +302,12 @@ fn materials_map_metallic_roughness_emission_and_transmission() {
 
     let plastic = by_name("plastic");
     assert!(close(plastic.diffuse, Vec3::new(0.8, 0.4, 0.2)));
-    assert!(close(plastic.specular, Vec3::splat(0.04)));
-    assert_eq!(plastic.exponent, phong_exponent_from_alpha(0.25));
+    // GGX of α = roughness² = 0.25 with Schlick's Fresnel of F0 0.04.
+    assert_eq!(
+        plastic.microfacet,
+        MicrofacetLobe::new(0.25, 0.25, Fresnel::Schlick { f0: Vec3::splat(0.04) }, Vec3::ONE)
+    );
+    assert_eq!(plastic.specular, Vec3::ZERO);
     assert!(plastic.specular_texture.is_none());
     let tex = plastic.diffuse_texture.expect("base colour texture");
     // sRGB 128 decodes to about 0.2159 linear.
@@ -313,13 +317,13 @@ fn materials_map_metallic_roughness_emission_and_transmission() {
     let gold = by_name("gold");
     assert_eq!(gold.diffuse, Vec3::ZERO);
     assert!(gold.diffuse_texture.is_none());
-    assert!(close(gold.specular, Vec3::new(0.9, 0.6, 0.3)));
+    assert!(matches!(gold.microfacet.fresnel, Fresnel::Schlick { f0 } if close(f0, Vec3::new(0.9, 0.6, 0.3))));
     assert_eq!(
         gold.specular_texture,
         Some(tex),
         "one texture for both uses of base.png"
     );
-    assert!((gold.exponent - phong_exponent_from_alpha(0.04)).abs() < 1e-3 * gold.exponent);
+    assert!((gold.microfacet.alpha_x - 0.04).abs() < 1e-6);
     assert_eq!(
         s.textures.len(),
         1,
@@ -343,11 +347,11 @@ fn materials_map_metallic_roughness_emission_and_transmission() {
     let packed = by_name("packed");
     assert!(close(packed.diffuse, Vec3::splat(0.5 * 0.8)), "{}", packed.diffuse);
     assert!(
-        close(packed.specular, Vec3::splat(0.04 * 0.8 + 0.5 * 0.2)),
-        "{}",
-        packed.specular
+        matches!(packed.microfacet.fresnel, Fresnel::Schlick { f0 } if close(f0, Vec3::splat(0.04 * 0.8 + 0.5 * 0.2))),
+        "{:?}",
+        packed.microfacet
     );
-    assert!((packed.exponent - phong_exponent_from_alpha(0.25)).abs() < 1e-3 * packed.exponent);
+    assert!((packed.microfacet.alpha_x - 0.25).abs() < 1e-5);
 
     // Missing image: the factor alone, with a warning.
     let lost = by_name("lost");
@@ -358,8 +362,10 @@ fn materials_map_metallic_roughness_emission_and_transmission() {
     // The spec's default material: white, fully metallic, fully rough.
     let default = by_name("mats.gltf default material");
     assert_eq!(default.diffuse, Vec3::ZERO);
-    assert_eq!(default.specular, Vec3::ONE);
-    assert_eq!(default.exponent, phong_exponent_from_alpha(1.0));
+    assert_eq!(
+        default.microfacet,
+        MicrofacetLobe::new(1.0, 1.0, Fresnel::Schlick { f0: Vec3::ONE }, Vec3::ONE)
+    );
 
     // BLEND and MASK give one warning; the emitter means no environment is added.
     assert_eq!(s.warnings.iter().filter(|w| w.contains("alphaMode")).count(), 1);

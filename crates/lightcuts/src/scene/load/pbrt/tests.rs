@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::math::{Vec2, Vec3};
-use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, phong_exponent_from_alpha, Specular};
+use crate::scene::material::{coated_diffuse_factor, conductor_f0, dielectric_f0, Fresnel, MicrofacetLobe, Specular};
 use crate::scene::{EnvMapping, FovAxis, Material, SceneLight};
 use std::path::PathBuf;
 
@@ -365,44 +365,61 @@ fn materials_map_as_documented() {
         1e-6
     ));
     assert!(cd.diffuse.x < 0.8 * (1.0 - f0), "the coat darkens the base");
+    // The coat: a GGX lobe of α 0.1 (remaproughness false) with the interface's Fresnel.
+    assert_eq!(cd.specular, Vec3::ZERO, "no Phong lobe");
     assert_eq!(
-        (cd.specular, cd.exponent),
-        (Vec3::splat(f0), phong_exponent_from_alpha(0.1))
+        cd.microfacet,
+        MicrofacetLobe::new(0.1, 0.1, Fresnel::Dielectric { eta: 1.5 }, Vec3::ONE)
     );
+    assert!((cd.microfacet.fresnel.eval(1.0).x - f0).abs() < 1e-6);
     let cd2 = material(&s, "cd2");
     assert!(close(
         cd2.diffuse,
         Vec3::splat(0.5 * coated_diffuse_factor(1.33, 0.5)),
         1e-6
     ));
-    assert!(
-        (cd2.exponent - phong_exponent_from_alpha(0.3)).abs() < 1e-2,
-        "α = (√0.04 + √0.16) / 2"
-    );
+    // Anisotropic, remapped (pbrt-v4's default): αx = √0.04, αy = √0.16.
+    let m2 = cd2.microfacet;
+    assert!((m2.alpha_x - 0.2).abs() < 1e-6 && (m2.alpha_y - 0.4).abs() < 1e-6, "{m2:?}");
+    assert_eq!(m2.fresnel, Fresnel::Dielectric { eta: 1.33 });
 
     let cu = material(&s, "cu");
     let cu_f0 = conductor_f0(
         Vec3::new(0.200438, 0.924033, 1.102212),
         Vec3::new(3.912949, 2.452848, 2.142188),
     );
+    let cu_fresnel = cu.microfacet.fresnel.eval(1.0);
     assert!(
-        close(cu.specular, cu_f0, 1e-5) && cu.specular.x > cu.specular.z,
+        close(cu_fresnel, cu_f0, 1e-5) && cu_fresnel.x > cu_fresnel.z,
         "pbrt's default conductor is copper"
     );
-    assert_eq!((cu.diffuse, cu.exponent), (Vec3::ZERO, phong_exponent_from_alpha(0.1)));
+    assert!(matches!(cu.microfacet.fresnel, Fresnel::Conductor { .. }));
+    assert!((cu.microfacet.alpha_x - 0.1).abs() < 1e-6 && cu.microfacet.isotropic(), "α = √0.01");
+    assert_eq!((cu.diffuse, cu.specular), (Vec3::ZERO, Vec3::ZERO));
     match material(&s, "ag").specular_kind {
         Specular::Mirror { reflectance } => assert!(reflectance.min_element() > 0.9, "{reflectance}"),
         k => panic!("smooth silver should be a mirror, not {k:?}"),
     }
     let rgbmetal = material(&s, "rgbmetal");
     let want = conductor_f0(Vec3::new(0.2, 0.9, 1.1), Vec3::new(3.9, 2.4, 2.1));
-    assert!(close(rgbmetal.specular, want, 1e-6));
-    assert_eq!(rgbmetal.exponent, phong_exponent_from_alpha(0.2));
-    let refl = material(&s, "refl");
     assert_eq!(
-        (refl.specular, refl.exponent),
-        (Vec3::new(0.9, 0.5, 0.1), phong_exponent_from_alpha(0.2))
+        rgbmetal.microfacet,
+        MicrofacetLobe::new(
+            0.2,
+            0.2,
+            Fresnel::Conductor {
+                eta: Vec3::new(0.2, 0.9, 1.1),
+                k: Vec3::new(3.9, 2.4, 2.1)
+            },
+            Vec3::ONE
+        )
     );
+    assert!(close(rgbmetal.microfacet.fresnel.eval(1.0), want, 1e-5));
+    let refl = material(&s, "refl");
+    // pbrt-v4's `reflectance` conductor: index 1, k = 2√r/√(1 − r); F(normal) = r.
+    assert_eq!(refl.specular, Vec3::ZERO);
+    assert!((refl.microfacet.alpha_x - 0.2).abs() < 1e-6);
+    assert!(close(refl.microfacet.fresnel.eval(1.0), Vec3::new(0.9, 0.5, 0.1), 1e-4));
     assert_eq!(
         material(&s, "glass").specular_kind,
         Specular::Dielectric {
