@@ -290,8 +290,58 @@ fn a_constant_environment_lights_the_floor_and_is_seen_by_escaping_rays() {
 /// gathered) gives the same mean.
 #[test]
 fn sharp_glossy_lobes_are_followed_and_unbiased() {
-    let v = Vec3::new;
     for (kd, ks) in [(0.0, 0.5), (0.3, 0.4)] {
+        let m = Material {
+            name: "glossy".into(),
+            diffuse: Vec3::splat(kd),
+            specular: Vec3::splat(ks),
+            exponent: 300.0,
+            ..Material::default()
+        };
+        // (n+2)/(n+1)·E[cos θ] under lobe sampling about the normal ≈ 1 for n = 300: radiance kd + ks.
+        floor_under_sky(m, (kd + ks) as f64, 0.1);
+    }
+}
+
+/// The same for GGX lobes (`scene::microfacet`): a sharp one (α 0.05, followed
+/// by visible-normal sampling) and a rough one (α 0.3, gathered and bounded by
+/// `cut::microfacet_bound`), F = 1, over a diffuse base. The exact radiance is
+/// `kd + ks·E`, with the lobe's directional albedo `E` at normal incidence
+/// integrated here from its evaluation over the hemisphere.
+#[test]
+fn ggx_lobes_under_a_sky_match_their_albedo() {
+    use lightcuts::scene::material::{Fresnel, MicrofacetLobe};
+    for (kd, ks, alpha) in [(0.0, 0.5, 0.05), (0.3, 0.4, 0.05), (0.3, 0.5, 0.3)] {
+        let lobe = MicrofacetLobe::new(alpha, alpha, Fresnel::One, Vec3::ONE);
+        // E = ∫ f cos dω by a midpoint rule, uniform in (cos θ, φ): dω = d(cos θ) dφ.
+        let n = 2000;
+        let mut e = 0.0f64;
+        for i in 0..n {
+            let c = (i as f32 + 0.5) / n as f32;
+            let s = (1.0 - c * c).sqrt();
+            // Isotropic: φ does not matter.
+            e += lobe.eval_m(Vec3::Z, Vec3::Z, Vec3::new(s, 0.0, c)).x as f64;
+        }
+        let e = e * 2.0 * std::f64::consts::PI / n as f64;
+        // GGX's long tail reflects part of the light below the horizon: at α 0.3
+        // about α²/(1 + α²) ≈ 8% of the normals lie beyond 45°, so E ≈ 0.88.
+        assert!(e > 0.85 && e <= 1.0 + 1e-3, "α {alpha}: albedo {e}");
+        let m = Material {
+            name: "ggx".into(),
+            diffuse: Vec3::splat(kd),
+            microfacet: MicrofacetLobe::new(alpha, alpha, Fresnel::One, Vec3::splat(ks)),
+            ..Material::default()
+        };
+        floor_under_sky(m, kd as f64 + ks as f64 * e, if alpha > 0.2 { 0.03 } else { 0.1 });
+    }
+}
+
+/// A large floor of material `m` seen straight down under a constant sky of
+/// radiance 1: the followed render (default) must be within 2% of `exact`, the
+/// gathered one (`glossy_follow` off) within `gathered_tol`.
+fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
+    let v = Vec3::new;
+    {
         let mut mesh = TriangleMesh::default();
         push_quad(
             &mut mesh,
@@ -299,6 +349,7 @@ fn sharp_glossy_lobes_are_followed_and_unbiased() {
             Vec3::Y,
             0,
         );
+        let name = m.name.clone();
         let mut scene = Scene::new(
             "glossy",
             Camera {
@@ -308,13 +359,7 @@ fn sharp_glossy_lobes_are_followed_and_unbiased() {
             },
             Film { width: 8, height: 8 },
             mesh,
-            vec![Material {
-                name: "glossy".into(),
-                diffuse: Vec3::splat(kd),
-                specular: Vec3::splat(ks),
-                exponent: 300.0,
-                ..Material::default()
-            }],
+            vec![m],
             vec![],
         );
         scene.environment = Some(lightcuts::scene::Environment {
@@ -335,11 +380,9 @@ fn sharp_glossy_lobes_are_followed_and_unbiased() {
             img.image.pixels.iter().map(|&c| luminance(c) as f64).sum::<f64>() / 64.0
         };
         let followed = mean(&run(&s, &p));
-        // (n+2)/(n+1)·E[cos θ] under lobe sampling about the normal ≈ 1 for n = 300: radiance kd + ks.
-        let exact = (kd + ks) as f64;
         assert!(
             (followed - exact).abs() < 0.02 * exact,
-            "kd {kd} ks {ks}: followed {followed}, exact {exact}"
+            "{name}: followed {followed}, exact {exact}"
         );
         let gathered = mean(&run(
             &s,
@@ -349,11 +392,11 @@ fn sharp_glossy_lobes_are_followed_and_unbiased() {
                 ..p.clone()
             },
         ));
-        // 1,024 directional lights cannot resolve a lobe this sharp well; the mean still matches.
+        // 1,024 directional lights cannot resolve a sharp lobe well; the mean still matches.
         assert!(
-            (gathered - exact).abs() < 0.1 * exact,
-            "kd {kd} ks {ks}: gathered {gathered}, exact {exact}"
+            (gathered - exact).abs() < gathered_tol * exact,
+            "{name}: gathered {gathered}, exact {exact}"
         );
-        println!("glossy kd {kd} ks {ks}: followed {followed:.4}, gathered {gathered:.4}, exact {exact}");
+        println!("{name}: followed {followed:.4}, gathered {gathered:.4}, exact {exact:.4}");
     }
 }
