@@ -104,6 +104,8 @@ fn reshade_factor(old: &[GatherPoint], new: &[GatherPoint]) -> Option<Vec3> {
             Vec3::ONE
         } else if o.bsdf.ks == Vec3::ZERO
             && n.bsdf.ks == Vec3::ZERO
+            && !o.bsdf.mf.present()
+            && !n.bsdf.mf.present()
             && o.bsdf.kt == Vec3::ZERO
             && n.bsdf.kt == Vec3::ZERO
             && o.bsdf.kd.min_element() > 0.0
