@@ -34,7 +34,7 @@ use crate::math::{
     luminance, sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_sphere, sample_uniform_triangle, Frame,
     Rng, Vec2, Vec3,
 };
-use crate::scene::material::Specular;
+use crate::scene::material::{coat_transmission, dielectric_f0, diffuse_fresnel_reflectance, Specular};
 use crate::scene::surface::SurfacePoint;
 use crate::scene::{Scene, SceneLight};
 use rayon::prelude::*;
@@ -273,9 +273,18 @@ pub(crate) fn scatter(scene: &Scene, hit: &Hit, p: &mut Particle, vpls: &mut Vec
     let flip = sp.ng.dot(*dir) > 0.0;
     let (mut ng, mut ns) = if flip { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
     let bsdf = sp.bsdf(scene);
-    let (kd, kt) = (bsdf.kd, bsdf.kt);
+    let (mut kd, kt) = (bsdf.kd, bsdf.kt);
+    // Under a coat, the light reaching the base is the coat's transmission at
+    // the arrival angle; the VPL (a cosine emitter) carries the coat's
+    // transmission averaged over its cosine lobe, `(1 − F_dr)/(1 − F0)`.
+    let mut coat_out = 1.0;
+    if bsdf.coat_eta > 0.0 {
+        let eta = bsdf.coat_eta;
+        kd *= coat_transmission(ns.dot(-*dir), eta);
+        coat_out = (1.0 - diffuse_fresnel_reflectance(eta)) / (1.0 - dielectric_f0(eta));
+    }
     if kd.max_element() > 0.0 {
-        vpls.push(Light::oriented(sp.position, ns, *power * kd * (1.0 / PI), true));
+        vpls.push(Light::oriented(sp.position, ns, *power * kd * (coat_out / PI), true));
     }
     if kt.max_element() > 0.0 {
         vpls.push(Light::oriented(sp.position, -ns, *power * kt * (1.0 / PI), true));
@@ -335,6 +344,10 @@ pub(crate) fn scatter(scene: &Scene, hit: &Hit, p: &mut Particle, vpls: &mut Vec
         *power *= kd / (q * ld / total);
     }
     let local = sample_cosine_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+    if bsdf.coat_eta > 0.0 && !(u >= ld && lt > 0.0) {
+        // Leaving through the coat.
+        *power *= coat_transmission(local.z, bsdf.coat_eta);
+    }
     *dir = Frame::from_z(ns).to_world(local);
     if dir.dot(ng) <= 0.0 {
         return false;

@@ -203,6 +203,21 @@ pub struct SurfaceBsdf {
     pub kt: Vec3,
     /// GGX reflection lobe (absent: zero tint).
     pub mf: MicrofacetLobe,
+    /// Index of a dielectric coat over the diffuse term (pbrt-v4's
+    /// `coateddiffuse`), 0 for none: the diffuse term is then scaled by
+    /// [`coat_transmission`] of `cos θo` and of `cos θi`.
+    pub coat_eta: f32,
+}
+
+/// How much of the light a smooth dielectric coat of index `eta` passes at
+/// incidence cosine `cos`, relative to normal incidence: `(1 − F(cos))/(1 − F0)`,
+/// in [0, 1] (F grows towards grazing). With it the coated base is the
+/// smooth-plastic model's `ρ (1 − F(θi))(1 − F(θo)) / (π η² (1 − ρ F_dr,int))`
+/// (Weidlich & Wilkie; Tungsten's and Mitsuba's `plastic`), of which
+/// [`coated_diffuse_factor`] is the normal-incidence part.
+#[inline]
+pub fn coat_transmission(cos: f32, eta: f32) -> f32 {
+    ((1.0 - fresnel_dielectric(cos, eta)) / (1.0 - dielectric_f0(eta))).clamp(0.0, 1.0)
 }
 
 impl SurfaceBsdf {
@@ -219,6 +234,7 @@ impl SurfaceBsdf {
             exponent,
             kt: Vec3::ZERO,
             mf: MicrofacetLobe::NONE,
+            coat_eta: 0.0,
         }
     }
     /// True when the BSDF has a glossy term (Phong or microfacet).
@@ -248,6 +264,9 @@ impl SurfaceBsdf {
             return self.kt * (FRAC_1_PI * -cos_i);
         }
         let mut f = self.kd * FRAC_1_PI;
+        if self.coat_eta > 0.0 {
+            f *= coat_transmission(cos_i, self.coat_eta) * coat_transmission(n.dot(wo), self.coat_eta);
+        }
         if self.ks.max_element() > 0.0 {
             let r = 2.0 * n.dot(wo) * n - wo;
             let c = r.dot(wi);
@@ -315,6 +334,48 @@ mod tests {
             ..b
         };
         assert!((t.eval_m(Vec3::Z, Vec3::Z, -wi).x - 0.25 / PI * 0.8).abs() < 1e-6);
+    }
+
+    /// pbrt-v4's coateddiffuse as we draw it (GGX coat + Fresnel-attenuated
+    /// base): the coat passes all light at normal incidence relative to F0 and
+    /// none at grazing, and coat + base reflect at most what arrives, from
+    /// every angle (white furnace), for a white base.
+    #[test]
+    fn coated_diffuse_conserves_energy() {
+        assert!((coat_transmission(1.0, 1.5) - 1.0).abs() < 1e-6);
+        assert!(coat_transmission(0.0, 1.5) < 1e-6);
+        let mut last = 0.0;
+        for i in 0..=100 {
+            let t = coat_transmission(i as f32 / 100.0, 1.5);
+            assert!(t >= last - 1e-6 && t <= 1.0, "monotone in [0, 1]");
+            last = t;
+        }
+        for eta in [1.33f32, 1.5, 2.0] {
+            let kd = Vec3::splat(coated_diffuse_factor(eta, 1.0));
+            let b = SurfaceBsdf {
+                mf: MicrofacetLobe::new(0.3, 0.3, Fresnel::Dielectric { eta }, Vec3::ONE),
+                coat_eta: eta,
+                ..SurfaceBsdf::reflective(kd, Vec3::ZERO, 0.0)
+            };
+            for cos_o in [1.0f32, 0.7, 0.3, 0.05] {
+                let wo = Vec3::new((1.0 - cos_o * cos_o).sqrt(), 0.0, cos_o);
+                // ∫ M dω over the hemisphere, midpoint rule in (cos θ, φ).
+                let (nt, np) = (400, 200);
+                let mut e = 0.0f64;
+                for i in 0..nt {
+                    let c = (i as f32 + 0.5) / nt as f32;
+                    let sn = (1.0 - c * c).sqrt();
+                    for j in 0..np {
+                        let phi = 2.0 * PI * (j as f32 + 0.5) / np as f32;
+                        let wi = Vec3::new(sn * phi.cos(), sn * phi.sin(), c);
+                        e += b.eval_m(Vec3::Z, wo, wi).x as f64;
+                    }
+                }
+                let e = e * 2.0 * std::f64::consts::PI / (nt * np) as f64;
+                assert!(e <= 1.02, "η {eta} cos {cos_o}: coated white albedo {e}");
+                assert!(e > 0.5 || cos_o < 0.1, "η {eta} cos {cos_o}: albedo {e}");
+            }
+        }
     }
 
     #[test]
