@@ -188,7 +188,11 @@ mod tests {
                 f0: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
             },
             _ => Fresnel::Conductor {
-                eta: Vec3::new(0.1 + 2.0 * rng.next_f32(), 0.1 + 2.0 * rng.next_f32(), 0.1 + 2.0 * rng.next_f32()),
+                eta: Vec3::new(
+                    0.1 + 2.0 * rng.next_f32(),
+                    0.1 + 2.0 * rng.next_f32(),
+                    0.1 + 2.0 * rng.next_f32(),
+                ),
                 k: Vec3::new(5.0 * rng.next_f32(), 5.0 * rng.next_f32(), 5.0 * rng.next_f32()),
             },
         }
@@ -203,7 +207,10 @@ mod tests {
             let hi = f.eval(c0).max(f.eval(1.0));
             for _ in 0..16 {
                 let c = c0 + (1.0 - c0) * rng.next_f32();
-                assert!(f.eval(c).cmple(hi + Vec3::splat(1e-5)).all(), "{f:?}: F({c}) > max(F({c0}), F(1))");
+                assert!(
+                    f.eval(c).cmple(hi + Vec3::splat(1e-5)).all(),
+                    "{f:?}: F({c}) > max(F({c0}), F(1))"
+                );
             }
         }
     }
@@ -218,7 +225,11 @@ mod tests {
         for case in 0..100_000 {
             let ng = 1 + rng.next_u32() % max_gather;
             let base_n = rand_dir(&mut rng);
-            let spread = if rng.next_f32() < 0.3 { 0.0 } else { rng.next_f32() * 0.5 };
+            let spread = if rng.next_f32() < 0.3 {
+                0.0
+            } else {
+                rng.next_f32() * 0.5
+            };
             let mut members = Vec::new();
             let mut gb: Option<GatherBound> = None;
             for _ in 0..ng {

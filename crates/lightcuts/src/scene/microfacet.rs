@@ -378,7 +378,8 @@ mod tests {
                         let p = lobe.pdf(n, wo, wi);
                         let e = lobe.eval_m(n, wo, wi);
                         if p > 1e-3 && p < 1e4 {
-                            pdf_check = pdf_check.max(f64::from(((e / p - w).abs() / w.max_element().max(1e-3)).max_element()));
+                            pdf_check =
+                                pdf_check.max(f64::from(((e / p - w).abs() / w.max_element().max(1e-3)).max_element()));
                         }
                     }
                 }
@@ -396,7 +397,10 @@ mod tests {
                     // (α = 1 at normal incidence keeps 1 − ln 2 ≈ 0.31: D = 1/π, G = 2cos/(1 + cos).)
                     assert!(sampled.x > 0.25, "{lobe:?} cos {cos_o}: albedo {sampled}");
                 }
-                assert!(pdf_check < 2e-2, "{lobe:?}: f cos / pdf differs from the weight by {pdf_check}");
+                assert!(
+                    pdf_check < 2e-2,
+                    "{lobe:?}: f cos / pdf differs from the weight by {pdf_check}"
+                );
                 let tol = if lobe.alpha_max() < 0.1 { 0.15 } else { 0.03 };
                 assert!(
                     ((sampled - uniform).abs() / uniform.max(Vec3::splat(1e-3))).max_element() < tol,
@@ -417,7 +421,10 @@ mod tests {
                 let fab = lobe.eval_m(n, a, b) / n.dot(b);
                 let fba = lobe.eval_m(n, b, a) / n.dot(a);
                 let d = (fab - fba).abs().max_element();
-                assert!(d <= 1e-3 * fab.max_element().max(1.0), "{lobe:?}: f(a,b) {fab} vs f(b,a) {fba}");
+                assert!(
+                    d <= 1e-3 * fab.max_element().max(1.0),
+                    "{lobe:?}: f(a,b) {fab} vs f(b,a) {fba}"
+                );
             }
         }
     }

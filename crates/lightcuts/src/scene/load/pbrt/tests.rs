@@ -380,7 +380,10 @@ fn materials_map_as_documented() {
     ));
     // Anisotropic, remapped (pbrt-v4's default): αx = √0.04, αy = √0.16.
     let m2 = cd2.microfacet;
-    assert!((m2.alpha_x - 0.2).abs() < 1e-6 && (m2.alpha_y - 0.4).abs() < 1e-6, "{m2:?}");
+    assert!(
+        (m2.alpha_x - 0.2).abs() < 1e-6 && (m2.alpha_y - 0.4).abs() < 1e-6,
+        "{m2:?}"
+    );
     assert_eq!(m2.fresnel, Fresnel::Dielectric { eta: 1.33 });
 
     let cu = material(&s, "cu");
@@ -394,7 +397,10 @@ fn materials_map_as_documented() {
         "pbrt's default conductor is copper"
     );
     assert!(matches!(cu.microfacet.fresnel, Fresnel::Conductor { .. }));
-    assert!((cu.microfacet.alpha_x - 0.1).abs() < 1e-6 && cu.microfacet.isotropic(), "α = √0.01");
+    assert!(
+        (cu.microfacet.alpha_x - 0.1).abs() < 1e-6 && cu.microfacet.isotropic(),
+        "α = √0.01"
+    );
     assert_eq!((cu.diffuse, cu.specular), (Vec3::ZERO, Vec3::ZERO));
     match material(&s, "ag").specular_kind {
         Specular::Mirror { reflectance } => assert!(reflectance.min_element() > 0.9, "{reflectance}"),
