@@ -1,5 +1,6 @@
-//! Materials: a Lambertian diffuse term (optionally textured), one glossy
-//! lobe (normalised Phong), a Lambertian diffuse transmission, and an
+//! Materials: a Lambertian diffuse term (optionally textured), glossy
+//! lobes (normalised Phong for OBJ/MTL; a GGX microfacet lobe, see
+//! `scene::microfacet`), a Lambertian diffuse transmission, and an
 //! emission that makes the triangles an area light; or, instead of all the
 //! scattering terms, a specular (delta) surface: a mirror or a dielectric.
 //!
@@ -13,14 +14,18 @@
 //! camera paths and particles follow them (see `gather::point` and
 //! `lights::particle`), and shadow rays pass through dielectrics.
 //!
+//! The GGX lobe adds its own `M` (`Material::microfacet`, bounded in
+//! `cut::microfacet_bound`).
+//!
 //! How production materials map onto this (pbrt-v4 and glTF loaders):
 //! diffuse → `kd`; coated diffuse → `kd` darkened by the coat
-//! ([`coated_diffuse_factor`]) plus a glossy lobe with the coating's
-//! normal-incidence Fresnel reflectance; conductor → a glossy lobe with
-//! `ks` = its normal-incidence Fresnel reflectance (a mirror when perfectly
-//! smooth); dielectric → [`Specular::Dielectric`]; diffuse transmission →
-//! `kd` and `kt`. Roughness α becomes the Phong exponent `2/α² − 2`
-//! ([`phong_exponent_from_alpha`]).
+//! ([`coated_diffuse_factor`] at normal incidence, [`coat_transmission`] at
+//! the view and light angles) under a GGX coat lobe with the coating's
+//! dielectric Fresnel; conductor → a GGX lobe with the conductor's complex
+//! Fresnel (a mirror when perfectly smooth); glTF metal/rough → a GGX lobe
+//! with Schlick's Fresnel; dielectric → [`Specular::Dielectric`]; diffuse
+//! transmission → `kd` and `kt`. OBJ/MTL `Ns` stays a Phong exponent
+//! ([`phong_exponent_from_alpha`] converts a roughness when one is needed).
 
 pub use super::microfacet::{Fresnel, MicrofacetLobe};
 use crate::math::{Vec2, Vec3};
