@@ -102,6 +102,7 @@ pub fn bound_material_capped(g: &GatherBound, dirs: &Aabb, front: f32, back: f32
             m += g.ks_max * (lobe * cos_n);
         }
     }
+    m += super::microfacet_bound::bound_microfacet(g, dirs);
     m.max(back)
 }
 

@@ -13,6 +13,7 @@
 //! `u32::MAX` for a leaf.
 
 use super::GatherPoint;
+use crate::cut::microfacet_bound::MicrofacetBound;
 use crate::math::{slab_along, slab_union, Aabb, Cone, CosFrame, Vec3};
 use crate::scene::material::SurfaceBsdf;
 
@@ -44,6 +45,8 @@ pub struct GatherBound {
     /// a union: [`crate::math::slab_union`]). Tighter than the box where the
     /// points lie on a surface not aligned with the axes.
     pub slab: [f32; 2],
+    /// The microfacet lobes' bound data (`cut::microfacet_bound`).
+    pub mf: MicrofacetBound,
 }
 
 impl GatherBound {
@@ -62,6 +65,7 @@ impl GatherBound {
             nframe: CosFrame::new(normal_cone.axis),
             rframe: CosFrame::new(refl_cone.axis),
             slab: [normal_cone.axis.dot(position); 2],
+            mf: MicrofacetBound::point(ns, refl, bsdf),
         }
     }
     /// The bound data of the union of two clusters.
@@ -91,6 +95,7 @@ impl GatherBound {
             n_max,
             nframe: CosFrame::new(normal_cone.axis),
             rframe: CosFrame::new(refl_cone.axis),
+            mf: self.mf.union(&o.mf),
         }
     }
 }

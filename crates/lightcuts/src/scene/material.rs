@@ -1,5 +1,6 @@
-//! Materials: a Lambertian diffuse term (optionally textured), one glossy
-//! lobe (normalised Phong), a Lambertian diffuse transmission, and an
+//! Materials: a Lambertian diffuse term (optionally textured), glossy
+//! lobes (normalised Phong for OBJ/MTL; a GGX microfacet lobe, see
+//! `scene::microfacet`), a Lambertian diffuse transmission, and an
 //! emission that makes the triangles an area light; or, instead of all the
 //! scattering terms, a specular (delta) surface: a mirror or a dielectric.
 //!
@@ -13,15 +14,20 @@
 //! camera paths and particles follow them (see `gather::point` and
 //! `lights::particle`), and shadow rays pass through dielectrics.
 //!
+//! The GGX lobe adds its own `M` (`Material::microfacet`, bounded in
+//! `cut::microfacet_bound`).
+//!
 //! How production materials map onto this (pbrt-v4 and glTF loaders):
 //! diffuse → `kd`; coated diffuse → `kd` darkened by the coat
-//! ([`coated_diffuse_factor`]) plus a glossy lobe with the coating's
-//! normal-incidence Fresnel reflectance; conductor → a glossy lobe with
-//! `ks` = its normal-incidence Fresnel reflectance (a mirror when perfectly
-//! smooth); dielectric → [`Specular::Dielectric`]; diffuse transmission →
-//! `kd` and `kt`. Roughness α becomes the Phong exponent `2/α² − 2`
-//! ([`phong_exponent_from_alpha`]).
+//! ([`coated_diffuse_factor`] at normal incidence, [`coat_transmission`] at
+//! the view and light angles) under a GGX coat lobe with the coating's
+//! dielectric Fresnel; conductor → a GGX lobe with the conductor's complex
+//! Fresnel (a mirror when perfectly smooth); glTF metal/rough → a GGX lobe
+//! with Schlick's Fresnel; dielectric → [`Specular::Dielectric`]; diffuse
+//! transmission → `kd` and `kt`. OBJ/MTL `Ns` stays a Phong exponent
+//! ([`phong_exponent_from_alpha`] converts a roughness when one is needed).
 
+pub use super::microfacet::{Fresnel, MicrofacetLobe};
 use crate::math::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::f32::consts::{FRAC_1_PI, PI};
@@ -59,6 +65,12 @@ pub struct Material {
     pub emission: Vec3,
     /// Emits from both faces (the default is the front face only).
     pub two_sided: bool,
+    /// A GGX microfacet reflection lobe (pbrt-v4 conductors, coats, rough
+    /// dielectric interfaces, glTF metal/rough), beside or instead of the Phong
+    /// lobe; absent ([`MicrofacetLobe::NONE`]) by default. `specular_texture`
+    /// multiplies its tint.
+    #[serde(default)]
+    pub microfacet: MicrofacetLobe,
 }
 
 impl Default for Material {
@@ -74,6 +86,7 @@ impl Default for Material {
             exponent: 0.0,
             emission: Vec3::ZERO,
             two_sided: false,
+            microfacet: MicrofacetLobe::NONE,
         }
     }
 }
@@ -168,7 +181,7 @@ impl Material {
     }
     /// True when it has a glossy lobe.
     pub fn is_glossy(&self) -> bool {
-        self.specular.max_element() > 0.0
+        self.specular.max_element() > 0.0 || self.microfacet.present()
     }
     /// True for a specular (delta) surface, which paths are followed through.
     pub fn is_specular(&self) -> bool {
@@ -193,6 +206,23 @@ pub struct SurfaceBsdf {
     pub exponent: f32,
     /// Diffuse transmittance (light from below the surface).
     pub kt: Vec3,
+    /// GGX reflection lobe (absent: zero tint).
+    pub mf: MicrofacetLobe,
+    /// Index of a dielectric coat over the diffuse term (pbrt-v4's
+    /// `coateddiffuse`), 0 for none: the diffuse term is then scaled by
+    /// [`coat_transmission`] of `cos θo` and of `cos θi`.
+    pub coat_eta: f32,
+}
+
+/// How much of the light a smooth dielectric coat of index `eta` passes at
+/// incidence cosine `cos`, relative to normal incidence: `(1 − F(cos))/(1 − F0)`,
+/// in [0, 1] (F grows towards grazing). With it the coated base is the
+/// smooth-plastic model's `ρ (1 − F(θi))(1 − F(θo)) / (π η² (1 − ρ F_dr,int))`
+/// (Weidlich & Wilkie; Tungsten's and Mitsuba's `plastic`), of which
+/// [`coated_diffuse_factor`] is the normal-incidence part.
+#[inline]
+pub fn coat_transmission(cos: f32, eta: f32) -> f32 {
+    ((1.0 - fresnel_dielectric(cos, eta)) / (1.0 - dielectric_f0(eta))).clamp(0.0, 1.0)
 }
 
 impl SurfaceBsdf {
@@ -208,12 +238,27 @@ impl SurfaceBsdf {
             ks,
             exponent,
             kt: Vec3::ZERO,
+            mf: MicrofacetLobe::NONE,
+            coat_eta: 0.0,
         }
+    }
+    /// True when the BSDF has a glossy term (Phong or microfacet).
+    #[inline]
+    pub fn glossy(&self) -> bool {
+        self.ks.max_element() > 0.0 || self.mf.present()
+    }
+    /// Multiply every term by `w` (a path's throughput).
+    #[inline]
+    pub fn scale(&mut self, w: Vec3) {
+        self.kd *= w;
+        self.ks *= w;
+        self.kt *= w;
+        self.mf.tint *= w;
     }
     /// True when any term is non-zero.
     #[inline]
     pub fn scatters(&self) -> bool {
-        self.kd.max_element() > 0.0 || self.ks.max_element() > 0.0 || self.kt.max_element() > 0.0
+        self.kd.max_element() > 0.0 || self.ks.max_element() > 0.0 || self.kt.max_element() > 0.0 || self.mf.present()
     }
     /// `M = f(ωo, ωi) · |n·ωi|` for shading normal `n` (on the viewer's side), unit view direction
     /// `wo` (towards the viewer) and unit light direction `wi` (towards the light).
@@ -224,6 +269,9 @@ impl SurfaceBsdf {
             return self.kt * (FRAC_1_PI * -cos_i);
         }
         let mut f = self.kd * FRAC_1_PI;
+        if self.coat_eta > 0.0 {
+            f *= coat_transmission(cos_i, self.coat_eta) * coat_transmission(n.dot(wo), self.coat_eta);
+        }
         if self.ks.max_element() > 0.0 {
             let r = 2.0 * n.dot(wo) * n - wo;
             let c = r.dot(wi);
@@ -231,7 +279,12 @@ impl SurfaceBsdf {
                 f += self.ks * (self.lobe_norm() * c.powf(self.exponent));
             }
         }
-        f * cos_i
+        let m = f * cos_i;
+        if self.mf.present() {
+            m + self.mf.eval_m(n, wo, wi)
+        } else {
+            m
+        }
     }
 }
 
@@ -286,6 +339,48 @@ mod tests {
             ..b
         };
         assert!((t.eval_m(Vec3::Z, Vec3::Z, -wi).x - 0.25 / PI * 0.8).abs() < 1e-6);
+    }
+
+    /// pbrt-v4's coateddiffuse as we draw it (GGX coat + Fresnel-attenuated
+    /// base): the coat passes all light at normal incidence relative to F0 and
+    /// none at grazing, and coat + base reflect at most what arrives, from
+    /// every angle (white furnace), for a white base.
+    #[test]
+    fn coated_diffuse_conserves_energy() {
+        assert!((coat_transmission(1.0, 1.5) - 1.0).abs() < 1e-6);
+        assert!(coat_transmission(0.0, 1.5) < 1e-6);
+        let mut last = 0.0;
+        for i in 0..=100 {
+            let t = coat_transmission(i as f32 / 100.0, 1.5);
+            assert!(t >= last - 1e-6 && t <= 1.0, "monotone in [0, 1]");
+            last = t;
+        }
+        for eta in [1.33f32, 1.5, 2.0] {
+            let kd = Vec3::splat(coated_diffuse_factor(eta, 1.0));
+            let b = SurfaceBsdf {
+                mf: MicrofacetLobe::new(0.3, 0.3, Fresnel::Dielectric { eta }, Vec3::ONE),
+                coat_eta: eta,
+                ..SurfaceBsdf::reflective(kd, Vec3::ZERO, 0.0)
+            };
+            for cos_o in [1.0f32, 0.7, 0.3, 0.05] {
+                let wo = Vec3::new((1.0 - cos_o * cos_o).sqrt(), 0.0, cos_o);
+                // ∫ M dω over the hemisphere, midpoint rule in (cos θ, φ).
+                let (nt, np) = (400, 200);
+                let mut e = 0.0f64;
+                for i in 0..nt {
+                    let c = (i as f32 + 0.5) / nt as f32;
+                    let sn = (1.0 - c * c).sqrt();
+                    for j in 0..np {
+                        let phi = 2.0 * PI * (j as f32 + 0.5) / np as f32;
+                        let wi = Vec3::new(sn * phi.cos(), sn * phi.sin(), c);
+                        e += b.eval_m(Vec3::Z, wo, wi).x as f64;
+                    }
+                }
+                let e = e * 2.0 * std::f64::consts::PI / (nt * np) as f64;
+                assert!(e <= 1.02, "η {eta} cos {cos_o}: coated white albedo {e}");
+                assert!(e > 0.5 || cos_o < 0.1, "η {eta} cos {cos_o}: albedo {e}");
+            }
+        }
     }
 
     #[test]
