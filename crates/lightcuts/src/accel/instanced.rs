@@ -8,6 +8,7 @@
 //! Every part holds its opaque and its transparent (dielectric) triangles
 //! apart: closest-hit rays trace all the parts, shadow rays the opaque ones.
 
+use super::alpha::AlphaFilter;
 use super::{build_quality, instance_scene, triangle_scene, Accel, AccelParams, InstancePrims};
 use crate::error::{Error, Result};
 use crate::math::Aabb;
@@ -23,6 +24,8 @@ use std::sync::Arc;
 struct Piece {
     scene: sys::RTCScene,
     prims: Arc<[u32]>,
+    /// Alpha-mask data of its geometry, if it has masked triangles.
+    alpha: Option<Arc<AlphaFilter>>,
 }
 
 /// A part's opaque and transparent pieces (`None` when it has no such
@@ -134,13 +137,18 @@ impl AccelParts {
             if list.is_empty() {
                 continue;
             }
-            // SAFETY: valid device; the triangles' corners lie in `verts`.
-            let s = unsafe { triangle_scene(self.device, mesh, &list, verts.clone(), q, self.params.robust) }
-                .map_err(|w| self.error(w))?;
+            let alpha = AlphaFilter::new(scene, &list).map(Arc::new);
+            // SAFETY: valid device; the triangles' corners lie in `verts`;
+            // the piece (and every Accel using its scene) holds `alpha`.
+            let s = unsafe {
+                triangle_scene(self.device, mesh, &list, verts.clone(), q, self.params.robust, alpha.as_deref())
+            }
+            .map_err(|w| self.error(w))?;
             let base = tris.start as u32;
             *slot = Some(Piece {
                 scene: s,
                 prims: list.iter().map(|&t| t - base).collect::<Vec<u32>>().into(),
+                alpha,
             });
         }
         Ok(part)
@@ -175,11 +183,13 @@ impl AccelParts {
         let mut opaque: Vec<(sys::RTCScene, InstancePrims)> = Vec::new();
         let mut transparent = false;
         let mut bounds = Aabb::EMPTY;
+        let mut alpha = Vec::new();
         let parts = std::iter::once((&self.statics, 0u32)).chain(placed.iter().map(|(k, b)| (&self.variants[k], *b)));
         for (part, base) in parts {
             bounds = bounds.union(part.bounds);
             for (piece, is_opaque) in [(&part.opaque, true), (&part.clear, false)] {
                 let Some(p) = piece else { continue };
+                alpha.extend(p.alpha.clone());
                 let inst = InstancePrims {
                     base,
                     prims: p.prims.clone(),
@@ -205,6 +215,7 @@ impl AccelParts {
                 prim_map: None,
                 transparent,
                 bounds,
+                alpha,
             };
             let scenes: Vec<sys::RTCScene> = all.iter().map(|(s, _)| *s).collect();
             for &s in &scenes {

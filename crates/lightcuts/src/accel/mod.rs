@@ -18,6 +18,7 @@
 //! [`thread_pool`] makes rayon pools whose threads set both, and
 //! [`set_flush_denormals`] sets them on the calling thread.
 
+mod alpha;
 mod instanced;
 
 pub use crate::ray::{offset_ray_origin, Hit, Segment};
@@ -26,6 +27,7 @@ pub use instanced::AccelParts;
 use crate::error::{Error, Result};
 use crate::math::{Aabb, Vec3};
 use crate::scene::{Scene, TriangleMesh};
+use alpha::AlphaFilter;
 use embree::sys;
 use std::ops::Range;
 use std::ptr;
@@ -124,6 +126,9 @@ pub struct Accel {
     /// Some triangles are transparent to shadow rays.
     transparent: bool,
     bounds: Aabb,
+    /// Opacity data of the geometries with alpha-masked triangles, read by
+    /// their filter functions (kept alive as long as the scenes).
+    alpha: Vec<Arc<AlphaFilter>>,
 }
 
 /// The scene triangles of an instance's primitives: `base + prims[primID]`.
@@ -153,10 +158,12 @@ impl Drop for Accel {
 
 /// A committed scene of one triangle geometry made of triangles `tris` of
 /// `mesh`, whose corners all lie in the vertex range `vertices` (the
-/// geometry holds those vertices alone).
+/// geometry holds those vertices alone); `alpha`, when given, is the
+/// geometry's alpha-mask data (see [`alpha`]).
 ///
 /// # Safety
-/// `device` must be a valid Embree device.
+/// `device` must be a valid Embree device, and `alpha` must outlive the
+/// returned scene's use.
 unsafe fn triangle_scene(
     device: sys::RTCDevice,
     mesh: &TriangleMesh,
@@ -164,6 +171,7 @@ unsafe fn triangle_scene(
     vertices: Range<usize>,
     q: sys::RTCBuildQuality,
     robust: bool,
+    alpha: Option<&AlphaFilter>,
 ) -> std::result::Result<sys::RTCScene, &'static str> {
     let positions = &mesh.positions[vertices.clone()];
     let vbase = vertices.start as u32;
@@ -206,6 +214,9 @@ unsafe fn triangle_scene(
         let idx = std::slice::from_raw_parts_mut(ib, tris.len() * 3);
         for (dst, &t) in idx.chunks_exact_mut(3).zip(tris) {
             dst.copy_from_slice(&mesh.indices[t as usize].map(|i| i - vbase));
+        }
+        if let Some(a) = alpha {
+            a.attach(geom);
         }
         sys::rtcCommitGeometry(geom);
         sys::rtcAttachGeometry(escene, geom);
@@ -294,18 +305,25 @@ impl Accel {
                 prim_map: None,
                 transparent: !clear.is_empty(),
                 bounds: mesh.bounds(),
+                alpha: Vec::new(),
             };
             let fail = |accel: &Accel, what: &str| accel.device_error(what);
             let all = 0..mesh.positions.len();
+            let alpha_opaque = AlphaFilter::new(scene, &opaque).map(Arc::new);
+            accel.alpha.extend(alpha_opaque.clone());
             if clear.is_empty() {
-                let s = triangle_scene(device, mesh, &opaque, all, q, params.robust).map_err(|w| fail(&accel, w))?;
+                let s = triangle_scene(device, mesh, &opaque, all, q, params.robust, alpha_opaque.as_deref())
+                    .map_err(|w| fail(&accel, w))?;
                 accel.scene = s;
                 accel.shadow = s;
             } else {
-                let so = triangle_scene(device, mesh, &opaque, all.clone(), q, params.robust)
+                let so = triangle_scene(device, mesh, &opaque, all.clone(), q, params.robust, alpha_opaque.as_deref())
                     .map_err(|w| fail(&accel, w))?;
                 accel.owned.push(so);
-                let st = triangle_scene(device, mesh, &clear, all, q, params.robust).map_err(|w| fail(&accel, w))?;
+                let alpha_clear = AlphaFilter::new(scene, &clear).map(Arc::new);
+                accel.alpha.extend(alpha_clear.clone());
+                let st = triangle_scene(device, mesh, &clear, all, q, params.robust, alpha_clear.as_deref())
+                    .map_err(|w| fail(&accel, w))?;
                 accel.owned.push(st);
                 accel.scene = instance_scene(device, &[so, st], q, params.robust);
                 accel.shadow = so;

@@ -59,6 +59,9 @@ pub struct Material {
     pub emission: Vec3,
     /// Emits from both faces (the default is the front face only).
     pub two_sided: bool,
+    /// Bump map, normal map and alpha mask (none by default).
+    #[serde(default)]
+    pub maps: SurfaceMaps,
 }
 
 impl Default for Material {
@@ -74,7 +77,52 @@ impl Default for Material {
             exponent: 0.0,
             emission: Vec3::ZERO,
             two_sided: false,
+            maps: SurfaceMaps::default(),
         }
+    }
+}
+
+/// Textures that change the surface itself rather than its colour: a bump
+/// map (pbrt-v4's `displacement`), a tangent-space normal map (`normalmap`)
+/// and an alpha mask (a shape's `alpha`). Applied in
+/// [`crate::scene::surface::SurfacePoint::from_hit`] (the shading normal) and
+/// in `accel` (masked hits are skipped by every ray). See docs/accuracy.md.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SurfaceMaps {
+    /// Displacement along the shading normal, in world units: the mean of the
+    /// texture's channels times `displacement_scale`. Only its gradient over
+    /// the surface matters (the surface is not moved).
+    pub displacement: Option<TextureId>,
+    /// Factor of the displacement texture (pbrt's imagemap `scale`).
+    pub displacement_scale: f32,
+    /// Tangent-space normal map (linear texels `2c − 1`; x along ∂p/∂u, z the shading normal).
+    pub normal_map: Option<TextureId>,
+    /// Opacity in [0, 1] (1: opaque, 0: the surface is not there).
+    pub alpha: f32,
+    /// Texture multiplying `alpha` (the mean of its channels).
+    pub alpha_texture: Option<TextureId>,
+}
+
+impl Default for SurfaceMaps {
+    fn default() -> Self {
+        SurfaceMaps {
+            displacement: None,
+            displacement_scale: 1.0,
+            normal_map: None,
+            alpha: 1.0,
+            alpha_texture: None,
+        }
+    }
+}
+
+impl SurfaceMaps {
+    /// True when the shading normal is changed (a bump or normal map).
+    pub fn perturbs_normal(&self) -> bool {
+        self.displacement.is_some() || self.normal_map.is_some()
+    }
+    /// True when some hits may be masked out.
+    pub fn is_masked(&self) -> bool {
+        self.alpha < 1.0 || self.alpha_texture.is_some()
     }
 }
 
@@ -174,6 +222,10 @@ impl Material {
     pub fn is_specular(&self) -> bool {
         self.specular_kind != Specular::None
     }
+    /// True when an alpha mask may let rays pass through it (see [`SurfaceMaps`]).
+    pub fn is_alpha_masked(&self) -> bool {
+        self.maps.is_masked()
+    }
     /// True for a surface shadow rays pass through (a dielectric).
     pub fn is_transparent_to_shadow_rays(&self) -> bool {
         matches!(self.specular_kind, Specular::Dielectric { .. })
@@ -268,6 +320,45 @@ impl Texture {
         let bot = at(i, j + 1) * (1.0 - fx) + at(i + 1, j + 1) * fx;
         top * (1.0 - fy) + bot * fy
     }
+
+    /// The mean of the three channels of [`Texture::lookup`]: the value of a float texture.
+    pub fn lookup_float(&self, uv: Vec2) -> f32 {
+        let c = self.lookup(uv);
+        (c.x + c.y + c.z) / 3.0
+    }
+}
+
+/// Opacity at texture coordinates `uv` of a surface with maps `maps`
+/// (`textures`: the scene's), in [0, 1].
+pub fn alpha_at(maps: &SurfaceMaps, textures: &[Texture], uv: Vec2) -> f32 {
+    let mut a = maps.alpha;
+    if let Some(t) = maps.alpha_texture.and_then(|t| textures.get(t.0 as usize)) {
+        a *= t.lookup_float(uv);
+    }
+    a.clamp(0.0, 1.0)
+}
+
+/// Whether an alpha-masked hit of a ray with this origin and direction is
+/// skipped, at opacity `a`: never at 1, always at 0, otherwise when a hash of
+/// the ray (uniform in [0, 1)) exceeds `a`, as pbrt-v4 does: stochastic
+/// transparency that is the same for the same ray, whatever the thread.
+pub fn alpha_skips(a: f32, origin: Vec3, dir: Vec3) -> bool {
+    if a >= 1.0 {
+        return false;
+    }
+    if a <= 0.0 {
+        return true;
+    }
+    let mut h: u64 = 0x9e37_79b9_7f4a_7c15;
+    for x in [origin.x, origin.y, origin.z, dir.x, dir.y, dir.z] {
+        h ^= x.to_bits() as u64;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+    }
+    h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+    h ^= h >> 33;
+    let u = (h >> 40) as f32 / (1u64 << 24) as f32;
+    u > a
 }
 
 #[cfg(test)]

@@ -43,6 +43,13 @@ impl SurfacePoint {
         // it stays on the triangle's plane to within a few ULPs of the vertex
         // coordinates, which is what the ray-origin offset assumes.
         let position = mesh.positions[i0] * b0 + mesh.positions[i1] * b1 + mesh.positions[i2] * b2;
+        let material = &scene.materials[mesh.material[t].0 as usize];
+        if material.maps.perturbs_normal() {
+            let has_normals = mesh.normals[i0] != Vec3::ZERO;
+            if let Some(n) = perturbed_normal(scene, &material.maps, t, uv, ns, ng, has_normals) {
+                ns = n;
+            }
+        }
         SurfacePoint {
             position,
             ng,
@@ -80,6 +87,80 @@ impl SurfacePoint {
             m.emission
         }
     }
+}
+
+/// `∂p/∂u` and `∂p/∂v` of triangle `t` from its corners' texture
+/// coordinates (pbrt-v4's triangle), `None` where the uv mapping is degenerate.
+fn triangle_dpduv(mesh: &super::TriangleMesh, t: usize) -> Option<(Vec3, Vec3)> {
+    let [i0, i1, i2] = mesh.indices[t].map(|i| i as usize);
+    let (duv02, duv12) = (mesh.uvs[i0] - mesh.uvs[i2], mesh.uvs[i1] - mesh.uvs[i2]);
+    let (dp02, dp12) = (mesh.positions[i0] - mesh.positions[i2], mesh.positions[i1] - mesh.positions[i2]);
+    let det = duv02.x * duv12.y - duv02.y * duv12.x;
+    if !(det.abs() >= 1e-9) {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let dpdu = (dp02 * duv12.y - dp12 * duv02.y) * inv;
+    let dpdv = (dp12 * duv02.x - dp02 * duv12.x) * inv;
+    let ok = dpdu.is_finite() && dpdv.is_finite() && dpdu.cross(dpdv).length_squared() > 0.0;
+    ok.then_some((dpdu, dpdv))
+}
+
+/// The shading normal after the bump or normal map of `maps` at `uv` on
+/// triangle `t` (shading normal `ns`, geometric `ng`), following pbrt-v4's
+/// `BumpMap` and `NormalMap`: the shading tangents are `∂p/∂u` made
+/// perpendicular to `ns` (when the mesh has normals) and `ns × ∂p/∂u`; a bump
+/// map adds `(d(u + Δu) − d(u))/Δu · ns` to `∂p/∂u` (likewise for v) and the
+/// normal is their cross product; a normal map's texel `2c − 1` is read in the
+/// frame (tangent, ns × tangent, ns). The result faces `ng`'s side. pbrt's
+/// `Δu` is the pixel footprint from ray differentials, which a gather point
+/// or particle hit does not have: here it is one texel of the displacement
+/// texture (the same slope wherever a texel covers at least a pixel, as on
+/// every surface near the camera); the `d·∂n/∂u` term is left out (the
+/// displacement is tiny beside the curvature radius of the meshes that use
+/// it). `None` where the uv mapping is degenerate.
+fn perturbed_normal(
+    scene: &Scene,
+    maps: &super::material::SurfaceMaps,
+    t: usize,
+    uv: Vec2,
+    ns: Vec3,
+    ng: Vec3,
+    has_normals: bool,
+) -> Option<Vec3> {
+    let (dpdu, dpdv) = triangle_dpduv(&scene.mesh, t)?;
+    // pbrt's shading tangents.
+    let (mut sdpdu, mut sdpdv) = (dpdu, dpdv);
+    if has_normals {
+        let ts = ns.cross(dpdu);
+        if ts.length_squared() > 0.0 {
+            sdpdu = ts.cross(ns);
+            sdpdv = ts;
+        }
+    }
+    let n = if let Some(tex) = maps.normal_map.and_then(|i| scene.textures.get(i.0 as usize)) {
+        let c = tex.lookup(uv) * 2.0 - Vec3::ONE;
+        let local = c.normalize_or_zero();
+        let x = sdpdu.normalize_or_zero();
+        let y = ns.cross(x);
+        x * local.x + y * local.y + ns * local.z
+    } else {
+        let tex = maps.displacement.and_then(|i| scene.textures.get(i.0 as usize))?;
+        let s = maps.displacement_scale;
+        let du = 1.0 / tex.width as f32;
+        let dv = 1.0 / tex.height as f32;
+        let d = tex.lookup_float(uv) * s;
+        let d_u = tex.lookup_float(uv + Vec2::new(du, 0.0)) * s;
+        let d_v = tex.lookup_float(uv + Vec2::new(0.0, dv)) * s;
+        let bdpdu = sdpdu + ns * ((d_u - d) / du);
+        let bdpdv = sdpdv + ns * ((d_v - d) / dv);
+        bdpdu.cross(bdpdv)
+    };
+    let n = n.normalize_or_zero();
+    if n == Vec3::ZERO || !n.is_finite() {
+        return None;
+    }
+    Some(if n.dot(ng) < 0.0 { -n } else { n })
 }
 
 /// A bounce off a specular surface: the new ray and the weight it carries.

@@ -126,13 +126,20 @@ const EXR_TEXELS_PER_BYTE: u64 = 4096;
 /// The error says what is wrong, without the file's name (callers put it in
 /// front).
 pub(crate) fn load(path: &Path) -> Result<Texture, String> {
+    load_encoded(path, true)
+}
+
+/// [`load`], with 8- and 16-bit codes taken as linear (`code / max`) when
+/// `srgb` is false: pbrt-v4's `linear` encoding, its default for float
+/// textures of non-PNG files and for normal maps.
+pub(crate) fn load_encoded(path: &Path, srgb: bool) -> Result<Texture, String> {
     let bytes = super::input::read(path).map_err(|e| e.to_string())?;
     let (width, height, texels) = if is_pfm(&bytes) {
         pfm(&bytes)?
     } else if bytes.starts_with(&EXR_MAGIC) {
         exr(&bytes)?
     } else {
-        srgb_image(&bytes, path)?
+        srgb_image(&bytes, path, srgb)?
     };
     if width == 0 || height == 0 {
         return Err("the image is empty".into());
@@ -152,7 +159,7 @@ type Decoded = (u32, u32, Vec<Vec3>);
 /// which the enabled formats do not produce, as it is). The format
 /// is told by the content, or by `path`'s extension where the content has no
 /// signature (TGA).
-fn srgb_image(bytes: &[u8], path: &Path) -> Result<Decoded, String> {
+fn srgb_image(bytes: &[u8], path: &Path, srgb: bool) -> Result<Decoded, String> {
     let mut reader = image::ImageReader::new(Cursor::new(bytes));
     if let Ok(format) = image::ImageFormat::from_path(path) {
         reader.set_format(format);
@@ -169,6 +176,11 @@ fn srgb_image(bytes: &[u8], path: &Path) -> Result<Decoded, String> {
         img.into_rgb32f()
             .pixels()
             .map(|p| Vec3::new(p[0], p[1], p[2]).max(Vec3::ZERO))
+            .collect()
+    } else if !srgb {
+        img.into_rgb32f()
+            .pixels()
+            .map(|p| Vec3::new(p[0], p[1], p[2]).clamp(Vec3::ZERO, Vec3::ONE))
             .collect()
     } else if color.bytes_per_pixel() == color.channel_count() {
         let table = srgb_table();

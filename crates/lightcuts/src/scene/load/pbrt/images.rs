@@ -20,6 +20,8 @@ pub(super) enum Slot {
         invert: bool,
         /// Texture name and location, for a warning if decoding fails.
         used_at: String,
+        /// 8-bit codes are linear (pbrt's `linear` encoding), not sRGB.
+        linear: bool,
     },
     /// Ready.
     Ready(Texture),
@@ -30,7 +32,7 @@ pub(super) enum Slot {
 pub(super) struct Images {
     /// The slots, in `TextureId` order.
     pub slots: Vec<Slot>,
-    files: HashMap<(PathBuf, bool), usize>,
+    files: HashMap<(PathBuf, bool, bool), usize>,
     checkers: HashMap<[u32; 6], usize>,
 }
 
@@ -40,7 +42,13 @@ const CHECKER_TEXELS: u32 = 16;
 
 impl Images {
     pub(super) fn file(&mut self, path: &Path, invert: bool, used_at: String) -> usize {
-        let key = (path.to_path_buf(), invert);
+        self.file_encoded(path, invert, false, used_at)
+    }
+
+    /// [`Images::file`], read with pbrt's `linear` encoding when `linear`
+    /// (bump, normal and alpha maps).
+    pub(super) fn file_encoded(&mut self, path: &Path, invert: bool, linear: bool, used_at: String) -> usize {
+        let key = (path.to_path_buf(), invert, linear);
         if let Some(&i) = self.files.get(&key) {
             return i;
         }
@@ -48,6 +56,7 @@ impl Images {
             path: path.to_path_buf(),
             invert,
             used_at,
+            linear,
         });
         self.files.insert(key, self.slots.len() - 1);
         self.slots.len() - 1
@@ -89,7 +98,9 @@ impl Images {
             .slots
             .par_iter()
             .map(|s| match s {
-                Slot::Pending { path, invert, .. } => Some(texture::load(path).map(|mut t| {
+                Slot::Pending {
+                    path, invert, linear, ..
+                } => Some(texture::load_encoded(path, !*linear).map(|mut t| {
                     if *invert {
                         for c in &mut t.texels {
                             *c = (Vec3::ONE - *c).max(Vec3::ZERO);

@@ -93,6 +93,8 @@ pub(super) struct MatDef {
     pub loc: Loc,
     /// Name for messages and [`Material::name`].
     pub name: String,
+    /// The directories its file names (`normalmap`) are tried in.
+    pub dirs: Vec<PathBuf>,
 }
 
 /// A material converted for the scene.
@@ -326,18 +328,6 @@ impl Materials {
             ..Material::default()
         };
         let mut map = None;
-        if p.find("displacement").is_some() {
-            warnings.once(
-                "displacement",
-                format!("{loc}: bump mapping (\"displacement\") is not supported and was ignored"),
-            );
-        }
-        if p.find("normalmap").is_some() {
-            warnings.once(
-                "normalmap",
-                format!("{loc}: normal maps (\"normalmap\") are not supported and were ignored"),
-            );
-        }
         let mut invisible = false;
         let ty = def.ty.as_str();
         match ty {
@@ -450,6 +440,7 @@ impl Materials {
             // `mix` is resolved to one of its materials before conversion.
             other => return Err(loc.err(format!("material type \"{other}\" cannot be converted"))),
         }
+        self.surface_maps(def, &mut m, &mut map, images, warnings)?;
         for q in p.unused() {
             warnings.once(
                 format!("Material {ty} {}", q.name),
@@ -467,6 +458,92 @@ impl Materials {
             map,
             invisible,
         })
+    }
+
+    /// The bump map (`displacement`) and normal map (`normalmap`) of `def`
+    /// into `m.maps`. A bump map is a float texture (pbrt-v4's default
+    /// encoding: linear, except for PNG files); a normal map is an image file
+    /// read linear, as pbrt-v4 reads it. A normal map replaces a bump map
+    /// (pbrt-v4 applies only the normal map when both are given). A map
+    /// whose texture coordinates are mapped differently from the material's
+    /// colour texture uses the colour texture's mapping (one mapping per
+    /// material), with a warning.
+    fn surface_maps(
+        &self,
+        def: &MatDef,
+        m: &mut Material,
+        map: &mut Option<UvMap>,
+        images: &mut Images,
+        warnings: &mut Warnings,
+    ) -> Result<()> {
+        let (p, loc) = (&def.params, &def.loc);
+        let mut use_map = |tmap: UvMap, what: &str, warnings: &mut Warnings| match map {
+            None => *map = Some(tmap),
+            Some(existing) if *existing == tmap => {}
+            Some(_) => warnings.once(
+                format!("{what} mapping"),
+                format!("{loc}: the {what}'s uv scale/offset differs from the colour texture's; using the colour texture's"),
+            ),
+        };
+        let dirs: Vec<&Path> = def.dirs.iter().map(PathBuf::as_path).collect();
+        if let Some(file) = p.string("normalmap")? {
+            if !file.is_empty() {
+                match resolve_texture(&dirs, &file) {
+                    Resolved::Found(path) | Resolved::Substitute(path) => {
+                        let slot = images.file_encoded(&path, false, true, format!("{loc}: normal map"));
+                        m.maps.normal_map = Some(TextureId(slot as u32));
+                        use_map(
+                            UvMap {
+                                scale: Vec2::ONE,
+                                delta: Vec2::ZERO,
+                            },
+                            "normal map",
+                            warnings,
+                        );
+                    }
+                    Resolved::Missing(path) => warnings.push(format!(
+                        "{loc}: normal map {} not found; the surface is shaded without it",
+                        path.display()
+                    )),
+                }
+            }
+        }
+        match p.float_tex("displacement")? {
+            None | Some(FloatParam::Const(_)) => {}
+            Some(FloatParam::Texture(t)) => match self.float_textures.get(&t).or_else(|| self.spectrum_textures.get(&t)) {
+                Some((
+                    TexDef::Image {
+                        path,
+                        scale,
+                        invert,
+                        map: tmap,
+                    },
+                    tloc,
+                )) => {
+                    if m.maps.normal_map.is_none() {
+                        let png = path
+                            .extension()
+                            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+                        let slot = images.file_encoded(path, *invert, !png, format!("{tloc}: texture \"{t}\""));
+                        m.maps.displacement = Some(TextureId(slot as u32));
+                        m.maps.displacement_scale = *scale;
+                        use_map(*tmap, "bump map", warnings);
+                    }
+                }
+                // A constant displacement has no slope; an unusable texture was reported where it was defined.
+                Some((TexDef::Constant(_) | TexDef::Unusable, _)) => {}
+                Some((TexDef::Checker { .. }, _)) => warnings.once(
+                    "checker displacement",
+                    format!("{loc}: a checkerboard \"displacement\" is not supported and was ignored"),
+                ),
+                None => {
+                    return Err(loc.err(format!(
+                        "parameter \"displacement\" names texture \"{t}\", which is not defined"
+                    )))
+                }
+            },
+        }
+        Ok(())
     }
 
     /// A spectrum input: rgb / spectrum / blackbody / float, or a spectrum texture.

@@ -61,12 +61,7 @@ impl Builder {
                 return Err(loc.err(format!("unknown shape \"{other}\" (supported: {SHAPE_TYPES})")));
             }
         };
-        if p.find("alpha").is_some() {
-            self.warnings.once(
-                "alpha",
-                format!("{loc}: {what}: \"alpha\" (cut-outs) is not supported; the shape is opaque"),
-            );
-        }
+        let alpha = p.float_tex("alpha")?.filter(|a| *a != FloatParam::Const(1.0));
         p.find("emission");
         self.report_unused(&what, p);
         let mut job = ShapeJob {
@@ -78,6 +73,7 @@ impl Builder {
             area: self.gs.area,
             loc: loc.clone(),
             what: label,
+            alpha,
         };
         if let Some((_, jobs)) = &mut self.object {
             if job.area.is_some() {
@@ -91,6 +87,76 @@ impl Builder {
         } else {
             self.shapes.push(job);
         }
+        Ok(())
+    }
+
+    /// A shape's `alpha` into `m.maps` (pbrt-v4: a float or a float texture;
+    /// the texture is read with pbrt's default encoding, linear except for
+    /// PNG files). The texture's uv mapping applies when the material has no
+    /// colour texture of its own; otherwise the colour texture's (one mapping
+    /// per material), with a warning when they differ.
+    fn alpha_mask(
+        &mut self,
+        a: &FloatParam,
+        m: &mut Material,
+        map: &mut Option<UvMap>,
+        loc: &Loc,
+        what: &str,
+        images: &mut Images,
+    ) -> Result<()> {
+        match a {
+            FloatParam::Const(x) => {
+                if !(x.is_finite()) {
+                    return Err(loc.err(format!("{what}: \"alpha\" must be a number in [0, 1], not {x}")));
+                }
+                m.maps.alpha = x.clamp(0.0, 1.0);
+            }
+            FloatParam::Texture(t) => {
+                let Some((def, tloc)) = self.mats.float_textures.get(t).or_else(|| self.mats.spectrum_textures.get(t))
+                else {
+                    return Err(loc.err(format!("{what}: \"alpha\" names texture \"{t}\", which is not defined")));
+                };
+                let tmap = match def {
+                    TexDef::Image {
+                        path,
+                        scale,
+                        invert,
+                        map: tmap,
+                    } => {
+                        let png = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+                        let slot = images.file_encoded(path, *invert, !png, format!("{tloc}: texture \"{t}\""));
+                        m.maps.alpha = *scale;
+                        m.maps.alpha_texture = Some(TextureId(slot as u32));
+                        Some(*tmap)
+                    }
+                    TexDef::Checker { tex1, tex2, map: tmap } => {
+                        m.maps.alpha = 1.0;
+                        m.maps.alpha_texture = Some(TextureId(images.checker(*tex1, *tex2) as u32));
+                        Some(UvMap {
+                            scale: tmap.scale * 0.5,
+                            delta: tmap.delta * 0.5,
+                        })
+                    }
+                    TexDef::Constant(c) => {
+                        m.maps.alpha = ((c.x + c.y + c.z) / 3.0).clamp(0.0, 1.0);
+                        None
+                    }
+                    // Reported where the texture was defined.
+                    TexDef::Unusable => None,
+                };
+                if let Some(tmap) = tmap {
+                    match map {
+                        None => *map = Some(tmap),
+                        Some(existing) if *existing == tmap => {}
+                        Some(_) => self.warnings.once(
+                            "alpha mapping",
+                            format!("{loc}: {what}: the alpha texture's uv scale/offset differs from the material's colour texture; using the colour texture's"),
+                        ),
+                    }
+                }
+            }
+        }
+        m.name = format!("{} (alpha-masked)", m.name);
         Ok(())
     }
 
@@ -199,7 +265,7 @@ impl Builder {
         // Materials of the shapes: (definition, area light) → local material.
         let mut images = Images::default();
         let mut converted: HashMap<Option<usize>, Converted> = HashMap::new();
-        let mut local: HashMap<(Option<usize>, Option<usize>), u32> = HashMap::new();
+        let mut local: HashMap<(Option<usize>, Option<usize>, Option<String>), u32> = HashMap::new();
         let mut materials: Vec<Material> = Vec::new();
         let mut maps = Vec::new();
         let shapes = std::mem::take(&mut self.shapes);
@@ -216,11 +282,15 @@ impl Builder {
             if c.invisible {
                 continue;
             }
-            let key = (def, job.area);
+            let key = (def, job.area, job.alpha.as_ref().map(|a| format!("{a:?}")));
             let id = match local.get(&key) {
                 Some(&id) => id,
                 None => {
                     let mut m = c.material.clone();
+                    let mut map = c.map;
+                    if let Some(a) = &job.alpha {
+                        self.alpha_mask(a, &mut m, &mut map, &job.loc, &job.what, &mut images)?;
+                    }
                     if let Some(a) = job.area {
                         let light = self.area_lights[a];
                         m.emission = light.emission;
@@ -228,7 +298,7 @@ impl Builder {
                         m.name = format!("{} (emitter)", m.name);
                     }
                     materials.push(m);
-                    maps.push(c.map);
+                    maps.push(map);
                     let id = (materials.len() - 1) as u32;
                     local.insert(key, id);
                     id

@@ -6,15 +6,15 @@
 
 use super::diag::{Loc, Warnings};
 use super::images::{Images, Slot};
-use super::materials::{Converted, MatDef, Materials, SpecKind, MATERIAL_TYPES};
-use super::parser::{Directive, Params, Parser, SpecParam};
+use super::materials::{Converted, MatDef, Materials, SpecKind, TexDef, UvMap, MATERIAL_TYPES};
+use super::parser::{Directive, FloatParam, Params, Parser, SpecParam};
 use super::shapes::{self, ObjMesh, Rule};
 use super::spectrum;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
 use crate::scene::load::texture::Resolved;
 use crate::scene::load::MeshData;
-use crate::scene::{Camera, EnvMapping, Film, FovAxis, Material, SceneLight, Texture};
+use crate::scene::{Camera, EnvMapping, Film, FovAxis, Material, SceneLight, Texture, TextureId};
 use glam::{DMat3, DMat4, DVec3, Mat3};
 use std::collections::HashMap;
 
@@ -95,6 +95,8 @@ struct ShapeJob {
     area: Option<usize>,
     loc: Loc,
     what: String,
+    /// The shape's `alpha` (a cut-out mask), when given.
+    alpha: Option<FloatParam>,
 }
 
 /// The attribute state.
@@ -562,11 +564,13 @@ impl Builder {
                     format!("{ty} ({loc})")
                 };
                 let idx = self.mats.defs.len();
+                let dirs = self.dirs(loc).into_iter().map(Path::to_path_buf).collect();
                 self.mats.defs.push(MatDef {
                     ty,
                     params: d.params,
                     loc: loc.clone(),
                     name: name.clone(),
+                    dirs,
                 });
                 if named {
                     if self.mats.named.insert(name.clone(), idx).is_some() {
