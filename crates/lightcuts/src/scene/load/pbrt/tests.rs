@@ -958,3 +958,61 @@ fn shared_kitchen_uses_the_wood_substitute() {
     let blinds = material(&s, "Blinds");
     assert!(close(blinds.transmission, Vec3::new(0.3, 0.25, 0.2), 1e-6));
 }
+
+/// A `w`×1 grey TGA whose codes are `codes`.
+fn grey_tga(path: &Path, codes: &[u8]) {
+    let mut img = image::RgbImage::new(codes.len() as u32, 1);
+    for (i, &c) in codes.iter().enumerate() {
+        img.put_pixel(i as u32, 0, image::Rgb([c, c, c]));
+    }
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    img.save_with_format(path, image::ImageFormat::Tga).unwrap();
+}
+
+#[test]
+fn bump_normal_and_alpha_maps_are_read_with_pbrts_linear_encoding() {
+    let dir = tempfile::tempdir().unwrap();
+    grey_tga(&dir.path().join("tex/bump.tga"), &[0, 51, 102, 255]);
+    grey_tga(&dir.path().join("tex/normal.tga"), &[128, 128, 128, 128]);
+    grey_tga(&dir.path().join("tex/mask.tga"), &[0, 255, 0, 255]);
+    let p = scene(
+        dir.path(),
+        &format!(
+            "Texture \"b\" \"float\" \"imagemap\" \"string filename\" \"tex/bump.tga\" \"float scale\" 0.25\n\
+             Texture \"a\" \"float\" \"imagemap\" \"string filename\" \"tex/mask.tga\"\n\
+             MakeNamedMaterial \"bumpy\" \"string type\" \"diffuse\" \"texture displacement\" \"b\"\n\
+             MakeNamedMaterial \"mapped\" \"string type\" \"diffuse\" \"string normalmap\" \"tex/normal.tga\"\n\
+             MakeNamedMaterial \"plain\" \"string type\" \"diffuse\"\n\
+             NamedMaterial \"bumpy\"\n{TRI}\
+             NamedMaterial \"mapped\"\n{TRI}\
+             NamedMaterial \"plain\"\n\
+             Shape \"trianglemesh\" {QUAD_P} \"texture alpha\" \"a\"\n\
+             Shape \"trianglemesh\" {QUAD_P} \"float alpha\" 0\n\
+             Shape \"trianglemesh\" {QUAD_P} \"float alpha\" 1\n"
+        ),
+    );
+    let s = load_ok(&p);
+    let w = s.warnings.join("\n");
+    assert!(!w.contains("not supported"), "{w}");
+    let bumpy = material(&s, "bumpy");
+    let bt = &s.textures[bumpy.maps.displacement.expect("a bump map").0 as usize];
+    assert_eq!(bumpy.maps.displacement_scale, 0.25);
+    // Linear codes (pbrt-v4's default for a TGA float texture), not sRGB-decoded.
+    assert!((bt.texels[1].x - 0.2).abs() < 1e-6, "{:?}", bt.texels);
+    let mapped = material(&s, "mapped");
+    let nt = &s.textures[mapped.maps.normal_map.expect("a normal map").0 as usize];
+    assert!((nt.texels[0].x - 128.0 / 255.0).abs() < 1e-6);
+    assert!(!material(&s, "plain").is_alpha_masked());
+    let masked = material(&s, "plain (alpha-masked)");
+    let at = &s.textures[masked.maps.alpha_texture.expect("an alpha texture").0 as usize];
+    assert_eq!((masked.maps.alpha, at.texels[1].x), (1.0, 1.0));
+    // The constant 0 gets its own material; alpha 1 is no mask at all.
+    assert!(s.materials.iter().any(|m| m.maps.alpha == 0.0 && m.maps.alpha_texture.is_none()));
+    let plain_tris = s
+        .mesh
+        .material
+        .iter()
+        .filter(|m| s.materials[m.0 as usize].name == "plain")
+        .count();
+    assert_eq!(plain_tris, 2, "the alpha-1 quad keeps the plain material");
+}
