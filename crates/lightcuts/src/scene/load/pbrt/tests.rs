@@ -1016,3 +1016,111 @@ fn bump_normal_and_alpha_maps_are_read_with_pbrts_linear_encoding() {
         .count();
     assert_eq!(plain_tris, 2, "the alpha-1 quad keeps the plain material");
 }
+
+/// Issue 14, breakfast room: the sky's `Rotate -7 0 0 1` then `ConcatTransform
+/// [...]` (a y-up/z-up swap with a reflection) and the sun's `from`/`to` read as
+/// pbrt-v4 reads them: world = Rz(−7°)·M·(map direction), M the transposed
+/// (column-major) matrix; the sun travels from `from` to `to`. The
+/// equal-area map is looked up at pbrt-v4's `EqualAreaSphereToSquare` of the
+/// map-space direction (the square's top-left texel first).
+#[test]
+fn breakfast_room_sky_and_sun_transforms_read_as_pbrt_v4() {
+    use crate::scene::environment::equal_area_square_to_sphere;
+    let dir = tempfile::tempdir().unwrap();
+    // 64×64 texels: a texel spans about 3°, less than the 7° rotation.
+    let n = 64usize;
+    let (bright_col, bright_row) = (50usize, 27usize);
+    let mut pfm = format!("PF\n{n} {n}\n-1.0\n").into_bytes();
+    // PFM rows run bottom to top.
+    for file_row in 0..n {
+        let row = n - 1 - file_row;
+        for col in 0..n {
+            let v = if (col, row) == (bright_col, bright_row) { 100.0f32 } else { 0.0 };
+            for _ in 0..3 {
+                pfm.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    write(dir.path(), "sky.pfm", pfm);
+    let p = write(
+        dir.path(),
+        "sky.pbrt",
+        "WorldBegin\n\
+         LightSource \"distant\" \"rgb L\" [10 10 10] \"point3 to\" [0 0 0] \"point3 from\" [0.88698 0.288862 0.360313]\n\
+         AttributeBegin\n    Rotate -7 0 0 1\n\
+         ConcatTransform [ -1 0 8.74228e-8 0 -8.74228e-8 0 -1 0 0 1 0 0 0 0 0 1 ]\n\
+         LightSource \"infinite\" \"string filename\" \"sky.pfm\"\nAttributeEnd\n",
+    );
+    let s = load_ok(&p);
+    let env = s.environment.as_ref().unwrap();
+    assert_eq!(env.mapping, EnvMapping::EqualAreaOctahedral);
+    // The bright texel's direction in the map's frame, then pbrt's world_from_light.
+    let local = equal_area_square_to_sphere(Vec2::new(
+        (bright_col as f32 + 0.5) / n as f32,
+        (bright_row as f32 + 0.5) / n as f32,
+    ));
+    let m = glam::Mat3::from_cols(Vec3::new(-1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -1.0), Vec3::Y);
+    let world = glam::Mat3::from_rotation_z((-7.0f32).to_radians()) * m * local;
+    assert!(env.radiance(&s.textures, world).x > 50.0, "{world}");
+    // Neither the reflected nor the unrotated reading sees it.
+    for wrong in [
+        glam::Mat3::from_rotation_z((-7.0f32).to_radians()) * m * Vec3::new(-local.x, local.y, local.z),
+        m * glam::Mat3::from_rotation_z((-7.0f32).to_radians()) * local,
+    ] {
+        assert_eq!(env.radiance(&s.textures, wrong), Vec3::ZERO, "{wrong}");
+    }
+    let sun = Vec3::new(0.88698, 0.288862, 0.360313).normalize();
+    let SceneLight::Directional { direction, .. } = s.lights[0] else {
+        panic!("{:?}", s.lights)
+    };
+    assert!((direction + sun).length() < 1e-5, "{direction}");
+    // The file's sky is brightest where it has no sun: pbrt-v4 reads the map's
+    // glow (light-space +x, near its horizon) at world −x, far from the sun.
+    let glow = glam::Mat3::from_rotation_z((-7.0f32).to_radians()) * m * Vec3::X;
+    assert!(glow.dot(sun) < -0.8, "{glow}");
+}
+
+/// Issue 14, modern hall: a `disk` lies in z = height facing +z in object
+/// space (pbrt-v4's Disk), so under the hall's near-identity transforms the
+/// emitters are vertical, facing world +z, one-sided.
+#[test]
+fn modern_hall_disks_face_plus_z_under_their_transform() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = scene(
+        dir.path(),
+        "AttributeBegin\nAreaLightSource \"diffuse\" \"rgb L\" [1.5 1.5 1.5]\n\
+         Material \"diffuse\" \"rgb reflectance\" [0 0 0]\n\
+         Transform [ 1 -1.50996e-7 -1.50996e-7 0 1.50996e-7 1 8.74227e-8 0 1.50996e-7 -8.74228e-8 1 0 1.80703 5.61029 1.498 1 ]\n\
+         Shape \"disk\" \"float radius\" [ 0.104916 ]\nAttributeEnd\n",
+    );
+    let s = load_ok(&p);
+    let lit = emitters(&s);
+    assert!(!lit.is_empty());
+    for t in lit {
+        let n = s.mesh.cross(t).normalize();
+        assert!((n - Vec3::Z).length() < 1e-5, "triangle {t}: {n}");
+        assert!(!s.materials[s.mesh.material[t].0 as usize].two_sided);
+        for c in s.mesh.corners(t) {
+            assert!((c.z - 1.498).abs() < 1e-5 && (c.y - 5.61029).abs() < 0.105 + 1e-5, "{c}");
+        }
+    }
+}
+
+/// Issue 14, Veach Ajar: the file's floor is a plain conductor; no texture
+/// of the file belongs to it (the reference's checkerboard is not in the file).
+#[test]
+fn shared_veach_ajar_floor_is_an_untextured_conductor_in_the_file() {
+    let Some(dir) = crate::scene::load::shared_scenes() else {
+        eprintln!("skipped: shared/scenes is absent");
+        return;
+    };
+    let s = load_ok(&dir.join("veach-ajar/pbrt/scene-v4.pbrt"));
+    let floor = material(&s, "Floor");
+    assert_eq!((floor.diffuse, floor.diffuse_texture, floor.specular_texture), (Vec3::ZERO, None, None));
+    assert!(floor.specular.min_element() > 0.5, "{:?}", floor.specular);
+    assert!(
+        s.textures.iter().all(|t| !t.path.to_lowercase().contains("check")),
+        "{:?}",
+        s.textures.iter().map(|t| &t.path).collect::<Vec<_>>()
+    );
+}
