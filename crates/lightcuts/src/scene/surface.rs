@@ -46,7 +46,7 @@ impl SurfacePoint {
         let material = &scene.materials[mesh.material[t].0 as usize];
         if material.maps.perturbs_normal() {
             let has_normals = mesh.normals[i0] != Vec3::ZERO;
-            if let Some(n) = perturbed_normal(scene, &material.maps, t, uv, ns, ng, has_normals) {
+            if let Some(n) = perturbed_normal(scene, &material.maps, t, position, uv, ns, ng, has_normals) {
                 ns = n;
             }
         }
@@ -113,16 +113,21 @@ fn triangle_dpduv(mesh: &super::TriangleMesh, t: usize) -> Option<(Vec3, Vec3)> 
 /// map adds `(d(u + Δu) − d(u))/Δu · ns` to `∂p/∂u` (likewise for v) and the
 /// normal is their cross product; a normal map's texel `2c − 1` is read in the
 /// frame (tangent, ns × tangent, ns). The result faces `ng`'s side. pbrt's
-/// `Δu` is the pixel footprint from ray differentials, which a gather point
-/// or particle hit does not have: here it is one texel of the displacement
-/// texture (the same slope wherever a texel covers at least a pixel, as on
-/// every surface near the camera); the `d·∂n/∂u` term is left out (the
-/// displacement is tiny beside the curvature radius of the meshes that use
-/// it). `None` where the uv mapping is degenerate.
+/// `Δu` is the pixel footprint in uv, from ray differentials or, for rays
+/// without them, from the camera (`Camera::Approximate_dp_dxy`); a gather
+/// point or particle hit has none, so every hit takes the camera's
+/// approximation: the footprint of one pixel of the scene's film at the
+/// point's distance from the camera, `Δu = distance · pixel angle / |∂p/∂u|`
+/// (likewise v) — the same for camera and particle hits, so gather points,
+/// the cut's bounds and particle scattering see one normal. The `d·∂n/∂u`
+/// term is left out (the displacement is tiny beside the curvature radius of
+/// the meshes that use it). `None` where the uv mapping is degenerate.
+#[allow(clippy::too_many_arguments)]
 fn perturbed_normal(
     scene: &Scene,
     maps: &super::material::SurfaceMaps,
     t: usize,
+    position: Vec3,
     uv: Vec2,
     ns: Vec3,
     ng: Vec3,
@@ -147,8 +152,16 @@ fn perturbed_normal(
     } else {
         let tex = maps.displacement.and_then(|i| scene.textures.get(i.0 as usize))?;
         let s = maps.displacement_scale;
-        let du = 1.0 / tex.width as f32;
-        let dv = 1.0 / tex.height as f32;
+        let footprint = pixel_footprint(scene, position);
+        let step = |len: f32| {
+            let d = footprint / len;
+            if d.is_finite() && d > 0.0 {
+                d
+            } else {
+                0.0005 // pbrt-v4's fallback
+            }
+        };
+        let (du, dv) = (step(dpdu.length()), step(dpdv.length()));
         let d = tex.lookup_float(uv) * s;
         let d_u = tex.lookup_float(uv + Vec2::new(du, 0.0)) * s;
         let d_v = tex.lookup_float(uv + Vec2::new(0.0, dv)) * s;
@@ -161,6 +174,20 @@ fn perturbed_normal(
         return None;
     }
     Some(if n.dot(ng) < 0.0 { -n } else { n })
+}
+
+/// The width of one pixel of the scene's film at `p`'s distance from the
+/// camera (world units), the footprint a bump map differentiates over.
+fn pixel_footprint(scene: &Scene, p: Vec3) -> f32 {
+    let cam = &scene.camera;
+    let film = scene.film;
+    let axis = match cam.fov_axis {
+        super::FovAxis::Vertical => film.height,
+        super::FovAxis::Shorter => film.width.min(film.height),
+    }
+    .max(1) as f32;
+    let pixel_angle = 2.0 * (0.5 * cam.fov_y_deg.to_radians()).tan() / axis;
+    (p - cam.position).length() * pixel_angle
 }
 
 /// A bounce off a specular surface: the new ray and the weight it carries.
