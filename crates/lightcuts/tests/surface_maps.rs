@@ -158,7 +158,10 @@ fn a_flat_normal_map_changes_nothing_and_a_tilted_one_tilts_along_the_tangent() 
     assert!((shading_normal(&mapped, 0.2, -0.3) - Vec3::Y).length() < 1e-6);
     let (a, b) = (brute(&mapped), brute(&plain));
     for (p, q) in a.image.pixels.iter().zip(&b.image.pixels) {
-        assert!((*p - *q).abs().max_element() <= 1e-6 * (1.0 + q.max_element()), "{p} vs {q}");
+        assert!(
+            (*p - *q).abs().max_element() <= 1e-6 * (1.0 + q.max_element()),
+            "{p} vs {q}"
+        );
     }
     // Tangent space (sin 30°, 0, cos 30°): x is ∂p/∂u (+x in the world), z the normal.
     let (s, c) = (0.5f32, 0.75f32.sqrt());
@@ -309,7 +312,12 @@ fn an_alpha_texture_of_ones_behaves_as_the_opaque_sheet_and_a_half_mask_shadows_
     assert!(!blocked(Vec3::new(-0.8, 0.0, 0.0)), "the masked half casts a shadow");
     assert!(blocked(Vec3::new(0.1, 0.0, 0.0)), "the opaque half casts none");
     // Closest-hit rays pass the masked half and stop on the opaque one.
-    let down = |x: f32| accel.intersect(Vec3::new(x, 1.0, 0.0), -Vec3::Y, 0.0, f32::INFINITY).unwrap().t;
+    let down = |x: f32| {
+        accel
+            .intersect(Vec3::new(x, 1.0, 0.0), -Vec3::Y, 0.0, f32::INFINITY)
+            .unwrap()
+            .t
+    };
     assert!((down(-0.8) - 1.0).abs() < 1e-4, "{}", down(-0.8));
     assert!((down(-0.2) - 0.5).abs() < 1e-4, "{}", down(-0.2));
 }

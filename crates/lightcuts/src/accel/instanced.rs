@@ -141,7 +141,15 @@ impl AccelParts {
             // SAFETY: valid device; the triangles' corners lie in `verts`;
             // the piece (and every Accel using its scene) holds `alpha`.
             let s = unsafe {
-                triangle_scene(self.device, mesh, &list, verts.clone(), q, self.params.robust, alpha.as_deref())
+                triangle_scene(
+                    self.device,
+                    mesh,
+                    &list,
+                    verts.clone(),
+                    q,
+                    self.params.robust,
+                    alpha.as_deref(),
+                )
             }
             .map_err(|w| self.error(w))?;
             let base = tris.start as u32;

@@ -317,8 +317,16 @@ impl Accel {
                 accel.scene = s;
                 accel.shadow = s;
             } else {
-                let so = triangle_scene(device, mesh, &opaque, all.clone(), q, params.robust, alpha_opaque.as_deref())
-                    .map_err(|w| fail(&accel, w))?;
+                let so = triangle_scene(
+                    device,
+                    mesh,
+                    &opaque,
+                    all.clone(),
+                    q,
+                    params.robust,
+                    alpha_opaque.as_deref(),
+                )
+                .map_err(|w| fail(&accel, w))?;
                 accel.owned.push(so);
                 let alpha_clear = AlphaFilter::new(scene, &clear).map(Arc::new);
                 accel.alpha.extend(alpha_clear.clone());

@@ -94,7 +94,10 @@ impl SurfacePoint {
 fn triangle_dpduv(mesh: &super::TriangleMesh, t: usize) -> Option<(Vec3, Vec3)> {
     let [i0, i1, i2] = mesh.indices[t].map(|i| i as usize);
     let (duv02, duv12) = (mesh.uvs[i0] - mesh.uvs[i2], mesh.uvs[i1] - mesh.uvs[i2]);
-    let (dp02, dp12) = (mesh.positions[i0] - mesh.positions[i2], mesh.positions[i1] - mesh.positions[i2]);
+    let (dp02, dp12) = (
+        mesh.positions[i0] - mesh.positions[i2],
+        mesh.positions[i1] - mesh.positions[i2],
+    );
     let det = duv02.x * duv12.y - duv02.y * duv12.x;
     if !(det.abs() >= 1e-9) {
         return None;

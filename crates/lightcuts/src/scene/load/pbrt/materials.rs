@@ -482,7 +482,9 @@ impl Materials {
             Some(existing) if *existing == tmap => {}
             Some(_) => warnings.once(
                 format!("{what} mapping"),
-                format!("{loc}: the {what}'s uv scale/offset differs from the colour texture's; using the colour texture's"),
+                format!(
+                    "{loc}: the {what}'s uv scale/offset differs from the colour texture's; using the colour texture's"
+                ),
             ),
         };
         let dirs: Vec<&Path> = def.dirs.iter().map(PathBuf::as_path).collect();
@@ -510,38 +512,38 @@ impl Materials {
         }
         match p.float_tex("displacement")? {
             None | Some(FloatParam::Const(_)) => {}
-            Some(FloatParam::Texture(t)) => match self.float_textures.get(&t).or_else(|| self.spectrum_textures.get(&t)) {
-                Some((
-                    TexDef::Image {
-                        path,
-                        scale,
-                        invert,
-                        map: tmap,
-                    },
-                    tloc,
-                )) => {
-                    if m.maps.normal_map.is_none() {
-                        let png = path
-                            .extension()
-                            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-                        let slot = images.file_encoded(path, *invert, !png, format!("{tloc}: texture \"{t}\""));
-                        m.maps.displacement = Some(TextureId(slot as u32));
-                        m.maps.displacement_scale = *scale;
-                        use_map(*tmap, "bump map", warnings);
+            Some(FloatParam::Texture(t)) => {
+                match self.float_textures.get(&t).or_else(|| self.spectrum_textures.get(&t)) {
+                    Some((
+                        TexDef::Image {
+                            path,
+                            scale,
+                            invert,
+                            map: tmap,
+                        },
+                        tloc,
+                    )) => {
+                        if m.maps.normal_map.is_none() {
+                            let png = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+                            let slot = images.file_encoded(path, *invert, !png, format!("{tloc}: texture \"{t}\""));
+                            m.maps.displacement = Some(TextureId(slot as u32));
+                            m.maps.displacement_scale = *scale;
+                            use_map(*tmap, "bump map", warnings);
+                        }
+                    }
+                    // A constant displacement has no slope; an unusable texture was reported where it was defined.
+                    Some((TexDef::Constant(_) | TexDef::Unusable, _)) => {}
+                    Some((TexDef::Checker { .. }, _)) => warnings.once(
+                        "checker displacement",
+                        format!("{loc}: a checkerboard \"displacement\" is not supported and was ignored"),
+                    ),
+                    None => {
+                        return Err(loc.err(format!(
+                            "parameter \"displacement\" names texture \"{t}\", which is not defined"
+                        )))
                     }
                 }
-                // A constant displacement has no slope; an unusable texture was reported where it was defined.
-                Some((TexDef::Constant(_) | TexDef::Unusable, _)) => {}
-                Some((TexDef::Checker { .. }, _)) => warnings.once(
-                    "checker displacement",
-                    format!("{loc}: a checkerboard \"displacement\" is not supported and was ignored"),
-                ),
-                None => {
-                    return Err(loc.err(format!(
-                        "parameter \"displacement\" names texture \"{t}\", which is not defined"
-                    )))
-                }
-            },
+            }
         }
         Ok(())
     }

@@ -1007,7 +1007,10 @@ fn bump_normal_and_alpha_maps_are_read_with_pbrts_linear_encoding() {
     let at = &s.textures[masked.maps.alpha_texture.expect("an alpha texture").0 as usize];
     assert_eq!((masked.maps.alpha, at.texels[1].x), (1.0, 1.0));
     // The constant 0 gets its own material; alpha 1 is no mask at all.
-    assert!(s.materials.iter().any(|m| m.maps.alpha == 0.0 && m.maps.alpha_texture.is_none()));
+    assert!(s
+        .materials
+        .iter()
+        .any(|m| m.maps.alpha == 0.0 && m.maps.alpha_texture.is_none()));
     let plain_tris = s
         .mesh
         .material
@@ -1035,7 +1038,11 @@ fn breakfast_room_sky_and_sun_transforms_read_as_pbrt_v4() {
     for file_row in 0..n {
         let row = n - 1 - file_row;
         for col in 0..n {
-            let v = if (col, row) == (bright_col, bright_row) { 100.0f32 } else { 0.0 };
+            let v = if (col, row) == (bright_col, bright_row) {
+                100.0f32
+            } else {
+                0.0
+            };
             for _ in 0..3 {
                 pfm.extend_from_slice(&v.to_le_bytes());
             }
@@ -1101,7 +1108,10 @@ fn modern_hall_disks_face_plus_z_under_their_transform() {
         assert!((n - Vec3::Z).length() < 1e-5, "triangle {t}: {n}");
         assert!(!s.materials[s.mesh.material[t].0 as usize].two_sided);
         for c in s.mesh.corners(t) {
-            assert!((c.z - 1.498).abs() < 1e-5 && (c.y - 5.61029).abs() < 0.105 + 1e-5, "{c}");
+            assert!(
+                (c.z - 1.498).abs() < 1e-5 && (c.y - 5.61029).abs() < 0.105 + 1e-5,
+                "{c}"
+            );
         }
     }
 }
@@ -1116,7 +1126,10 @@ fn shared_veach_ajar_floor_is_an_untextured_conductor_in_the_file() {
     };
     let s = load_ok(&dir.join("veach-ajar/pbrt/scene-v4.pbrt"));
     let floor = material(&s, "Floor");
-    assert_eq!((floor.diffuse, floor.diffuse_texture, floor.specular_texture), (Vec3::ZERO, None, None));
+    assert_eq!(
+        (floor.diffuse, floor.diffuse_texture, floor.specular_texture),
+        (Vec3::ZERO, None, None)
+    );
     assert!(floor.specular.min_element() > 0.5, "{:?}", floor.specular);
     assert!(
         s.textures.iter().all(|t| !t.path.to_lowercase().contains("check")),

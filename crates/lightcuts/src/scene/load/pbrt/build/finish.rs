@@ -112,7 +112,11 @@ impl Builder {
                 m.maps.alpha = x.clamp(0.0, 1.0);
             }
             FloatParam::Texture(t) => {
-                let Some((def, tloc)) = self.mats.float_textures.get(t).or_else(|| self.mats.spectrum_textures.get(t))
+                let Some((def, tloc)) = self
+                    .mats
+                    .float_textures
+                    .get(t)
+                    .or_else(|| self.mats.spectrum_textures.get(t))
                 else {
                     return Err(loc.err(format!("{what}: \"alpha\" names texture \"{t}\", which is not defined")));
                 };
