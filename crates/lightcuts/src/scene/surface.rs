@@ -99,7 +99,7 @@ fn triangle_dpduv(mesh: &super::TriangleMesh, t: usize) -> Option<(Vec3, Vec3)> 
         mesh.positions[i1] - mesh.positions[i2],
     );
     let det = duv02.x * duv12.y - duv02.y * duv12.x;
-    if !(det.abs() >= 1e-9) {
+    if det.is_nan() || det.abs() < 1e-9 {
         return None;
     }
     let inv = 1.0 / det;

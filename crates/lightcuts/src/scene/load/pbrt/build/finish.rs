@@ -266,10 +266,12 @@ impl Builder {
             height: 720,
         });
 
-        // Materials of the shapes: (definition, area light) → local material.
+        // Materials of the shapes: (definition, area light, alpha) → local material.
         let mut images = Images::default();
         let mut converted: HashMap<Option<usize>, Converted> = HashMap::new();
-        let mut local: HashMap<(Option<usize>, Option<usize>, Option<String>), u32> = HashMap::new();
+        // (definition, area light, alpha mask) → local material.
+        type LocalKey = (Option<usize>, Option<usize>, Option<String>);
+        let mut local: HashMap<LocalKey, u32> = HashMap::new();
         let mut materials: Vec<Material> = Vec::new();
         let mut maps = Vec::new();
         let shapes = std::mem::take(&mut self.shapes);
