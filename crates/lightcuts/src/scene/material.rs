@@ -222,6 +222,18 @@ impl Material {
     pub fn is_specular(&self) -> bool {
         self.specular_kind != Specular::None
     }
+    /// Every texture the material refers to (colour, glossy, bump, normal and
+    /// alpha maps), for code that renumbers textures when it merges or splits
+    /// texture lists.
+    pub fn texture_refs_mut(&mut self) -> [&mut Option<TextureId>; 5] {
+        [
+            &mut self.diffuse_texture,
+            &mut self.specular_texture,
+            &mut self.maps.displacement,
+            &mut self.maps.normal_map,
+            &mut self.maps.alpha_texture,
+        ]
+    }
     /// True when an alpha mask may let rays pass through it (see [`SurfaceMaps`]).
     pub fn is_alpha_masked(&self) -> bool {
         self.maps.is_masked()

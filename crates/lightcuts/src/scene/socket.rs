@@ -301,7 +301,7 @@ impl Scene {
             if mmap[mi] == none {
                 mmap[mi] = variant.materials.len() as u32;
                 let mut copy = self.materials[mi].clone();
-                for tex in [&mut copy.diffuse_texture, &mut copy.specular_texture] {
+                for tex in copy.texture_refs_mut() {
                     if let Some(id) = *tex {
                         let ti = id.0 as usize;
                         if tmap[ti] == none {
@@ -404,8 +404,9 @@ impl Scene {
                 .extend(v.mesh.material.iter().map(|m| MaterialId(m.0 + mbase)));
             out.materials.extend(v.materials.iter().map(|m| {
                 let mut m = m.clone();
-                m.diffuse_texture = m.diffuse_texture.map(|t| TextureId(t.0 + tbase));
-                m.specular_texture = m.specular_texture.map(|t| TextureId(t.0 + tbase));
+                for tex in m.texture_refs_mut() {
+                    *tex = tex.map(|t| TextureId(t.0 + tbase));
+                }
                 m
             }));
             out.textures.extend(v.textures.iter().cloned());

@@ -572,8 +572,9 @@ fn merge(scene: &mut Scene, data: MeshData, file: &Path) -> Result<()> {
     let mat_base = scene.materials.len() as u32;
     let tex_base = scene.textures.len() as u32;
     for mut m in data.materials {
-        m.diffuse_texture = m.diffuse_texture.map(|t| TextureId(t.0 + tex_base));
-        m.specular_texture = m.specular_texture.map(|t| TextureId(t.0 + tex_base));
+        for tex in m.texture_refs_mut() {
+            *tex = tex.map(|t| TextureId(t.0 + tex_base));
+        }
         scene.materials.push(m);
     }
     scene.textures.extend(data.textures);

@@ -838,3 +838,43 @@ fn cornell_box_toml_matches_the_built_in_box() {
         .sum();
     assert!((area - 13650.0).abs() < 0.05);
 }
+
+#[test]
+fn merged_meshes_renumber_their_bump_normal_and_alpha_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = |name: &str, c: u8| {
+        let mut i = image::RgbImage::new(2, 1);
+        i.put_pixel(0, 0, image::Rgb([c, c, c]));
+        i.save(dir.path().join(name)).unwrap();
+    };
+    img("colour.png", 10);
+    img("bump.png", 20);
+    img("normal.png", 30);
+    img("mask.png", 40);
+    let tri = "\"point3 P\" [0 0 0  1 0 0  0 1 0] \"point2 uv\" [0 0 1 0 0 1]";
+    write(
+        &dir,
+        "a.pbrt",
+        format!(
+            "Texture \"c\" \"spectrum\" \"imagemap\" \"string filename\" \"colour.png\"\n\
+             Material \"diffuse\" \"texture reflectance\" \"c\"\nShape \"trianglemesh\" {tri}\n"
+        ),
+    );
+    write(
+        &dir,
+        "b.pbrt",
+        format!(
+            "Texture \"b\" \"float\" \"imagemap\" \"string filename\" \"bump.png\"\n\
+             Texture \"m\" \"float\" \"imagemap\" \"string filename\" \"mask.png\"\n\
+             Material \"diffuse\" \"texture displacement\" \"b\"\nShape \"trianglemesh\" {tri} \"texture alpha\" \"m\"\n\
+             Material \"diffuse\" \"string normalmap\" \"normal.png\"\nShape \"trianglemesh\" {tri}\n"
+        ),
+    );
+    let s = load(&scene_with(&dir, "[[mesh]]\nfile = \"a.pbrt\"\n[[mesh]]\nfile = \"b.pbrt\"\n")).unwrap();
+    let path_of = |id: Option<TextureId>| s.textures[id.expect("a texture").0 as usize].path.clone();
+    let bumpy = s.materials.iter().find(|m| m.maps.displacement.is_some()).unwrap();
+    assert!(path_of(bumpy.maps.displacement).ends_with("bump.png"));
+    assert!(path_of(bumpy.maps.alpha_texture).ends_with("mask.png"));
+    let mapped = s.materials.iter().find(|m| m.maps.normal_map.is_some()).unwrap();
+    assert!(path_of(mapped.maps.normal_map).ends_with("normal.png"));
+}
