@@ -870,7 +870,11 @@ fn merged_meshes_renumber_their_bump_normal_and_alpha_maps() {
              Material \"diffuse\" \"string normalmap\" \"normal.png\"\nShape \"trianglemesh\" {tri}\n"
         ),
     );
-    let s = load(&scene_with(&dir, "[[mesh]]\nfile = \"a.pbrt\"\n[[mesh]]\nfile = \"b.pbrt\"\n")).unwrap();
+    let s = load(&scene_with(
+        &dir,
+        "[[mesh]]\nfile = \"a.pbrt\"\n[[mesh]]\nfile = \"b.pbrt\"\n",
+    ))
+    .unwrap();
     let path_of = |id: Option<TextureId>| s.textures[id.expect("a texture").0 as usize].path.clone();
     let bumpy = s.materials.iter().find(|m| m.maps.displacement.is_some()).unwrap();
     assert!(path_of(bumpy.maps.displacement).ends_with("bump.png"));

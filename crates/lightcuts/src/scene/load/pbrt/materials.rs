@@ -537,11 +537,13 @@ impl Materials {
                         "checker displacement",
                         format!("{loc}: a checkerboard \"displacement\" is not supported and was ignored"),
                     ),
-                    None => {
-                        return Err(loc.err(format!(
-                            "parameter \"displacement\" names texture \"{t}\", which is not defined"
-                        )))
-                    }
+                    None => warnings.once(
+                        format!("undefined displacement {t}"),
+                        format!(
+                            "{loc}: \"displacement\" names texture \"{t}\", which is not defined; \
+                             the surface is shaded without a bump map"
+                        ),
+                    ),
                 }
             }
         }
