@@ -856,7 +856,7 @@ fn merged_meshes_renumber_their_bump_normal_and_alpha_maps() {
         &dir,
         "a.pbrt",
         format!(
-            "Texture \"c\" \"spectrum\" \"imagemap\" \"string filename\" \"colour.png\"\n\
+            "WorldBegin\nTexture \"c\" \"spectrum\" \"imagemap\" \"string filename\" \"colour.png\"\n\
              Material \"diffuse\" \"texture reflectance\" \"c\"\nShape \"trianglemesh\" {tri}\n"
         ),
     );
@@ -864,7 +864,7 @@ fn merged_meshes_renumber_their_bump_normal_and_alpha_maps() {
         &dir,
         "b.pbrt",
         format!(
-            "Texture \"b\" \"float\" \"imagemap\" \"string filename\" \"bump.png\"\n\
+            "WorldBegin\nTexture \"b\" \"float\" \"imagemap\" \"string filename\" \"bump.png\"\n\
              Texture \"m\" \"float\" \"imagemap\" \"string filename\" \"mask.png\"\n\
              Material \"diffuse\" \"texture displacement\" \"b\"\nShape \"trianglemesh\" {tri} \"texture alpha\" \"m\"\n\
              Material \"diffuse\" \"string normalmap\" \"normal.png\"\nShape \"trianglemesh\" {tri}\n"
