@@ -189,6 +189,11 @@ pub struct RenderArgs {
     #[arg(long)]
     pub fast_rays: bool,
 
+    /// Leave out the VPL clamp's bias compensation (a short path-traced correction that
+    /// puts back the light the clamp removes; not for pmdlc) [default: compensated]
+    #[arg(long)]
+    pub no_clamp_compensation: bool,
+
     /// No progress bar and no summary on stderr (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
@@ -393,6 +398,7 @@ impl RenderArgs {
             env_lights: self.env_lights,
             specular_depth: self.specular_depth,
             fast_rays: self.fast_rays,
+            no_clamp_compensation: self.no_clamp_compensation,
         }
     }
 

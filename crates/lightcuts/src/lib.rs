@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod compensation;
 pub mod control;
 pub mod cut;
 pub mod error;

@@ -14,6 +14,7 @@
 //! | [`GATHER_TREE`] | 4 | gather representatives and refinement draws of a pixel's cut |
 //! | [`ENVIRONMENT`] | 5 | environment-map importance sampling |
 //! | [`PMDLC`] | 9 | Precomputed MDLC's render-time refinement of a pixel |
+//! | [`CLAMP_COMPENSATION`] | 12 | the VPL clamp's bias compensation of a pixel (`compensation`), index = pixel |
 //! | [`REGIONAL_SEED`] | 11 | xor-ed into the seed of the regional pass's samples (hybrid, pmdlc seeding) |
 //! | [`LIGHT_TREE_BASE`] | `0x4C54_5245 << 32` + light kind | representative choice of the light trees (`light_tree::build`) |
 
@@ -29,6 +30,8 @@ pub const GATHER_TREE: u64 = 4;
 pub const ENVIRONMENT: u64 = 5;
 /// Precomputed MDLC's render-time refinement; the index is the pixel.
 pub const PMDLC: u64 = 9;
+/// The VPL clamp's bias compensation (`compensation`); the index is the pixel.
+pub const CLAMP_COMPENSATION: u64 = 12;
 /// Xor-ed into the seed of the regional pass's samples (not a stream of its own).
 pub const REGIONAL_SEED: u64 = 11;
 /// The light trees' representative choice: this plus the light kind's index.
@@ -45,7 +48,7 @@ mod tests {
 
     #[test]
     fn streams_are_distinct() {
-        let mut all = vec![AREA, PARTICLE, PIXEL, GATHER_TREE, ENVIRONMENT, PMDLC];
+        let mut all = vec![AREA, PARTICLE, PIXEL, GATHER_TREE, ENVIRONMENT, PMDLC, CLAMP_COMPENSATION];
         all.extend((0..3).map(|k| LIGHT_TREE_BASE + k));
         let n = all.len();
         all.sort_unstable();

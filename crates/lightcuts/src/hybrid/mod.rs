@@ -33,6 +33,7 @@ use crate::gather::{GatherPoint, GatherTree};
 use crate::light_tree::LightTrees;
 use crate::lights::{LightKind, LightSet};
 use crate::math::{Rng, Vec3};
+use crate::compensation::CompensationScratch;
 use crate::render::{lap, Assembly, PixelResult, RenderOutput, RenderParams, STREAM_GATHER_TREE};
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -226,6 +227,16 @@ pub(crate) fn render_with(
         }
     }
     let full = params.sampling();
+    let comp = crate::compensation::Compensator::new(scene, &ctx, params.clamp_compensation, params.seed, false);
+    // The clamp's compensation, from the pixel's gather points in camera order
+    // (regenerated: the same correction as MDLC's for the pixel).
+    let correct = |points: &mut Vec<GatherPoint>, cs: &mut CompensationScratch, (x, y): (u32, u32), r: PixelResult| match &comp {
+        Some(c) => {
+            points_for_pixel(scene, accel, (x, y), &full, points);
+            r.with_correction(c.pixel(points, y as u64 * w as u64 + x as u64, cs))
+        }
+        None => r,
+    };
     let coherent = hybrid.coherence == Coherence::Coherent;
     let pixel_count = ctl.stage("pixels", w as u64 * h as u64);
     let t_pixels = Instant::now();
@@ -342,7 +353,7 @@ pub(crate) fn render_with(
             for &k in &s.order_px {
                 let (x, y) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
                 if let Some((_, _, out)) = rendered.filter(|_| done == Some(k)) {
-                    px.push((x, y, out));
+                    px.push((x, y, correct(&mut s.points, &mut s.compensation, (x, y), out)));
                     continue;
                 }
                 s.pixel_seeds.clear();
@@ -361,12 +372,9 @@ pub(crate) fn render_with(
                     &mut s.draws[k],
                     &s.pixel_seeds,
                 );
-                px.push((
-                    x,
-                    y,
-                    PixelResult::of_cut(&res, cut_params.max_cut)
-                        .with_emission(s.emitted[k], s.trees[k].points.len() as u32),
-                ));
+                let r = PixelResult::of_cut(&res, cut_params.max_cut)
+                    .with_emission(s.emitted[k], s.trees[k].points.len() as u32);
+                px.push((x, y, correct(&mut s.points, &mut s.compensation, (x, y), r)));
             }
             times.refine += lap(&mut clock);
             pixel_count.add(n as u64);
@@ -417,6 +425,7 @@ pub(crate) fn render_with(
 
 #[derive(Default)]
 struct BlockScratch {
+    compensation: CompensationScratch,
     order_px: Vec<usize>,
     points: Vec<GatherPoint>,
     trees: Vec<GatherTree>,

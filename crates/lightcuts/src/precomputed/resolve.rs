@@ -556,6 +556,7 @@ fn render_pixels(
                     px.push(PixelResult {
                         radiance,
                         unclamped: radiance,
+                        compensated: Vec3::ZERO,
                         cut: res.cut_size,
                         rays: res.shadow_rays,
                         gather,

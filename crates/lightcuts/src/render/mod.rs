@@ -63,6 +63,11 @@ pub struct RenderParams {
     /// camera paths instead of gathered (`gather::point::GLOSSY_FOLLOW_EXPONENT`,
     /// 100); `f32::INFINITY` gathers every lobe.
     pub glossy_follow: f32,
+    /// The VPL clamp's bias compensation (`compensation`): on by default;
+    /// brute force, lightcuts, MDLC and hybrid MDLC add it, Precomputed MDLC
+    /// does not.
+    #[serde(default)]
+    pub clamp_compensation: crate::compensation::CompensationParams,
 }
 
 impl Default for RenderParams {
@@ -77,6 +82,7 @@ impl Default for RenderParams {
             seed: 1,
             specular_depth: 8,
             glossy_follow: crate::gather::point::GLOSSY_FOLLOW_EXPONENT,
+            clamp_compensation: crate::compensation::CompensationParams::default(),
         }
     }
 }
@@ -154,8 +160,14 @@ pub struct RenderStats {
     /// Pixels whose cut stopped at `max_cut` pairs (lightcuts: gather points).
     pub cut_capped: u64,
     /// Share of the image's luminance (direct, indirect and emitted, summed over all pixels)
-    /// that the VPL clamp removed: 1 − clamped / unclamped.
+    /// that the VPL clamp removed and its compensation did not put back:
+    /// 1 − (clamped + compensation) / unclamped.
     pub clamp_removed_fraction: f64,
+    /// Share of the unclamped luminance the clamp's compensation put back
+    /// (`compensation`; 0 with it off): the clamp removed
+    /// `clamp_removed_fraction + clamp_compensated_fraction`.
+    #[serde(default)]
+    pub clamp_compensated_fraction: f64,
 }
 
 /// What a render returns.
@@ -176,6 +188,8 @@ pub(crate) struct PixelResult {
     pub(crate) radiance: Vec3,
     /// The same without the VPL clamp.
     pub(crate) unclamped: Vec3,
+    /// The clamp's compensation (included in `radiance`).
+    pub(crate) compensated: Vec3,
     /// Cut size.
     pub(crate) cut: u32,
     /// Shadow rays traced.
@@ -192,6 +206,7 @@ impl PixelResult {
         PixelResult {
             radiance: c.radiance,
             unclamped: c.radiance_unclamped,
+            compensated: Vec3::ZERO,
             cut: c.cut_size,
             rays: c.shadow_rays,
             gather: 0,
@@ -204,6 +219,14 @@ impl PixelResult {
         self.radiance += emitted;
         self.unclamped += emitted;
         self.gather = gather;
+        self
+    }
+
+    /// Add the clamp's compensation (`compensation`).
+    pub(crate) fn with_correction(mut self, c: crate::compensation::Correction) -> Self {
+        self.radiance += c.radiance;
+        self.compensated += c.radiance;
+        self.rays += c.rays;
         self
     }
 }
@@ -220,6 +243,7 @@ pub(crate) struct Assembly {
     cut_sum: u64,
     clamped: f64,
     unclamped: f64,
+    compensated: f64,
 }
 
 impl Assembly {
@@ -237,6 +261,7 @@ impl Assembly {
             cut_sum: 0,
             clamped: 0.0,
             unclamped: 0.0,
+            compensated: 0.0,
         }
     }
 
@@ -252,6 +277,7 @@ impl Assembly {
         self.stats.cut_capped += r.capped as u64;
         self.clamped += luminance(r.radiance) as f64;
         self.unclamped += luminance(r.unclamped) as f64;
+        self.compensated += luminance(r.compensated) as f64;
     }
 
     /// The image, its cut sizes and counters (mean cut, clamped energy).
@@ -260,6 +286,11 @@ impl Assembly {
         self.stats.cut_mean = self.cut_sum as f64 / (w as f64 * h as f64);
         self.stats.clamp_removed_fraction = if self.unclamped > 0.0 {
             ((self.unclamped - self.clamped) / self.unclamped).max(0.0)
+        } else {
+            0.0
+        };
+        self.stats.clamp_compensated_fraction = if self.unclamped > 0.0 {
+            self.compensated / self.unclamped
         } else {
             0.0
         };
@@ -280,6 +311,7 @@ struct Scratch {
     points: Vec<GatherPoint>,
     tree: GatherTree,
     cut: CutScratch,
+    compensation: crate::compensation::CompensationScratch,
 }
 
 /// Render an image with brute force, lightcuts or MDLC (`params.method`).
@@ -348,6 +380,8 @@ pub(crate) fn render_with(
     ctx.record = record;
     let cut_params = params.cut_params();
     let sampling = params.sampling();
+    let brute = params.method == Method::Brute;
+    let comp = crate::compensation::Compensator::new(scene, &ctx, params.clamp_compensation, params.seed, brute);
 
     let pixels = ctl.stage("pixels", w as u64 * h as u64);
     let rows: Vec<Vec<PixelResult>> = (0..h)
@@ -382,6 +416,10 @@ pub(crate) fn render_with(
                             let c = refine(&ctx, &s.tree, &cut_params, &mut s.cut, &mut rng);
                             PixelResult::of_cut(&c, cut_params.max_cut)
                         }
+                    };
+                    let r = match &comp {
+                        Some(c) => r.with_correction(c.pixel(&s.points, pixel, &mut s.compensation)),
+                        None => r,
                     };
                     let gather = s.points.iter().filter(|p| p.reflects()).count() as u32;
                     r.with_emission(emitted(&s.points), gather)

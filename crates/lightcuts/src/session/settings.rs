@@ -18,6 +18,7 @@
 //! | `env_lights` | 1024 ([`LightParams`]) |
 //! | `specular_depth` | 8 ([`RenderParams`]) |
 //! | `fast_rays` | false (robust rays) |
+//! | `no_clamp_compensation` | false: the VPL clamp's energy is put back ([`crate::compensation`]; not by Precomputed MDLC) |
 
 use crate::accel::AccelParams;
 use crate::error::{Error, Result};
@@ -60,6 +61,10 @@ pub struct Settings {
     pub specular_depth: Option<u32>,
     /// Embree's non-watertight triangle tests (faster, may leak at shared edges).
     pub fast_rays: bool,
+    /// Leave out the VPL clamp's bias compensation (`compensation`): the
+    /// clamp's energy stays lost. Default false (compensated).
+    #[serde(default)]
+    pub no_clamp_compensation: bool,
 }
 
 /// Every setting of one render, resolved and checked.
@@ -192,6 +197,10 @@ impl Resolved {
                 max_cut,
                 seed,
                 specular_depth: settings.specular_depth.unwrap_or(render_defaults.specular_depth),
+                clamp_compensation: crate::compensation::CompensationParams {
+                    enabled: !settings.no_clamp_compensation,
+                    ..render_defaults.clamp_compensation
+                },
                 ..render_defaults
             },
             lights: LightParams {

@@ -1,0 +1,362 @@
+//! Bias compensation for the VPL clamp (docs/algorithms.md §1a, after Kollig &
+//! Keller 2004, "Illumination in the presence of weak singularities", §3, and
+//! the bias compensation of the many-light survey of Dachsbacher et al. 2014,
+//! §4.3): the energy the clamp removes, put back by a short path-traced
+//! correction at the gather points.
+//!
+//! The clamp replaces a VPL's `cos φ / d²` by `cos φ / max(d², c²)`, so a VPL
+//! at distance `d` from the gather point `x` loses the share
+//! [`weight`]`(d) = max(0, 1 − d²/c²)` of its unclamped contribution. Written as
+//! an integral over the directions ω at `x`, the lost light is
+//!
+//! ```text
+//!     L_lost(x) = ∫ f(x, ω) cos θ · weight(|x − y|) · L_vpl(y → x) dω,   y = the surface seen along ω
+//! ```
+//!
+//! where `L_vpl(y → x)` is the light the VPLs at `y` stand for: `y`'s diffuse
+//! reflection (`kd/π`) of the light arriving on `x`'s side, plus its diffuse
+//! transmission (`kt/π`) of the light arriving on the far side (a VPL is left
+//! only for those terms, `lights::particle`). Only `y` closer than `c`
+//! matters, so each sample is a ray of length `c`:
+//!
+//! ```text
+//! for each reflecting gather point x (strength S), n = ⌈samples / points⌉ times:
+//!     ω ~ x's BSDF (diffuse, transmission, Phong lobe: one-sample mixture, pdf p)
+//!     y = first hit along ω within c, else nothing
+//!     L(y) = y's diffuse terms lit by every light (direct ones unclamped,
+//!            VPLs clamped): brute force for brute force, a cut (ε = error,
+//!            at most max_cut nodes) otherwise
+//!          + the same correction at y (one sample), up to max_depth levels
+//!     add S · f cos θ / p · weight(d) · L(y) / n
+//! ```
+//!
+//! Kollig & Keller estimate `L(y)` with the clamped estimator and recurse into
+//! the same correction at `y`; the recursion stops by itself (a level
+//! continues only when its ray hits within `c`) and is cut at `max_depth`.
+//! The estimate is unbiased up to that depth with respect to the unclamped VPL
+//! sum in expectation over VPL sets, and it brings back no splotch: `y` is
+//! lit by the whole light set, never by one VPL alone at a singular distance.
+//! The correction is noise instead (one path per gather point); its
+//! deviation is reported in docs/accuracy.md.
+//!
+//! Random numbers: stream `streams::CLAMP_COMPENSATION`, index = pixel, drawn in
+//! gather-point order, so the correction depends on (seed, pixel) only.
+//! Brute force, lightcuts, MDLC and hybrid MDLC compensate; Precomputed MDLC
+//! does not (its cached cuts cannot hold a per-render stochastic term:
+//! `precomputed` leaves its images uncompensated).
+
+use crate::accel::offset_ray_origin;
+use crate::cut::refine::{refine, CutContext, CutScratch};
+use crate::cut::CutParams;
+use crate::gather::{GatherPoint, GatherTree};
+use crate::lights::LightKind;
+use crate::math::{luminance, sample_cosine_hemisphere, Frame, Rng, Vec2, Vec3};
+use crate::scene::material::{Specular, SurfaceBsdf};
+use crate::scene::surface::SurfacePoint;
+use crate::scene::Scene;
+use crate::shade::{eval_mg, shadow_segment};
+use serde::{Deserialize, Serialize};
+use std::f32::consts::PI;
+
+/// Random-number stream of the correction (`Rng::new(seed, stream, pixel)`).
+pub const STREAM: u64 = crate::streams::CLAMP_COMPENSATION;
+
+/// Settings of the clamp compensation (`RenderParams::clamp_compensation`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CompensationParams {
+    /// Add the correction. Default true (off: `lightcuts render --no-clamp-compensation`).
+    pub enabled: bool,
+    /// Correction paths per pixel, shared out over its reflecting gather
+    /// points (each gets ⌈samples / points⌉, at least 1). Default 8.
+    pub samples: u32,
+    /// Most levels of the recursion (1 = only at the gather points). Default 3.
+    pub max_depth: u32,
+    /// Relative error ε of the cut that lights a hit point (not brute force). Default 0.05.
+    pub error: f32,
+    /// Largest cut that lights a hit point (not brute force). Default 200.
+    pub max_cut: u32,
+}
+
+impl Default for CompensationParams {
+    fn default() -> Self {
+        CompensationParams {
+            enabled: true,
+            samples: 8,
+            max_depth: 3,
+            error: 0.05,
+            max_cut: 200,
+        }
+    }
+}
+
+/// The share of a VPL's unclamped contribution that the clamp removes at
+/// squared distance `d2` with squared clamp distance `c2`:
+/// `1 − G_clamped/G = max(0, 1 − d²/c²)` (0 with the clamp off).
+#[inline]
+pub fn weight(d2: f32, c2: f32) -> f32 {
+    if c2 <= 0.0 || d2 >= c2 {
+        0.0
+    } else {
+        1.0 - d2.max(0.0) / c2
+    }
+}
+
+/// Per-thread scratch of the correction.
+#[derive(Default)]
+pub struct CompensationScratch {
+    tree: GatherTree,
+    cut: CutScratch,
+}
+
+/// What the correction added to one pixel.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Correction {
+    /// Radiance added (already weighted by the gather points' strengths).
+    pub radiance: Vec3,
+    /// Rays traced: the correction paths' and the shadow rays lighting their hits.
+    pub rays: u32,
+}
+
+/// The correction of one render: the scene, its lights and the settings.
+pub struct Compensator<'a> {
+    scene: &'a Scene,
+    ctx: &'a CutContext<'a>,
+    params: CompensationParams,
+    cut: CutParams,
+    brute: bool,
+    seed: u64,
+    clamp: f32,
+}
+
+impl<'a> Compensator<'a> {
+    /// The correction for a render with `params` (`brute`: light hit points
+    /// by brute force), or `None` when it has nothing to do: turned off, the
+    /// clamp off, or no VPL.
+    pub fn new(
+        scene: &'a Scene,
+        ctx: &'a CutContext<'a>,
+        params: CompensationParams,
+        seed: u64,
+        brute: bool,
+    ) -> Option<Self> {
+        let clamp = ctx.lights.clamp_distance;
+        let has_vpl = ctx.lights.of(LightKind::Oriented).iter().any(|l| l.is_vpl);
+        if !params.enabled || params.samples == 0 || params.max_depth == 0 || !(clamp > 0.0) || !has_vpl {
+            return None;
+        }
+        Some(Compensator {
+            scene,
+            ctx,
+            params,
+            cut: CutParams {
+                error: params.error,
+                max_cut: params.max_cut.max(1),
+            },
+            brute,
+            seed,
+            clamp,
+        })
+    }
+
+    /// The correction of pixel `pixel` (its index `y·width + x`, naming its
+    /// random numbers) with gather points `points`.
+    pub fn pixel(&self, points: &[GatherPoint], pixel: u64, scratch: &mut CompensationScratch) -> Correction {
+        let mut out = Correction::default();
+        let count = points.iter().filter(|p| p.reflects()).count() as u32;
+        if count == 0 {
+            return out;
+        }
+        let n = self.params.samples.div_ceil(count).max(1);
+        let mut rng = Rng::new(self.seed, STREAM, pixel);
+        for gp in points.iter().filter(|p| p.reflects()) {
+            let mut sum = Vec3::ZERO;
+            for _ in 0..n {
+                sum += self.sample(gp, 1, &mut rng, scratch, &mut out.rays);
+            }
+            out.radiance += sum * (gp.strength / n as f32);
+        }
+        out
+    }
+
+    /// One correction path from `gp` at recursion level `depth` (1 = a gather point).
+    fn sample(
+        &self,
+        gp: &GatherPoint,
+        depth: u32,
+        rng: &mut Rng,
+        scratch: &mut CompensationScratch,
+        rays: &mut u32,
+    ) -> Vec3 {
+        let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+        let Some((wi, f_over_p)) = sample_bsdf(&gp.bsdf, gp.ns, gp.wo, gp.refl, u) else {
+            return Vec3::ZERO;
+        };
+        // The ray must leave on the side the sample is for (shading and
+        // geometric normals can disagree).
+        let front = wi.dot(gp.ns) > 0.0;
+        if (wi.dot(gp.ng) > 0.0) != front {
+            return Vec3::ZERO;
+        }
+        let n = if front { gp.ng } else { -gp.ng };
+        let origin = offset_ray_origin(gp.position, n);
+        *rays += 1;
+        let Some(hit) = self.ctx.accel.intersect(origin, wi, 0.0, self.clamp) else {
+            return Vec3::ZERO;
+        };
+        let sp = SurfacePoint::from_hit(self.scene, &hit);
+        let w = weight((sp.position - gp.position).length_squared(), self.clamp * self.clamp);
+        if w <= 0.0 || self.scene.materials[sp.material as usize].specular_kind != Specular::None {
+            return Vec3::ZERO;
+        }
+        let full = sp.bsdf(self.scene);
+        let bsdf = SurfaceBsdf {
+            ks: Vec3::ZERO,
+            ..full
+        };
+        if !bsdf.scatters() {
+            return Vec3::ZERO;
+        }
+        let wo = -wi;
+        let (ng, ns) = if sp.ng.dot(wo) < 0.0 { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+        let y = GatherPoint {
+            position: sp.position,
+            ng,
+            ns,
+            wo,
+            refl: (2.0 * ns.dot(wo) * ns - wo).normalize_or_zero(),
+            bsdf,
+            strength: 1.0,
+            emitted: Vec3::ZERO,
+        };
+        let mut l = self.light_at(&y, rng, scratch, rays);
+        if depth < self.params.max_depth {
+            l += self.sample(&y, depth + 1, rng, scratch, rays);
+        }
+        f_over_p * w * l
+    }
+
+    /// Reflected radiance at `y` (strength 1) from every light, VPLs clamped.
+    fn light_at(&self, y: &GatherPoint, rng: &mut Rng, scratch: &mut CompensationScratch, rays: &mut u32) -> Vec3 {
+        if self.brute {
+            let mut sum = Vec3::ZERO;
+            for kind in LightKind::ALL {
+                for l in self.ctx.lights.of(kind) {
+                    let (mg, _) = eval_mg(y.position, y.ns, y.wo, &y.bsdf, l, kind, self.ctx.clamp2);
+                    if mg == Vec3::ZERO {
+                        continue;
+                    }
+                    *rays += 1;
+                    if !self.ctx.occluded(&shadow_segment(y.position, y.ng, l, kind)) {
+                        sum += mg * l.intensity;
+                    }
+                }
+            }
+            sum
+        } else {
+            scratch.tree.single(y);
+            let c = refine(self.ctx, &scratch.tree, &self.cut, &mut scratch.cut, rng);
+            *rays += c.shadow_rays;
+            c.radiance
+        }
+    }
+}
+
+/// Sample a direction from `bsdf` at a point with shading normal `ns`, view
+/// direction `wo` and mirror direction `refl`, from the one-sample mixture of
+/// its diffuse (cosine about `ns`), transmission (cosine about `−ns`) and
+/// Phong (about `refl`) terms chosen in proportion to their luminances.
+/// Returns the direction and `f·|cos θ| / pdf` with the mixture's pdf.
+fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) -> Option<(Vec3, Vec3)> {
+    let glossy = bsdf.ks.max_element() > 0.0 && refl != Vec3::ZERO;
+    let (ld, lt) = (luminance(bsdf.kd).max(0.0), luminance(bsdf.kt).max(0.0));
+    let lg = if glossy { luminance(bsdf.ks).max(0.0) } else { 0.0 };
+    let total = ld + lt + lg;
+    if !(total > 0.0) {
+        return None;
+    }
+    let (pd, pt, pg) = (ld / total, lt / total, lg / total);
+    let uv = Vec2::new(u[1], u[2]);
+    let wi = if u[0] < pd {
+        Frame::from_z(ns).to_world(sample_cosine_hemisphere(uv))
+    } else if u[0] < pd + pt {
+        Frame::from_z(-ns).to_world(sample_cosine_hemisphere(uv))
+    } else {
+        let cos_a = uv.x.powf(1.0 / (bsdf.exponent + 1.0));
+        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+        let phi = 2.0 * PI * uv.y;
+        Frame::from_z(refl).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a))
+    };
+    let cos = ns.dot(wi);
+    let mut pdf = pd * cos.max(0.0) / PI + pt * (-cos).max(0.0) / PI;
+    if pg > 0.0 {
+        let c = refl.dot(wi);
+        if c > 0.0 {
+            pdf += pg * (bsdf.exponent + 1.0) * (0.5 / PI) * c.powf(bsdf.exponent);
+        }
+    }
+    if !(pdf > 0.0) {
+        return None;
+    }
+    let m = bsdf.eval_m(ns, wo, wi);
+    (m.max_element() > 0.0).then(|| (wi, m / pdf))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lights::Light;
+
+    #[test]
+    fn weight_is_the_share_the_clamp_removes() {
+        assert_eq!(weight(0.0, 4.0), 1.0);
+        assert_eq!(weight(4.0, 4.0), 0.0);
+        assert_eq!(weight(9.0, 4.0), 0.0);
+        assert_eq!(weight(1.0, 0.0), 0.0, "clamp off: nothing removed");
+        assert!((weight(1.0, 4.0) - 0.75).abs() < 1e-6);
+        // Against the clamp itself: 1 − clamped/unclamped of a VPL's M·G.
+        let bsdf = SurfaceBsdf::reflective(Vec3::splat(0.5), Vec3::splat(0.3), 20.0);
+        let (p, n) = (Vec3::ZERO, Vec3::Z);
+        let wo = Vec3::new(0.3, 0.1, 1.0).normalize();
+        let c2 = 0.25f32;
+        let mut rng = Rng::new(7, 0, 0);
+        for _ in 0..1000 {
+            let pos = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() * 0.8 + 0.01);
+            let l = Light::oriented(pos, Vec3::new(0.1, 0.2, -1.0).normalize(), Vec3::ONE, true);
+            let (mg, mgu) = eval_mg(p, n, wo, &bsdf, &l, LightKind::Oriented, c2);
+            if mgu.x <= 0.0 {
+                continue;
+            }
+            let share = 1.0 - mg.x / mgu.x;
+            let w = weight(pos.length_squared(), c2);
+            assert!((share - w).abs() < 1e-4, "at {pos}: clamp removed {share}, weight {w}");
+        }
+    }
+
+    #[test]
+    fn mixture_sampling_estimates_the_albedo() {
+        // E[f cos / pdf] over the mixture = ∫ f cos = kd + kt + ks·(lobe part above the horizon).
+        let bsdf = SurfaceBsdf {
+            kd: Vec3::splat(0.4),
+            ks: Vec3::splat(0.2),
+            exponent: 10.0,
+            kt: Vec3::splat(0.1),
+        };
+        let ns = Vec3::Z;
+        let wo = Vec3::Z;
+        let refl = Vec3::Z;
+        let mut rng = Rng::new(3, 0, 0);
+        let n = 200_000;
+        let mut sum = Vec3::ZERO;
+        for _ in 0..n {
+            let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+            if let Some((_, w)) = sample_bsdf(&bsdf, ns, wo, refl, u) {
+                sum += w;
+            }
+        }
+        let mean = sum.x / n as f32;
+        // Phong lobe about the normal: ∫ (n+2)/(2π) cos^n cos dω = 1.
+        let exact = 0.4 + 0.1 + 0.2;
+        assert!((mean - exact).abs() < 0.01, "mean {mean}, exact {exact}");
+    }
+}
