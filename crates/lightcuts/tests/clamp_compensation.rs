@@ -1,0 +1,134 @@
+//! The VPL clamp's bias compensation (`lightcuts::compensation`) end to end:
+//! on the built-in Cornell box with a wide clamp, the compensated image's mean
+//! is much closer to the *unclamped* brute-force image with the same lights
+//! than the clamped image's, for brute force, lightcuts, MDLC and hybrid MDLC;
+//! the correction keeps the same-seed, any-thread-count determinism.
+//! Run with `--nocapture` for the figures.
+
+mod common;
+
+use common::{run, setup, Setup};
+use lightcuts::accel::thread_pool;
+use lightcuts::compensation::CompensationParams;
+use lightcuts::hybrid::{self, HybridParams};
+use lightcuts::lights::LightSet;
+use lightcuts::math::{luminance, Vec3};
+use lightcuts::render::{Method, RenderOutput, RenderParams};
+use lightcuts::scene::cornell::cornell_box;
+
+/// The Cornell box with 3,000 VPLs and a clamp of 20% of the diagonal (so
+/// the clamp removes several percent of the light).
+fn wide_clamp() -> Setup {
+    let mut s = setup(cornell_box(), 3_000);
+    let diag = s.scene.bounds().diagonal();
+    s.lights.clamp_distance = 0.2 * diag;
+    s
+}
+
+fn params(method: Method, compensate: bool) -> RenderParams {
+    RenderParams {
+        method,
+        width: 32,
+        height: 32,
+        spp: 4,
+        clamp_compensation: CompensationParams {
+            enabled: compensate,
+            ..CompensationParams::default()
+        },
+        ..RenderParams::default()
+    }
+}
+
+fn mean(o: &RenderOutput) -> f64 {
+    o.image.pixels.iter().map(|&p| luminance(p) as f64).sum::<f64>() / o.image.pixels.len() as f64
+}
+
+fn render(s: &Setup, p: &RenderParams) -> RenderOutput {
+    match p.method {
+        Method::Hybrid(h) => hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, p, &h, &|_| {}).unwrap().0,
+        _ => run(s, p),
+    }
+}
+
+#[test]
+fn compensation_recovers_the_clamped_energy() {
+    let s = wide_clamp();
+    // The reference: brute force with the same lights, clamp off.
+    let unclamped_lights = LightSet {
+        clamp_distance: 0.0,
+        ..s.lights.clone()
+    };
+    let reference = Setup {
+        scene: s.scene.clone(),
+        accel: lightcuts::accel::Accel::build(&s.scene).unwrap(),
+        lights: unclamped_lights,
+        trees: s.trees.clone(),
+    };
+    let u = mean(&run(&reference, &params(Method::Brute, false)));
+    let clamped = run(&s, &params(Method::Brute, false));
+    let c = mean(&clamped);
+    let lost = (u - c) / u;
+    println!("unclamped brute {u:.5}, clamped brute {c:.5}: the clamp removes {:.2}%", 100.0 * lost);
+    assert!(lost > 0.02, "the test needs a clamp that removes light (removed {lost})");
+    assert!(
+        (clamped.stats.clamp_removed_fraction - lost).abs() < 0.1 * lost,
+        "stat {} vs measured {lost}",
+        clamped.stats.clamp_removed_fraction
+    );
+    for method in [
+        Method::Brute,
+        Method::Lightcuts,
+        Method::Mdlc,
+        Method::Hybrid(HybridParams::default()),
+    ] {
+        let without = mean(&render(&s, &params(method, false)));
+        let out = render(&s, &params(method, true));
+        let with = mean(&out);
+        let (e0, e1) = ((without - u).abs() / u, (with - u).abs() / u);
+        println!(
+            "{method}: mean off by {:.3}% clamped, {:.3}% compensated; stats: removed {:.4}, compensated {:.4}",
+            100.0 * e0,
+            100.0 * e1,
+            out.stats.clamp_removed_fraction,
+            out.stats.clamp_compensated_fraction
+        );
+        // A compensation that did nothing, doubled the correction or dropped
+        // the weight (every hit within the clamp counted in full) misses this.
+        assert!(e1 < 0.25 * e0, "{method}: compensated {e1} vs clamped {e0}");
+        assert!(
+            (out.stats.clamp_compensated_fraction - lost).abs() < 0.25 * lost,
+            "{method}: compensated {} of {lost}",
+            out.stats.clamp_compensated_fraction
+        );
+    }
+}
+
+#[test]
+fn compensated_renders_are_bit_identical_across_thread_counts() {
+    let s = wide_clamp();
+    let bits = |o: &RenderOutput| -> Vec<[u32; 3]> {
+        o.image.pixels.iter().map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).collect()
+    };
+    for method in [
+        Method::Brute,
+        Method::Lightcuts,
+        Method::Mdlc,
+        Method::Hybrid(HybridParams::default()),
+    ] {
+        let p = RenderParams {
+            width: 16,
+            height: 16,
+            ..params(method, true)
+        };
+        let one = thread_pool(1).unwrap().install(|| render(&s, &p));
+        let two = thread_pool(2).unwrap().install(|| render(&s, &p));
+        assert!(one.stats.clamp_compensated_fraction > 0.0, "{method}: nothing compensated");
+        assert!(bits(&one) == bits(&two), "{method}: pixels differ between 1 and 2 threads");
+        assert_eq!(one.stats, two.stats, "{method}: counters differ");
+        // Control: the correction is in the image, and a seed changes it.
+        let off = render(&s, &RenderParams { width: 16, height: 16, ..params(method, false) });
+        assert!(bits(&one) != bits(&off), "{method}: the correction changed nothing");
+        let sum = |o: &RenderOutput| o.image.pixels.iter().copied().sum::<Vec3>();
+        assert!(luminance(sum(&one)) > luminance(sum(&off)), "{method}: no light added");
+    }
+}
