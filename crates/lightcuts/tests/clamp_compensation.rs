@@ -132,3 +132,52 @@ fn compensated_renders_are_bit_identical_across_thread_counts() {
         assert!(luminance(sum(&one)) > luminance(sum(&off)), "{method}: no light added");
     }
 }
+
+/// The correction's noise against the cut's error at the defaults (20,000
+/// VPLs, clamp 5%, MDLC, ε = 2%, 8 gather points) on a 32 × 32 Cornell box.
+/// With the lights fixed, a render's seed draws its gather points, its cut's
+/// representatives and its correction paths; the correction of a pixel is
+/// the compensated minus the uncompensated image at the same seed, and its
+/// noise the per-pixel standard deviation of that over 8 seeds; the cut's
+/// error is MDLC against clamped brute force at the same seed. Both as RMS over
+/// the pixels relative to the image's mean. A measurement, slow (brute force
+/// with every light): `cargo test --release --test clamp_compensation -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn correction_noise_against_the_cut_error() {
+    let s = setup(cornell_box(), 20_000);
+    let p = |method, compensate, seed| RenderParams {
+        seed,
+        ..params(method, compensate)
+    };
+    let lum = |o: &RenderOutput| o.image.pixels.iter().map(|&p| luminance(p) as f64).collect::<Vec<_>>();
+    let seeds = 1..=8u64;
+    let mut corr: Vec<Vec<f64>> = Vec::new();
+    let mut img_mean = 0.0;
+    for seed in seeds.clone() {
+        let on = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Mdlc, true, seed) }));
+        let off = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Mdlc, false, seed) }));
+        img_mean += off.iter().sum::<f64>() / off.len() as f64;
+        corr.push(on.iter().zip(&off).map(|(a, b)| a - b).collect());
+    }
+    let k = corr.len() as f64;
+    img_mean /= k;
+    let n = corr[0].len();
+    let (mut var_sum, mut mean_corr) = (0.0, 0.0);
+    for i in 0..n {
+        let m = corr.iter().map(|c| c[i]).sum::<f64>() / k;
+        mean_corr += m;
+        var_sum += corr.iter().map(|c| (c[i] - m).powi(2)).sum::<f64>() / (k - 1.0);
+    }
+    let noise = (var_sum / n as f64).sqrt() / img_mean;
+    let brute = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Brute, false, 1) }));
+    let mdlc = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Mdlc, false, 1) }));
+    let cut_err = (brute.iter().zip(&mdlc).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / n as f64).sqrt() / img_mean;
+    println!(
+        "image mean {img_mean:.5}; mean correction {:.3}% of it; correction noise (per-pixel std over {k} seeds, RMS) {:.3}%; cut error (MDLC vs brute, RMS) {:.3}%",
+        100.0 * mean_corr / n as f64 / img_mean,
+        100.0 * noise,
+        100.0 * cut_err
+    );
+    assert!(noise < 0.1, "correction noise {noise}");
+}
