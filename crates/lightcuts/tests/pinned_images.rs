@@ -24,12 +24,19 @@ use lightcuts::session::{RenderRequest, Session, Settings};
 /// THE PINNED TABLE: (case, hash of image + cut sizes + counters). Update
 /// only for an intended image change (see the module doc).
 const PINNED: &[(&str, &str)] = &[
-    ("brute", "46b56266dee5051c"),
-    ("lightcuts", "be5ce74ad04cda42"),
-    ("mdlc", "0e83bcbbb811c811"),
-    ("hybrid-4x3", "5ff73128038a67c6"),
-    ("hybrid-4x3-incoherent-region", "fda4755eeb08324d"),
-    ("hybrid-adaptive", "30c36a76a539efe7"),
+    // The clamp's bias compensation (`compensation`, on by default; issue 14)
+    // changed the first six. Before it (3510a34) they were: brute
+    // 46b56266dee5051c, lightcuts be5ce74ad04cda42, mdlc 0e83bcbbb811c811,
+    // hybrid-4x3 5ff73128038a67c6, hybrid-4x3-incoherent-region
+    // fda4755eeb08324d, hybrid-adaptive 30c36a76a539efe7 (the same renders
+    // with `no_clamp_compensation` still give those). Precomputed MDLC does not
+    // compensate: its three kept their bits.
+    ("brute", "355f0cfa786cf307"),
+    ("lightcuts", "a99ed9fbca9ee05b"),
+    ("mdlc", "e5d8859efa83470b"),
+    ("hybrid-4x3", "672b474c23135d3a"),
+    ("hybrid-4x3-incoherent-region", "0abfe7b22ea3ca77"),
+    ("hybrid-adaptive", "a1c21e4565941f21"),
     ("pmdlc-empty", "ee303747ba42b869"),
     ("pmdlc-filled", "aa27d3f293a8e92c"),
     // The kd edit made before the filling, as the CLI's --kd does. At 0d32ca6
@@ -274,4 +281,50 @@ fn every_method_renders_the_pinned_image() {
     println!("];");
     let want: Vec<(&str, String)> = PINNED.iter().map(|(n, h)| (*n, h.to_string())).collect();
     assert_eq!(got, want, "images changed: see the module doc before updating PINNED");
+}
+
+/// The first six cases with the clamp's compensation off: the bits from
+/// before it (3510a34), so the engine's own pinned images stay checkable.
+const PINNED_UNCOMPENSATED: &[(&str, &str)] = &[
+    ("brute", "46b56266dee5051c"),
+    ("lightcuts", "be5ce74ad04cda42"),
+    ("mdlc", "0e83bcbbb811c811"),
+    ("hybrid-4x3", "5ff73128038a67c6"),
+    ("hybrid-4x3-incoherent-region", "fda4755eeb08324d"),
+    ("hybrid-adaptive", "30c36a76a539efe7"),
+];
+
+#[test]
+fn uncompensated_renders_keep_the_pinned_image() {
+    let pool = thread_pool(2).unwrap();
+    let (scene, accel, lights, trees) = filled();
+    let off = |m| RenderParams {
+        clamp_compensation: lightcuts::compensation::CompensationParams {
+            enabled: false,
+            ..Default::default()
+        },
+        ..render_params(m)
+    };
+    let got: Vec<(&str, String)> = pool.install(|| {
+        let mut got = Vec::new();
+        for (name, m) in [
+            ("brute", Method::Brute),
+            ("lightcuts", Method::Lightcuts),
+            ("mdlc", Method::Mdlc),
+        ] {
+            let o = lightcuts::render::render(&scene, &accel, &lights, &trees, &off(m), &|_| {}).unwrap();
+            got.push((name, hash(&o)));
+        }
+        for (name, h) in [
+            ("hybrid-4x3", hybrid_4x3()),
+            ("hybrid-4x3-incoherent-region", hybrid_incoherent()),
+            ("hybrid-adaptive", hybrid_adaptive()),
+        ] {
+            let (o, _) = lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &off(Method::Mdlc), &h, &|_| {}).unwrap();
+            got.push((name, hash(&o)));
+        }
+        got
+    });
+    let want: Vec<(&str, String)> = PINNED_UNCOMPENSATED.iter().map(|(n, h)| (*n, h.to_string())).collect();
+    assert_eq!(got, want, "uncompensated images changed: see the module doc");
 }
