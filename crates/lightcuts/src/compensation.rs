@@ -70,11 +70,13 @@ pub struct CompensationParams {
     /// Correction paths per pixel, shared out over its reflecting gather
     /// points (each gets ⌈samples / points⌉, at least 1). Default 8.
     pub samples: u32,
-    /// Most levels of the recursion (1 = only at the gather points). Default 3.
+    /// Most levels of the recursion (1 = only at the gather points). Default 2.
     pub max_depth: u32,
-    /// Relative error ε of the cut that lights a hit point (not brute force). Default 0.05.
+    /// Relative error ε of the cut that lights a hit point (not brute force):
+    /// the correction is a few percent of the image, so a loose cut's error
+    /// is a small share of it. Default 0.1.
     pub error: f32,
-    /// Largest cut that lights a hit point (not brute force). Default 200.
+    /// Largest cut that lights a hit point (not brute force). Default 100.
     pub max_cut: u32,
 }
 
@@ -83,9 +85,9 @@ impl Default for CompensationParams {
         CompensationParams {
             enabled: true,
             samples: 8,
-            max_depth: 3,
-            error: 0.05,
-            max_cut: 200,
+            max_depth: 2,
+            error: 0.1,
+            max_cut: 100,
         }
     }
 }
@@ -229,7 +231,7 @@ impl<'a> Compensator<'a> {
             strength: 1.0,
             emitted: Vec3::ZERO,
         };
-        let mut l = self.light_at(&y, rng, scratch, rays);
+        let mut l = self.light_at(&y, scratch, rays);
         if depth < self.params.max_depth {
             l += self.sample(&y, depth + 1, rng, scratch, rays);
         }
@@ -237,7 +239,7 @@ impl<'a> Compensator<'a> {
     }
 
     /// Reflected radiance at `y` (strength 1) from every light, VPLs clamped.
-    fn light_at(&self, y: &GatherPoint, rng: &mut Rng, scratch: &mut CompensationScratch, rays: &mut u32) -> Vec3 {
+    fn light_at(&self, y: &GatherPoint, scratch: &mut CompensationScratch, rays: &mut u32) -> Vec3 {
         if self.brute {
             let mut sum = Vec3::ZERO;
             for kind in LightKind::ALL {
@@ -255,7 +257,9 @@ impl<'a> Compensator<'a> {
             sum
         } else {
             scratch.tree.single(y);
-            let c = refine(self.ctx, &scratch.tree, &self.cut, &mut scratch.cut, rng);
+            // A single-point tree draws no representatives: a fixed generator
+            // keeps `rng`'s sequence (the paths) the same as brute force's.
+            let c = refine(self.ctx, &scratch.tree, &self.cut, &mut scratch.cut, &mut Rng::new(0, STREAM, 0));
             *rays += c.shadow_rays;
             c.radiance
         }

@@ -31,12 +31,12 @@ const PINNED: &[(&str, &str)] = &[
     // fda4755eeb08324d, hybrid-adaptive 30c36a76a539efe7 (the same renders
     // with `no_clamp_compensation` still give those). Precomputed MDLC does not
     // compensate: its three kept their bits.
-    ("brute", "355f0cfa786cf307"),
-    ("lightcuts", "a99ed9fbca9ee05b"),
-    ("mdlc", "e5d8859efa83470b"),
-    ("hybrid-4x3", "672b474c23135d3a"),
-    ("hybrid-4x3-incoherent-region", "0abfe7b22ea3ca77"),
-    ("hybrid-adaptive", "a1c21e4565941f21"),
+    ("brute", "c78a7a2a1b1d6e1e"),
+    ("lightcuts", "d9a3cdc1f53018dd"),
+    ("mdlc", "9537e981263943dc"),
+    ("hybrid-4x3", "032f9c5fbece55f2"),
+    ("hybrid-4x3-incoherent-region", "22dd53a34b0396d7"),
+    ("hybrid-adaptive", "52a07fce257d730f"),
     ("pmdlc-empty", "ee303747ba42b869"),
     ("pmdlc-filled", "aa27d3f293a8e92c"),
     // The kd edit made before the filling, as the CLI's --kd does. At 0d32ca6
