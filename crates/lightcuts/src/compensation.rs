@@ -1,8 +1,8 @@
 //! Bias compensation for the VPL clamp (docs/algorithms.md §1a, after Kollig &
-//! Keller 2004, "Illumination in the presence of weak singularities", §3, and
-//! the bias compensation of the many-light survey of Dachsbacher et al. 2014,
-//! §4.3): the energy the clamp removes, put back by a short path-traced
-//! correction at the gather points.
+//! Keller 2004, "Illumination in the presence of weak singularities": the
+//! correction term of their bounded estimator, and the bias compensation of
+//! the many-light survey of Dachsbacher et al. 2014): the energy the clamp
+//! removes, put back by a short path-traced correction at the gather points.
 //!
 //! The clamp replaces a VPL's `cos φ / d²` by `cos φ / max(d², c²)`, so a VPL
 //! at distance `d` from the gather point `x` loses the share

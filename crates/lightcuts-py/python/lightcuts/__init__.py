@@ -73,6 +73,7 @@ SETTINGS = (
     "env_lights",
     "specular_depth",
     "fast_rays",
+    "no_clamp_compensation",
 )
 
 #: Name of the cache file inside a cache directory (as the CLI's ``--cache DIR``).
@@ -93,6 +94,7 @@ def _settings_json(settings: Mapping[str, object]) -> str:
         raise TypeError(f"unknown setting(s) {', '.join(unknown)} (known: {', '.join(SETTINGS)})")
     out = {k: settings.get(k) for k in SETTINGS}
     out["fast_rays"] = bool(out["fast_rays"])
+    out["no_clamp_compensation"] = bool(out["no_clamp_compensation"])
     return json.dumps(out)
 
 

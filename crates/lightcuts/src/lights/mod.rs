@@ -32,7 +32,7 @@ pub struct LightParams {
     pub indirect: u32,
     /// Total number of oriented lights that area lights are stratified into. Default 1,024.
     pub area_samples: u32,
-    /// VPL clamp as a fraction of the scene diagonal (0 = off). Default 0.05 (5% of the diagonal: removes the bright splotches of VPLs near corners; the Cornell box loses 0.7% of its luminance, reported as `RenderStats::clamp_removed_fraction`).
+    /// VPL clamp as a fraction of the scene diagonal (0 = off). Default 0.05 (5% of the diagonal: removes the bright splotches of VPLs near corners; the Cornell box loses 0.7% of its luminance, which `crate::compensation` puts back; `RenderStats::clamp_removed_fraction` reports what is still missing).
     pub clamp_distance: f32,
     /// Maximum particle path length in bounces. Default 32.
     pub max_depth: u32,
