@@ -212,15 +212,16 @@ impl<'a> Compensator<'a> {
             return Vec3::ZERO;
         }
         let full = sp.bsdf(self.scene);
-        let bsdf = SurfaceBsdf {
-            ks: Vec3::ZERO,
-            ..full
-        };
+        let bsdf = SurfaceBsdf { ks: Vec3::ZERO, ..full };
         if !bsdf.scatters() {
             return Vec3::ZERO;
         }
         let wo = -wi;
-        let (ng, ns) = if sp.ng.dot(wo) < 0.0 { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+        let (ng, ns) = if sp.ng.dot(wo) < 0.0 {
+            (-sp.ng, -sp.ns)
+        } else {
+            (sp.ng, sp.ns)
+        };
         let y = GatherPoint {
             position: sp.position,
             ng,
@@ -259,7 +260,13 @@ impl<'a> Compensator<'a> {
             scratch.tree.single(y);
             // A single-point tree draws no representatives: a fixed generator
             // keeps `rng`'s sequence (the paths) the same as brute force's.
-            let c = refine(self.ctx, &scratch.tree, &self.cut, &mut scratch.cut, &mut Rng::new(0, STREAM, 0));
+            let c = refine(
+                self.ctx,
+                &scratch.tree,
+                &self.cut,
+                &mut scratch.cut,
+                &mut Rng::new(0, STREAM, 0),
+            );
             *rays += c.shadow_rays;
             c.radiance
         }

@@ -48,7 +48,15 @@ mod tests {
 
     #[test]
     fn streams_are_distinct() {
-        let mut all = vec![AREA, PARTICLE, PIXEL, GATHER_TREE, ENVIRONMENT, PMDLC, CLAMP_COMPENSATION];
+        let mut all = vec![
+            AREA,
+            PARTICLE,
+            PIXEL,
+            GATHER_TREE,
+            ENVIRONMENT,
+            PMDLC,
+            CLAMP_COMPENSATION,
+        ];
         all.extend((0..3).map(|k| LIGHT_TREE_BASE + k));
         let n = all.len();
         all.sort_unstable();

@@ -45,7 +45,11 @@ fn mean(o: &RenderOutput) -> f64 {
 
 fn render(s: &Setup, p: &RenderParams) -> RenderOutput {
     match p.method {
-        Method::Hybrid(h) => hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, p, &h, &|_| {}).unwrap().0,
+        Method::Hybrid(h) => {
+            hybrid::render(&s.scene, &s.accel, &s.lights, &s.trees, p, &h, &|_| {})
+                .unwrap()
+                .0
+        }
         _ => run(s, p),
     }
 }
@@ -68,8 +72,14 @@ fn compensation_recovers_the_clamped_energy() {
     let clamped = run(&s, &params(Method::Brute, false));
     let c = mean(&clamped);
     let lost = (u - c) / u;
-    println!("unclamped brute {u:.5}, clamped brute {c:.5}: the clamp removes {:.2}%", 100.0 * lost);
-    assert!(lost > 0.02, "the test needs a clamp that removes light (removed {lost})");
+    println!(
+        "unclamped brute {u:.5}, clamped brute {c:.5}: the clamp removes {:.2}%",
+        100.0 * lost
+    );
+    assert!(
+        lost > 0.02,
+        "the test needs a clamp that removes light (removed {lost})"
+    );
     assert!(
         (clamped.stats.clamp_removed_fraction - lost).abs() < 0.1 * lost,
         "stat {} vs measured {lost}",
@@ -107,7 +117,11 @@ fn compensation_recovers_the_clamped_energy() {
 fn compensated_renders_are_bit_identical_across_thread_counts() {
     let s = wide_clamp();
     let bits = |o: &RenderOutput| -> Vec<[u32; 3]> {
-        o.image.pixels.iter().map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).collect()
+        o.image
+            .pixels
+            .iter()
+            .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+            .collect()
     };
     for method in [
         Method::Brute,
@@ -122,11 +136,24 @@ fn compensated_renders_are_bit_identical_across_thread_counts() {
         };
         let one = thread_pool(1).unwrap().install(|| render(&s, &p));
         let two = thread_pool(2).unwrap().install(|| render(&s, &p));
-        assert!(one.stats.clamp_compensated_fraction > 0.0, "{method}: nothing compensated");
-        assert!(bits(&one) == bits(&two), "{method}: pixels differ between 1 and 2 threads");
+        assert!(
+            one.stats.clamp_compensated_fraction > 0.0,
+            "{method}: nothing compensated"
+        );
+        assert!(
+            bits(&one) == bits(&two),
+            "{method}: pixels differ between 1 and 2 threads"
+        );
         assert_eq!(one.stats, two.stats, "{method}: counters differ");
         // Control: the correction is in the image, and a seed changes it.
-        let off = render(&s, &RenderParams { width: 16, height: 16, ..params(method, false) });
+        let off = render(
+            &s,
+            &RenderParams {
+                width: 16,
+                height: 16,
+                ..params(method, false)
+            },
+        );
         assert!(bits(&one) != bits(&off), "{method}: the correction changed nothing");
         let sum = |o: &RenderOutput| o.image.pixels.iter().copied().sum::<Vec3>();
         assert!(luminance(sum(&one)) > luminance(sum(&off)), "{method}: no light added");
@@ -155,8 +182,20 @@ fn correction_noise_against_the_cut_error() {
     let mut corr: Vec<Vec<f64>> = Vec::new();
     let mut img_mean = 0.0;
     for seed in seeds.clone() {
-        let on = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Mdlc, true, seed) }));
-        let off = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Mdlc, false, seed) }));
+        let on = lum(&run(
+            &s,
+            &RenderParams {
+                spp: 8,
+                ..p(Method::Mdlc, true, seed)
+            },
+        ));
+        let off = lum(&run(
+            &s,
+            &RenderParams {
+                spp: 8,
+                ..p(Method::Mdlc, false, seed)
+            },
+        ));
         img_mean += off.iter().sum::<f64>() / off.len() as f64;
         corr.push(on.iter().zip(&off).map(|(a, b)| a - b).collect());
     }
@@ -170,8 +209,20 @@ fn correction_noise_against_the_cut_error() {
         var_sum += corr.iter().map(|c| (c[i] - m).powi(2)).sum::<f64>() / (k - 1.0);
     }
     let noise = (var_sum / n as f64).sqrt() / img_mean;
-    let brute = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Brute, false, 1) }));
-    let mdlc = lum(&run(&s, &RenderParams { spp: 8, ..p(Method::Mdlc, false, 1) }));
+    let brute = lum(&run(
+        &s,
+        &RenderParams {
+            spp: 8,
+            ..p(Method::Brute, false, 1)
+        },
+    ));
+    let mdlc = lum(&run(
+        &s,
+        &RenderParams {
+            spp: 8,
+            ..p(Method::Mdlc, false, 1)
+        },
+    ));
     let cut_err = (brute.iter().zip(&mdlc).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / n as f64).sqrt() / img_mean;
     println!(
         "image mean {img_mean:.5}; mean correction {:.3}% of it; correction noise (per-pixel std over {k} seeds, RMS) {:.3}%; cut error (MDLC vs brute, RMS) {:.3}%",

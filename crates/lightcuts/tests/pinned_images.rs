@@ -320,7 +320,8 @@ fn uncompensated_renders_keep_the_pinned_image() {
             ("hybrid-4x3-incoherent-region", hybrid_incoherent()),
             ("hybrid-adaptive", hybrid_adaptive()),
         ] {
-            let (o, _) = lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &off(Method::Mdlc), &h, &|_| {}).unwrap();
+            let (o, _) =
+                lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &off(Method::Mdlc), &h, &|_| {}).unwrap();
             got.push((name, hash(&o)));
         }
         got

@@ -26,6 +26,7 @@
 //! `BLOCK² × regional cut size` segments.
 
 use crate::accel::{Accel, Segment};
+use crate::compensation::CompensationScratch;
 use crate::cut::refine::{refine_seeded, CutContext, CutScratch, GoldenSequence, SeedPair};
 use crate::error::{Error, Result};
 use crate::gather::point::{emitted, points_for_pixel};
@@ -33,7 +34,6 @@ use crate::gather::{GatherPoint, GatherTree};
 use crate::light_tree::LightTrees;
 use crate::lights::{LightKind, LightSet};
 use crate::math::{Rng, Vec3};
-use crate::compensation::CompensationScratch;
 use crate::render::{lap, Assembly, PixelResult, RenderOutput, RenderParams, STREAM_GATHER_TREE};
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -230,13 +230,14 @@ pub(crate) fn render_with(
     let comp = crate::compensation::Compensator::new(scene, &ctx, params.clamp_compensation, params.seed, false);
     // The clamp's compensation, from the pixel's gather points in camera order
     // (regenerated: the same correction as MDLC's for the pixel).
-    let correct = |points: &mut Vec<GatherPoint>, cs: &mut CompensationScratch, (x, y): (u32, u32), r: PixelResult| match &comp {
-        Some(c) => {
-            points_for_pixel(scene, accel, (x, y), &full, points);
-            r.with_correction(c.pixel(points, y as u64 * w as u64 + x as u64, cs))
-        }
-        None => r,
-    };
+    let correct =
+        |points: &mut Vec<GatherPoint>, cs: &mut CompensationScratch, (x, y): (u32, u32), r: PixelResult| match &comp {
+            Some(c) => {
+                points_for_pixel(scene, accel, (x, y), &full, points);
+                r.with_correction(c.pixel(points, y as u64 * w as u64 + x as u64, cs))
+            }
+            None => r,
+        };
     let coherent = hybrid.coherence == Coherence::Coherent;
     let pixel_count = ctl.stage("pixels", w as u64 * h as u64);
     let t_pixels = Instant::now();
