@@ -144,7 +144,8 @@ impl<'a> Compensator<'a> {
     ) -> Option<Self> {
         let clamp = ctx.lights.clamp_distance;
         let has_vpl = ctx.lights.of(LightKind::Oriented).iter().any(|l| l.is_vpl);
-        if !params.enabled || params.samples == 0 || params.max_depth == 0 || !(clamp > 0.0) || !has_vpl {
+        let idle = !params.enabled || params.samples == 0 || params.max_depth == 0;
+        if idle || clamp.is_nan() || clamp <= 0.0 || !has_vpl {
             return None;
         }
         Some(Compensator {
@@ -283,7 +284,7 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
     let (ld, lt) = (luminance(bsdf.kd).max(0.0), luminance(bsdf.kt).max(0.0));
     let lg = if glossy { luminance(bsdf.ks).max(0.0) } else { 0.0 };
     let total = ld + lt + lg;
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return None;
     }
     let (pd, pt, pg) = (ld / total, lt / total, lg / total);
@@ -306,11 +307,15 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
             pdf += pg * (bsdf.exponent + 1.0) * (0.5 / PI) * c.powf(bsdf.exponent);
         }
     }
-    if !(pdf > 0.0) {
+    if pdf.is_nan() || pdf <= 0.0 {
         return None;
     }
     let m = bsdf.eval_m(ns, wo, wi);
-    (m.max_element() > 0.0).then(|| (wi, m / pdf))
+    if m.max_element() > 0.0 {
+        Some((wi, m / pdf))
+    } else {
+        None
+    }
 }
 
 #[cfg(test)]
