@@ -46,6 +46,12 @@ fn params(width: u32, height: u32, spp: u32) -> PrecomputeParams {
             spp,
             error: 0.005,
             max_cut: 16_000,
+            // Precomputed MDLC does not compensate the VPL clamp: the
+            // from-scratch renders it is compared with leave it out too.
+            clamp_compensation: lightcuts::compensation::CompensationParams {
+                enabled: false,
+                ..Default::default()
+            },
             ..RenderParams::default()
         },
         ..PrecomputeParams::default()

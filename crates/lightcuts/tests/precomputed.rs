@@ -25,6 +25,12 @@ fn params(size: u32, spp: u32, error: f32, max_cut: u32, indirect: u32) -> Preco
             spp,
             error,
             max_cut,
+            // Precomputed MDLC does not compensate the VPL clamp: the
+            // from-scratch renders it is compared with leave it out too.
+            clamp_compensation: lightcuts::compensation::CompensationParams {
+                enabled: false,
+                ..Default::default()
+            },
             ..RenderParams::default()
         },
         lights: lightcuts::lights::LightParams {
