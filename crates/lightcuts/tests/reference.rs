@@ -103,6 +103,13 @@ fn tiny_threshold_converges_to_brute_force() {
         spp: 2,
         error: 1e-7,
         max_cut: 1 << 30,
+        // The clamp's compensation lights its hit points with an exact cut
+        // too: then it matches brute force's (the same paths, every light).
+        clamp_compensation: lightcuts::compensation::CompensationParams {
+            error: 1e-7,
+            max_cut: 1 << 30,
+            ..Default::default()
+        },
         ..RenderParams::default()
     };
     let md = render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &|_| {}).unwrap();
