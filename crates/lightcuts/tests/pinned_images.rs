@@ -24,22 +24,24 @@ use lightcuts::session::{RenderRequest, Session, Settings};
 /// THE PINNED TABLE: (case, hash of image + cut sizes + counters). Update
 /// only for an intended image change (see the module doc).
 const PINNED: &[(&str, &str)] = &[
-    // Issue 10's second pass changed every case but brute force on purpose:
-    // `Cone::union` of two nearly equal directions no longer returns the
-    // sphere (gather clusters on the blocks' rotated faces bounded as facing
-    // every way), cosine bounds keep their sign and are capped by slabs, and
-    // pairs of <= 8 members are bounded exactly. Before it (main 3510a34):
-    // lightcuts be5ce74ad04cda42, mdlc 0e83bcbbb811c811, hybrid-4x3
-    // 5ff73128038a67c6, hybrid-4x3-incoherent-region fda4755eeb08324d,
-    // hybrid-adaptive 30c36a76a539efe7, pmdlc-empty ee303747ba42b869,
-    // pmdlc-filled aa27d3f293a8e92c, pmdlc-kd 6a08a76de358e409 (with the
-    // socket content edited too: 254fbad5fa7d10f3).
-    ("brute", "46b56266dee5051c"),
-    ("lightcuts", "c2777c6360029db7"),
-    ("mdlc", "3fbec07b7fd5c762"),
-    ("hybrid-4x3", "b52f483043aa2aea"),
-    ("hybrid-4x3-incoherent-region", "434525286ce81ca7"),
-    ("hybrid-adaptive", "c9650dfb30e4180e"),
+    // Two changes of issue 10 and 14 changed these on purpose. The cut
+    // engine's second pass (`Cone::union` of nearly equal directions is a
+    // narrow cone, signed and slab-capped cosine bounds, exact bounds of
+    // pairs of <= 8 members) changed every case but brute force; the clamp's
+    // bias compensation (`compensation`, on by default) the first six (the
+    // uncompensated renders are PINNED_UNCOMPENSATED below; Precomputed MDLC
+    // does not compensate). Before both (main 3510a34): brute
+    // 46b56266dee5051c, lightcuts be5ce74ad04cda42, mdlc 0e83bcbbb811c811,
+    // hybrid-4x3 5ff73128038a67c6, hybrid-4x3-incoherent-region
+    // fda4755eeb08324d, hybrid-adaptive 30c36a76a539efe7, pmdlc-empty
+    // ee303747ba42b869, pmdlc-filled aa27d3f293a8e92c, pmdlc-kd
+    // 6a08a76de358e409 (with the socket content edited too: 254fbad5fa7d10f3).
+    ("brute", "c78a7a2a1b1d6e1e"),
+    ("lightcuts", "81283e4b644d2730"),
+    ("mdlc", "7c527f8f03fbc6e2"),
+    ("hybrid-4x3", "b33de11ecbf3ae24"),
+    ("hybrid-4x3-incoherent-region", "696260cf779b15a1"),
+    ("hybrid-adaptive", "fec9b9c3646b3020"),
     ("pmdlc-empty", "bcbd500eca292888"),
     ("pmdlc-filled", "be103faf2c4f6bd1"),
     // The kd edit of "white", static and socket content alike (since socket
@@ -287,4 +289,51 @@ fn every_method_renders_the_pinned_image() {
     println!("];");
     let want: Vec<(&str, String)> = PINNED.iter().map(|(n, h)| (*n, h.to_string())).collect();
     assert_eq!(got, want, "images changed: see the module doc before updating PINNED");
+}
+
+/// The first six cases with the clamp's compensation off: the cut engine's
+/// images alone, so its changes stay checkable apart from the compensation.
+const PINNED_UNCOMPENSATED: &[(&str, &str)] = &[
+    ("brute", "46b56266dee5051c"),
+    ("lightcuts", "c2777c6360029db7"),
+    ("mdlc", "3fbec07b7fd5c762"),
+    ("hybrid-4x3", "b52f483043aa2aea"),
+    ("hybrid-4x3-incoherent-region", "434525286ce81ca7"),
+    ("hybrid-adaptive", "c9650dfb30e4180e"),
+];
+
+#[test]
+fn uncompensated_renders_keep_the_pinned_image() {
+    let pool = thread_pool(2).unwrap();
+    let (scene, accel, lights, trees) = filled();
+    let off = |m| RenderParams {
+        clamp_compensation: lightcuts::compensation::CompensationParams {
+            enabled: false,
+            ..Default::default()
+        },
+        ..render_params(m)
+    };
+    let got: Vec<(&str, String)> = pool.install(|| {
+        let mut got = Vec::new();
+        for (name, m) in [
+            ("brute", Method::Brute),
+            ("lightcuts", Method::Lightcuts),
+            ("mdlc", Method::Mdlc),
+        ] {
+            let o = lightcuts::render::render(&scene, &accel, &lights, &trees, &off(m), &|_| {}).unwrap();
+            got.push((name, hash(&o)));
+        }
+        for (name, h) in [
+            ("hybrid-4x3", hybrid_4x3()),
+            ("hybrid-4x3-incoherent-region", hybrid_incoherent()),
+            ("hybrid-adaptive", hybrid_adaptive()),
+        ] {
+            let (o, _) =
+                lightcuts::hybrid::render(&scene, &accel, &lights, &trees, &off(Method::Mdlc), &h, &|_| {}).unwrap();
+            got.push((name, hash(&o)));
+        }
+        got
+    });
+    let want: Vec<(&str, String)> = PINNED_UNCOMPENSATED.iter().map(|(n, h)| (*n, h.to_string())).collect();
+    assert_eq!(got, want, "uncompensated images changed: see the module doc");
 }
