@@ -357,6 +357,7 @@ mod tests {
             ks: Vec3::splat(0.2),
             exponent: 10.0,
             kt: Vec3::splat(0.1),
+            ..SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ZERO, 0.0)
         };
         let ns = Vec3::Z;
         let wo = Vec3::Z;
