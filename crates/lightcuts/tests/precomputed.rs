@@ -70,7 +70,9 @@ fn pmdlc_matches_mdlc_on_the_cornell_box_with_sockets() {
     let base = cornell_box_with_sockets();
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("c.lcpc");
-    let p = params(64, 8, 0.005, 16_000, 20_000);
+    // ε 0.4%: since the cone-union fix (issue 10) cuts are no longer
+    // over-refined at equal ε, and at 0.5% the boards' case sat at 1.02%.
+    let p = params(64, 8, 0.004, 16_000, 20_000);
     let pre = precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
     println!("precompute: {pre:?}");
     for (name, choice) in VARIANTS {
@@ -80,7 +82,7 @@ fn pmdlc_matches_mdlc_on_the_cornell_box_with_sockets() {
         let reference = scratch(&scene, &accel, &p, Method::Mdlc);
         let (mean, p99, _) = relative_error(&out.output, &reference);
         println!(
-            "{name}: pmdlc vs MDLC (64x64, 8 spp, eps 0.5%): mean rel. error {:.3}%, p99 {:.3}%; {:?}",
+            "{name}: pmdlc vs MDLC (64x64, 8 spp, eps 0.4%): mean rel. error {:.3}%, p99 {:.3}%; {:?}",
             mean * 100.0,
             p99 * 100.0,
             out.stats
