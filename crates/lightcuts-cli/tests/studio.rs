@@ -33,7 +33,7 @@ fn studio_prints_its_address_and_serves() {
         .to_string();
     assert!(addr.starts_with("127.0.0.1:"), "loopback by default: {addr}");
     let mut s = std::net::TcpStream::connect(&addr).unwrap();
-    s.write_all(b"GET /api/scene HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+    s.write_all(b"GET /api/scene HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n")
         .unwrap();
     let mut resp = String::new();
     s.read_to_string(&mut resp).unwrap();

@@ -347,6 +347,11 @@ fn glossy_floor_agrees(what: &str, set: impl Fn(&mut lightcuts::scene::Material)
         width: 16,
         height: 16,
         spp: 4,
+        // ε 1.5%, the mean error held under 2%: a cut's error is a sum of
+        // clusters' errors each bounded by ε·total, so the mean can pass ε; at
+        // the default 2% lightcuts' Phong floor sat at 2.07% since the engine's
+        // signed, slab-capped cosine bounds (issue 10) stopped over-refining.
+        error: 0.015,
         ..RenderParams::default()
     };
     let brute = run(

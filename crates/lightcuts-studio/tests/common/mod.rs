@@ -41,7 +41,9 @@ pub async fn start(w: u32, h: u32) -> Server {
     });
     Server {
         addr,
-        http: reqwest::Client::new(),
+        // No pooled connections: a connection the server closed (after a 413,
+        // say) is never reused for the next request.
+        http: reqwest::Client::builder().pool_max_idle_per_host(0).build().unwrap(),
         stop: Some(tx),
     }
 }
