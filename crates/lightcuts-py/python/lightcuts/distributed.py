@@ -414,6 +414,12 @@ def _settings_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env-lights", type=int, dest="env_lights")
     p.add_argument("--specular-depth", type=int, dest="specular_depth")
     p.add_argument("--fast-rays", action="store_true", dest="fast_rays")
+    p.add_argument(
+        "--no-clamp-compensation",
+        action="store_true",
+        dest="no_clamp_compensation",
+        help="leave out the clamp's bias compensation",
+    )
     p.add_argument("--address", help="Ray cluster address (default: the running cluster, else a local one)")
 
 
