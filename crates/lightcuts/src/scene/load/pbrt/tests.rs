@@ -1166,7 +1166,13 @@ fn shared_veach_ajar_floor_is_an_untextured_conductor_in_the_file() {
         "{lobe:?}"
     );
     assert!(
-        s.textures.iter().all(|t| !t.path.to_lowercase().contains("check")),
+        // The file name only: the checkout's own path may contain "check".
+        s.textures.iter().all(|t| {
+            let name = Path::new(&t.path)
+                .file_name()
+                .map(|n| n.to_string_lossy().to_lowercase());
+            !name.unwrap_or_default().contains("check")
+        }),
         "{:?}",
         s.textures.iter().map(|t| &t.path).collect::<Vec<_>>()
     );
