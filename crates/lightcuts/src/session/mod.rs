@@ -301,10 +301,10 @@ impl Session {
     /// An error unless `name` is a material of the scene (static, or of any
     /// socket variant), listing the names.
     fn check_material_name(&self, name: &str) -> Result<()> {
-        if self.materials().iter().any(|(n, _)| n == name) {
+        let mut names: Vec<String> = self.materials().into_iter().map(|(n, _)| n).collect();
+        if names.iter().any(|n| n == name) {
             return Ok(());
         }
-        let mut names: Vec<String> = self.materials().into_iter().map(|(n, _)| n).collect();
         names.sort_unstable();
         Err(Error::InvalidParam(format!(
             "no material named `{name}` (materials: {})",

@@ -11,6 +11,15 @@ impl Builder {
         let p = &d.params;
         let what = format!("Shape \"{ty}\"");
         let err = |msg: String| loc.err(format!("{what}: {msg}"));
+        // A mesh builder's error at a line of the file, or as it is.
+        let shape_err = |e| match e {
+            shapes::ShapeError::At(line, msg) => Loc {
+                file: loc.file.clone(),
+                line,
+            }
+            .err(format!("{what}: {msg}")),
+            shapes::ShapeError::Other(e) => e,
+        };
         let (geom, rule, label) = match ty {
             "plymesh" => {
                 let f = p
@@ -20,30 +29,12 @@ impl Builder {
                 (Geom::Ply(path), Rule::Mesh, format!("{what} \"{f}\""))
             }
             "trianglemesh" => (
-                Geom::Mesh(Arc::new(shapes::triangle_mesh(p).map_err(|e| {
-                    match e {
-                        shapes::ShapeError::At(line, msg) => Loc {
-                            file: loc.file.clone(),
-                            line,
-                        }
-                        .err(format!("{what}: {msg}")),
-                        shapes::ShapeError::Other(e) => e,
-                    }
-                })?)),
+                Geom::Mesh(Arc::new(shapes::triangle_mesh(p).map_err(shape_err)?)),
                 Rule::Mesh,
                 what.clone(),
             ),
             "bilinearmesh" => (
-                Geom::Mesh(Arc::new(shapes::bilinear_mesh(p).map_err(|e| {
-                    match e {
-                        shapes::ShapeError::At(line, msg) => Loc {
-                            file: loc.file.clone(),
-                            line,
-                        }
-                        .err(format!("{what}: {msg}")),
-                        shapes::ShapeError::Other(e) => e,
-                    }
-                })?)),
+                Geom::Mesh(Arc::new(shapes::bilinear_mesh(p).map_err(shape_err)?)),
                 Rule::Mesh,
                 what.clone(),
             ),
