@@ -82,33 +82,6 @@ impl Dir {
     }
 }
 
-/// Check a failed run: exit status 2, one line `lightcuts: error: ...` on
-/// stderr that contains every one of `needles`, and no new file (the inputs
-/// `before` are all that is left). Returns the message.
-fn assert_fails(dir: &Dir, args: &[&str], needles: &[&str]) -> String {
-    let before = dir.files();
-    let out = dir.run(args);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "lightcuts {args:?}: status {:?}, stderr: {stderr}",
-        out.status
-    );
-    let msg = stderr.trim_end();
-    assert_eq!(msg.lines().count(), 1, "lightcuts {args:?}: not one line: {stderr}");
-    assert!(msg.starts_with("lightcuts: error: "), "{msg}");
-    assert!(!msg.contains("panicked") && !msg.contains("internal error"), "{msg}");
-    for n in needles {
-        assert!(
-            msg.contains(n),
-            "lightcuts {args:?}: message `{msg}` does not name `{n}`"
-        );
-    }
-    assert_eq!(dir.files(), before, "lightcuts {args:?} left files behind");
-    msg.to_string()
-}
-
 /// Read an EXR and check it is a sane render of `w × h`; returns it and its cut sizes.
 fn check_exr(path: &Path, w: u32, h: u32) -> (lightcuts::image::Image, Vec<f32>) {
     let (image, aovs) = read_exr(path).unwrap();
@@ -471,7 +444,7 @@ fn help_lists_every_flag() {
 #[test]
 fn missing_scene_file() {
     let d = Dir::new();
-    assert_fails(&d, &["render", "nothere.toml", "-o", "out.exr"], &["nothere.toml"]);
+    d.assert_fails(&["render", "nothere.toml", "-o", "out.exr"], &["nothere.toml"]);
 }
 
 #[test]
@@ -483,7 +456,7 @@ fn malformed_toml_names_the_line() {
         scene_toml("room.obj", POINT_LIGHT).replacen("look_at = [0.0, 0.5, 0.0]", "look_at = [0.0, 0.5, 0.0] 7", 1);
     assert_eq!(toml.lines().nth(2), Some("look_at = [0.0, 0.5, 0.0] 7"));
     d.write("scene.toml", &toml);
-    let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["scene.toml"]);
+    let msg = d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["scene.toml"]);
     assert!(
         msg.contains(":3") || msg.contains("line 3"),
         "no line number in `{msg}`"
@@ -496,8 +469,7 @@ fn unknown_toml_key_is_named() {
     d.write("room.obj", OBJ_ROOM);
     let toml = scene_toml("room.obj", POINT_LIGHT).replacen("fov_y = 50.0", "fov_y = 50.0\nfocal_blur = 2.0", 1);
     d.write("scene.toml", &toml);
-    assert_fails(
-        &d,
+    d.assert_fails(
         &["render", "scene.toml", "-o", "out.exr"],
         &["scene.toml", "focal_blur"],
     );
@@ -508,7 +480,7 @@ fn malformed_obj() {
     let d = Dir::new();
     d.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 zz 1\nf 1 2 3\n");
     d.write("scene.toml", scene_toml("bad.obj", POINT_LIGHT));
-    assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["bad.obj"]);
+    d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["bad.obj"]);
 }
 
 #[test]
@@ -516,7 +488,7 @@ fn obj_with_out_of_range_index() {
     let d = Dir::new();
     d.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 7\n");
     d.write("scene.toml", scene_toml("bad.obj", POINT_LIGHT));
-    assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["bad.obj"]);
+    d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["bad.obj"]);
 }
 
 #[test]
@@ -527,7 +499,7 @@ fn malformed_mtl() {
     // No material in the scene file: the MTL's is used.
     let toml = format!("{CAMERA_FILM}\n[[mesh]]\nfile = \"m.obj\"\n{POINT_LIGHT}");
     d.write("scene.toml", &toml);
-    assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["bad.mtl"]);
+    d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["bad.mtl"]);
 }
 
 #[test]
@@ -538,7 +510,7 @@ fn ply_with_nan_vertex() {
                0 0 0\n1 0 0\n0 nan 1\n3 0 1 2\n";
     d.write("nan.ply", ply);
     d.write("scene.toml", scene_toml("nan.ply", POINT_LIGHT));
-    assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["nan.ply"]);
+    d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["nan.ply"]);
 }
 
 #[test]
@@ -557,7 +529,7 @@ fn binary_ply_with_nan_vertex() {
         .for_each(|i| ply.extend_from_slice(&i.to_le_bytes()));
     std::fs::write(d.path("nanbin.ply"), ply).unwrap();
     d.write("scene.toml", scene_toml("nanbin.ply", POINT_LIGHT));
-    let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["nanbin.ply"]);
+    let msg = d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["nanbin.ply"]);
     assert!(msg.contains("vertex"), "{msg}");
 }
 
@@ -566,7 +538,7 @@ fn scene_without_light() {
     let d = Dir::new();
     d.write("room.obj", OBJ_ROOM);
     d.write("scene.toml", scene_toml("room.obj", ""));
-    let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.exr"], &["scene.toml"]);
+    let msg = d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["scene.toml"]);
     assert!(msg.contains("light"), "{msg}");
 }
 
@@ -581,29 +553,21 @@ fn bad_render_table_method() {
             &format!("{POINT_LIGHT}\n[render]\nmethod = \"pathtrace\"\n"),
         ),
     );
-    assert_fails(
-        &d,
-        &["render", "scene.toml", "-o", "out.exr"],
-        &["scene.toml", "pathtrace"],
-    );
+    d.assert_fails(&["render", "scene.toml", "-o", "out.exr"], &["scene.toml", "pathtrace"]);
 }
 
 #[test]
 fn zero_width() {
     let d = Dir::new();
     d.lit_room();
-    assert_fails(
-        &d,
-        &["render", "scene.toml", "--width", "0", "-o", "out.exr"],
-        &["--width"],
-    );
+    d.assert_fails(&["render", "scene.toml", "--width", "0", "-o", "out.exr"], &["--width"]);
 }
 
 #[test]
 fn zero_spp() {
     let d = Dir::new();
     d.lit_room();
-    assert_fails(&d, &["render", "scene.toml", "--spp", "0", "-o", "out.exr"], &["--spp"]);
+    d.assert_fails(&["render", "scene.toml", "--spp", "0", "-o", "out.exr"], &["--spp"]);
 }
 
 #[test]
@@ -616,29 +580,23 @@ fn other_bad_flags() {
         ("--max-cut", "0"),
         ("--height", "0"),
     ] {
-        assert_fails(&d, &["render", "scene.toml", flag, value, "-o", "out.exr"], &[flag]);
+        d.assert_fails(&["render", "scene.toml", flag, value, "-o", "out.exr"], &[flag]);
     }
-    assert_fails(
-        &d,
+    d.assert_fails(
         &["render", "scene.toml", "--method", "path", "-o", "out.exr"],
         &["--method"],
     );
-    assert_fails(&d, &["render", "scene.toml", "--no-such-flag"], &["--no-such-flag"]);
-    assert_fails(&d, &[], &["subcommand"]);
+    d.assert_fails(&["render", "scene.toml", "--no-such-flag"], &["--no-such-flag"]);
+    d.assert_fails(&[], &["subcommand"]);
 }
 
 #[test]
 fn output_in_missing_directory() {
     let d = Dir::new();
     d.lit_room();
-    assert_fails(&d, &["render", "scene.toml", "-o", "nodir/out.exr"], &["nodir/out.exr"]);
-    assert_fails(
-        &d,
-        &["render", "scene.toml", "--stats", "nodir/s.json"],
-        &["nodir/s.json"],
-    );
-    assert_fails(
-        &d,
+    d.assert_fails(&["render", "scene.toml", "-o", "nodir/out.exr"], &["nodir/out.exr"]);
+    d.assert_fails(&["render", "scene.toml", "--stats", "nodir/s.json"], &["nodir/s.json"]);
+    d.assert_fails(
         &["render", "scene.toml", "--cut-image", "nodir/c.png"],
         &["nodir/c.png"],
     );
@@ -648,10 +606,9 @@ fn output_in_missing_directory() {
 fn unsupported_output_extension() {
     let d = Dir::new();
     d.lit_room();
-    let msg = assert_fails(&d, &["render", "scene.toml", "-o", "out.bmp"], &["out.bmp"]);
+    let msg = d.assert_fails(&["render", "scene.toml", "-o", "out.bmp"], &["out.bmp"]);
     assert!(msg.contains(".exr") && msg.contains(".png"), "{msg}");
-    assert_fails(
-        &d,
+    d.assert_fails(
         &["render", "scene.toml", "-o", "out.exr", "--cut-image", "cuts.jpg"],
         &["cuts.jpg"],
     );
@@ -661,8 +618,7 @@ fn unsupported_output_extension() {
 fn same_file_for_two_outputs() {
     let d = Dir::new();
     d.lit_room();
-    assert_fails(
-        &d,
+    d.assert_fails(
         &["render", "scene.toml", "-o", "x.exr", "--cut-image", "x.exr"],
         &["x.exr"],
     );

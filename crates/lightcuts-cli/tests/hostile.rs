@@ -7,35 +7,6 @@ mod common;
 use common::Dir;
 use std::time::{Duration, Instant};
 
-/// Run `lightcuts args` in `dir`: exit 2, one line `lightcuts: error: ...`
-/// containing every needle, within 30 s, no new file.
-fn assert_refused(dir: &Dir, args: &[&str], needles: &[&str]) -> String {
-    let before = dir.files();
-    let t = Instant::now();
-    let out = dir.run(args);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "lightcuts {args:?}: {:?}: {stderr}",
-        out.status
-    );
-    let msg: Vec<&str> = stderr
-        .lines()
-        .filter(|l| !l.starts_with("lightcuts: warning"))
-        .collect();
-    assert_eq!(msg.len(), 1, "not one line: {stderr}");
-    let msg = msg[0].to_string();
-    assert!(msg.starts_with("lightcuts: error: "), "{msg}");
-    assert!(!msg.contains("panicked") && !msg.contains("internal error"), "{msg}");
-    for n in needles {
-        assert!(msg.contains(n), "lightcuts {args:?}: `{msg}` does not name `{n}`");
-    }
-    assert!(t.elapsed() < Duration::from_secs(30), "took {:?}", t.elapsed());
-    assert_eq!(dir.files(), before, "left files behind");
-    msg
-}
-
 /// A TOML scene: a camera, a point light and the mesh `mesh`.
 fn toml_scene(mesh: &str) -> String {
     format!(
@@ -61,10 +32,10 @@ fn a_ply_claiming_two_billion_vertices_in_a_hundred_bytes() {
     assert!(ply.len() <= 128, "{}", ply.len());
     dir.write("big.ply", ply);
     dir.write("scene.toml", toml_scene("big.ply"));
-    assert_refused(&dir, &render_args("scene.toml"), &["big.ply"]);
+    dir.assert_fails(&render_args("scene.toml"), &["big.ply"]);
     // The same as ASCII.
     dir.write("big.ply", ply.replace("binary_little_endian", "ascii"));
-    assert_refused(&dir, &render_args("scene.toml"), &["big.ply"]);
+    dir.assert_fails(&render_args("scene.toml"), &["big.ply"]);
 }
 
 #[test]
@@ -76,10 +47,10 @@ fn a_pbrt_include_cycle() {
     );
     dir.write("b.pbrt", "Include \"c.pbrt\"\n");
     dir.write("c.pbrt", "Include \"a.pbrt\"\n");
-    assert_refused(&dir, &render_args("a.pbrt"), &["c.pbrt:1", "include cycle", "a.pbrt"]);
+    dir.assert_fails(&render_args("a.pbrt"), &["c.pbrt:1", "include cycle", "a.pbrt"]);
     // A file that includes itself.
     dir.write("self.pbrt", "WorldBegin\nInclude \"self.pbrt\"\n");
-    assert_refused(&dir, &render_args("self.pbrt"), &["self.pbrt:2", "include cycle"]);
+    dir.assert_fails(&render_args("self.pbrt"), &["self.pbrt:2", "include cycle"]);
 }
 
 #[test]
@@ -87,9 +58,9 @@ fn an_obj_face_index_far_out_of_range() {
     let dir = Dir::new();
     dir.write("m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 98765432109876\n");
     dir.write("scene.toml", toml_scene("m.obj"));
-    assert_refused(&dir, &render_args("scene.toml"), &["m.obj", "5"]);
+    dir.assert_fails(&render_args("scene.toml"), &["m.obj", "5"]);
     dir.write("m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4000000000\n");
-    assert_refused(&dir, &render_args("scene.toml"), &["m.obj"]);
+    dir.assert_fails(&render_args("scene.toml"), &["m.obj"]);
 }
 
 #[test]
@@ -113,8 +84,7 @@ fn a_gltf_buffer_uri_outside_its_folder_is_refused() {
                            "min": [0, 0, 0], "max": [1, 1, 0]}],
         });
         dir.write("model.gltf", gltf.to_string());
-        assert_refused(
-            &dir,
+        dir.assert_fails(
             &render_args("model.gltf"),
             &["model.gltf", "outside the glTF file's folder"],
         );
@@ -128,8 +98,7 @@ fn a_scene_file_that_is_a_fifo_or_dev_zero() {
     let fifo = dir.path("scene.toml");
     let status = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
     assert!(status.success());
-    assert_refused(
-        &dir,
+    dir.assert_fails(
         &render_args("scene.toml"),
         &["scene.toml", "not a regular file (a FIFO)"],
     );
@@ -141,30 +110,18 @@ fn a_scene_file_that_is_a_fifo_or_dev_zero() {
         .unwrap()
         .success());
     dir.write("mesh.toml", toml_scene("m.obj"));
-    assert_refused(
-        &dir,
-        &render_args("mesh.toml"),
-        &["m.obj", "not a regular file (a FIFO)"],
-    );
+    dir.assert_fails(&render_args("mesh.toml"), &["m.obj", "not a regular file (a FIFO)"]);
     // /dev/zero, through links with each scene extension, and as a mesh.
     for ext in ["toml", "pbrt", "gltf", "glb"] {
         let link = dir.path(&format!("zero.{ext}"));
         std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
         let name = format!("zero.{ext}");
-        assert_refused(
-            &dir,
-            &render_args(&name),
-            &[&name, "not a regular file (a character device)"],
-        );
+        dir.assert_fails(&render_args(&name), &[&name, "not a regular file (a character device)"]);
     }
     std::os::unix::fs::symlink("/dev/zero", dir.path("zero.ply")).unwrap();
     dir.write("zero-mesh.toml", toml_scene("zero.ply"));
-    assert_refused(
-        &dir,
-        &render_args("zero-mesh.toml"),
-        &["zero.ply", "not a regular file"],
-    );
-    assert_refused(&dir, &render_args("/dev/zero"), &["/dev/zero"]);
+    dir.assert_fails(&render_args("zero-mesh.toml"), &["zero.ply", "not a regular file"]);
+    dir.assert_fails(&render_args("/dev/zero"), &["/dev/zero"]);
 }
 
 #[test]
@@ -200,12 +157,12 @@ fn a_cache_whose_header_claims_an_overflowing_tile_count() {
         "-o",
         "out.png",
     ];
-    assert_refused(&dir, &args, &["precomputed.lcpc", "corrupt cache"]);
+    dir.assert_fails(&args, &["precomputed.lcpc", "corrupt cache"]);
     // Header length and total length at the maximum.
     b[16..24].copy_from_slice(&u64::MAX.to_le_bytes());
     b[24..32].copy_from_slice(&u64::MAX.to_le_bytes());
     std::fs::write(&path, &b).unwrap();
-    assert_refused(&dir, &args, &["precomputed.lcpc", "truncated cache"]);
+    dir.assert_fails(&args, &["precomputed.lcpc", "truncated cache"]);
 }
 
 /// A PNG header of `w × h` pixels (IHDR only, no data).
@@ -249,7 +206,7 @@ fn a_texture_of_ten_billion_pixels_in_its_header() {
         dir.write("m.mtl", format!("newmtl t\nKd 1 1 1\nmap_Kd {tex}\n"));
         dir.write("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl t\nf 1 2 3\n");
         dir.write("scene.toml", toml_scene("m.obj"));
-        let msg = assert_refused(&dir, &render_args("scene.toml"), &[tex, "100000"]);
+        let msg = dir.assert_fails(&render_args("scene.toml"), &[tex, "100000"]);
         assert!(msg.contains("--allow-missing-assets"), "{msg}");
 
         let t = Instant::now();

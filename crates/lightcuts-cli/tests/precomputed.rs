@@ -69,33 +69,9 @@ fn with_tiny<'a>(args: &[&'a str]) -> Vec<&'a str> {
     all
 }
 
-/// Check a failed run of `lightcuts <args>` with [`TINY`]: exit status 2, one line
-/// `lightcuts: error: ...` on stderr containing every one of `needles` (any
-/// of the `|`-separated alternatives of a needle), and no new file in the
-/// directory. Returns the message.
+/// [`Dir::assert_fails`] of `lightcuts <args>` with [`TINY`].
 fn assert_fails(dir: &Dir, args: &[&str], needles: &[&str]) -> String {
-    let all = with_tiny(args);
-    let before = dir.files();
-    let out = dir.run(&all);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "lightcuts {all:?}: status {:?}, stderr: {stderr}",
-        out.status
-    );
-    let msg = stderr.trim_end();
-    assert_eq!(msg.lines().count(), 1, "lightcuts {all:?}: not one line: {stderr}");
-    assert!(msg.starts_with("lightcuts: error: "), "{msg}");
-    assert!(!msg.contains("panicked") && !msg.contains("internal error"), "{msg}");
-    for n in needles {
-        assert!(
-            n.split('|').any(|alt| msg.contains(alt)),
-            "lightcuts {all:?}: message `{msg}` does not name `{n}`"
-        );
-    }
-    assert_eq!(dir.files(), before, "lightcuts {all:?} left files behind");
-    msg.to_string()
+    dir.assert_fails(&with_tiny(args), needles)
 }
 
 fn read_json(path: &Path) -> serde_json::Value {

@@ -109,18 +109,9 @@ fn the_estimate_is_within_two_times_the_peak_on_the_kitchen() {
     );
 }
 
-/// Exit status 2 and one line that starts `lightcuts: error: ` and contains every needle.
+/// [`Dir::assert_fails`] in a new, empty directory.
 fn assert_refused(args: &[&str], needles: &[&str]) {
-    let dir = Dir::new();
-    let out = dir.run(args);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
-    assert_eq!(stderr.lines().count(), 1, "not one line: {stderr}");
-    assert!(stderr.starts_with("lightcuts: error: "), "{stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "`{stderr}` does not contain `{n}`");
-    }
-    assert!(dir.files().is_empty(), "left files behind: {:?}", dir.files());
+    Dir::new().assert_fails(args, needles);
 }
 
 #[test]

@@ -8,32 +8,6 @@ mod common;
 
 use common::Dir;
 
-/// Exit status 2, one line `lightcuts: error: ...` containing every needle, no new file.
-fn assert_fails(dir: &Dir, args: &[&str], needles: &[&str]) -> String {
-    let before = dir.files();
-    let out = dir.run(args);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "lightcuts {args:?}: {:?}: {stderr}",
-        out.status
-    );
-    let msg = stderr
-        .lines()
-        .filter(|l| !l.starts_with("lightcuts: warning"))
-        .collect::<Vec<_>>()
-        .join("\n");
-    assert_eq!(msg.lines().count(), 1, "not one line: {stderr}");
-    assert!(msg.starts_with("lightcuts: error: "), "{msg}");
-    assert!(!msg.contains("panicked"), "{msg}");
-    for n in needles {
-        assert!(msg.contains(n), "lightcuts {args:?}: `{msg}` does not name `{n}`");
-    }
-    assert_eq!(dir.files(), before, "left files behind");
-    msg
-}
-
 const TINY: &[&str] = &["--indirect", "300", "--spp", "2", "--quiet"];
 
 /// A binary little-endian PLY quad (two triangles) over x, z in [-1, 1] at y = 0.
@@ -135,7 +109,7 @@ fn truncated_binary_ply_is_an_error() {
     let ply = floor_ply();
     d.write("floor.ply", &ply[..ply.len() - 7]);
     d.write("scene.pbrt", pbrt_scene(""));
-    assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["floor.ply"]);
+    d.assert_fails(&["render", "scene.pbrt", "-o", "out.exr"], &["floor.ply"]);
 }
 
 #[test]
@@ -147,7 +121,7 @@ fn ply_whose_counts_disagree_with_its_data_is_an_error() {
     bytes[at + 13] = b'5';
     d.write("floor.ply", bytes);
     d.write("scene.pbrt", pbrt_scene(""));
-    assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["floor.ply"]);
+    d.assert_fails(&["render", "scene.pbrt", "-o", "out.exr"], &["floor.ply"]);
 }
 
 #[test]
@@ -155,11 +129,7 @@ fn unknown_shape_is_an_error_naming_file_and_line() {
     let d = Dir::new();
     d.write("floor.ply", floor_ply());
     d.write("scene.pbrt", pbrt_scene("Shape \"teacup\" \"float radius\" 1"));
-    let msg = assert_fails(
-        &d,
-        &["render", "scene.pbrt", "-o", "out.exr"],
-        &["scene.pbrt", "teacup"],
-    );
+    let msg = d.assert_fails(&["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "teacup"]);
     assert!(msg.contains(":19") || msg.contains("line 19"), "{msg}");
 }
 
@@ -173,11 +143,7 @@ fn unknown_material_is_an_error() {
             "Material \"velvetish\" \"rgb reflectance\" [ 1 1 1 ]\nShape \"plymesh\" \"string filename\" \"floor.ply\"",
         ),
     );
-    assert_fails(
-        &d,
-        &["render", "scene.pbrt", "-o", "out.exr"],
-        &["scene.pbrt", "velvetish"],
-    );
+    d.assert_fails(&["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "velvetish"]);
 }
 
 #[test]
@@ -185,8 +151,7 @@ fn unterminated_attribute_begin_is_an_error() {
     let d = Dir::new();
     d.write("floor.ply", floor_ply());
     d.write("scene.pbrt", pbrt_scene("AttributeBegin\n  Translate 0 1 0\n"));
-    assert_fails(
-        &d,
+    d.assert_fails(
         &["render", "scene.pbrt", "-o", "out.exr"],
         &["scene.pbrt", "AttributeBegin"],
     );
@@ -197,14 +162,14 @@ fn pbrt_syntax_error_names_the_line() {
     let d = Dir::new();
     d.write("floor.ply", floor_ply());
     d.write("scene.pbrt", pbrt_scene("Translate 0 \"one\" 0"));
-    assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "19"]);
+    d.assert_fails(&["render", "scene.pbrt", "-o", "out.exr"], &["scene.pbrt", "19"]);
 }
 
 #[test]
 fn missing_ply_is_an_error() {
     let d = Dir::new();
     d.write("scene.pbrt", pbrt_scene(""));
-    assert_fails(&d, &["render", "scene.pbrt", "-o", "out.exr"], &["floor.ply"]);
+    d.assert_fails(&["render", "scene.pbrt", "-o", "out.exr"], &["floor.ply"]);
 }
 
 /// A glTF file with one triangle whose buffer file is absent.
@@ -223,7 +188,7 @@ fn gltf_with_a_missing_buffer_is_an_error() {
   "scene": 0
 }"#;
     d.write("tri.gltf", json);
-    assert_fails(&d, &["render", "tri.gltf", "-o", "out.exr"], &["tri.gltf", "gone.bin"]);
+    d.assert_fails(&["render", "tri.gltf", "-o", "out.exr"], &["tri.gltf", "gone.bin"]);
 }
 
 #[test]

@@ -7,32 +7,6 @@ mod common;
 
 use common::Dir;
 
-/// Exit status 2, one line `lightcuts: error: ...` containing every needle, no new file.
-fn assert_fails(dir: &Dir, args: &[&str], needles: &[&str]) -> String {
-    let before = dir.files();
-    let out = dir.run(args);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "lightcuts {args:?}: {:?}: {stderr}",
-        out.status
-    );
-    let msg = stderr
-        .lines()
-        .filter(|l| !l.starts_with("lightcuts: warning"))
-        .collect::<Vec<_>>()
-        .join("\n");
-    assert_eq!(msg.lines().count(), 1, "not one line: {stderr}");
-    assert!(msg.starts_with("lightcuts: error: "), "{msg}");
-    assert!(!msg.contains("panicked"), "{msg}");
-    for n in needles {
-        assert!(msg.contains(n), "lightcuts {args:?}: `{msg}` does not name `{n}`");
-    }
-    assert_eq!(dir.files(), before, "left files behind");
-    msg
-}
-
 const TINY: &[&str] = &["--indirect", "300", "--spp", "2", "--seed", "7", "--quiet"];
 
 /// A unit Cornell-like box (walls facing in, an emitting quad under the ceiling).
@@ -167,15 +141,14 @@ fn a_bad_socket_choice_exits_2_listing_the_names() {
         a.extend_from_slice(TINY);
         a
     }
-    assert_fails(&d, &with("left=chair"), &["`chair`", "`left`", "empty, blocks"]);
-    assert_fails(&d, &with("middle=blocks"), &["`middle`", "left, right"]);
-    assert_fails(&d, &with("left"), &["NAME=VARIANT"]);
+    d.assert_fails(&with("left=chair"), &["`chair`", "`left`", "empty, blocks"]);
+    d.assert_fails(&with("middle=blocks"), &["`middle`", "left, right"]);
+    d.assert_fails(&with("left"), &["NAME=VARIANT"]);
     let mut twice = with("left=blocks");
     twice.extend_from_slice(&["--socket", "left=empty"]);
-    assert_fails(&d, &twice, &["`left`", "more than once"]);
+    d.assert_fails(&twice, &["`left`", "more than once"]);
     // A scene without sockets.
-    assert_fails(
-        &d,
+    d.assert_fails(
         &["render", "--socket", "left=blocks", "-o", "x.exr", "--quiet"],
         &["no sockets"],
     );
