@@ -451,14 +451,6 @@ impl CosFrame {
     /// `min(z_max, zcap)`.
     #[inline(always)]
     pub fn max_cos_signed_in_box_capped(&self, b: &Aabb, zcap: f32) -> f32 {
-        let (lo, hi) = self.extent(b);
-        Self::max_cos_signed_of_extent(lo, hi, zcap)
-    }
-
-    /// The exact extent `(lo, hi)` of box `b` in the frame (interval
-    /// arithmetic on the three linear coordinate functions, all at once).
-    #[inline(always)]
-    pub fn extent(&self, b: &Aabb) -> (Vec3A, Vec3A) {
         let (mut lo, mut hi) = (Vec3A::ZERO, Vec3A::ZERO);
         for i in 0..3 {
             let a = self.cols[i] * b.min[i];
@@ -466,81 +458,6 @@ impl CosFrame {
             lo += a.min(c);
             hi += a.max(c);
         }
-        (lo, hi)
-    }
-
-    /// [`CosFrame::max_cos_signed_in_box_capped`] and [`CosFrame::cos_over_dist2_of_extent`]
-    /// of one box, its extent computed once.
-    #[inline(always)]
-    pub fn max_cos_signed_and_over_dist2(&self, b: &Aabb, zcap: f32, d2: f32, clamp2: f32) -> (f32, f32) {
-        let (lo, hi) = self.extent(b);
-        self.max_cos_signed_and_over_dist2_of(lo, hi, zcap, d2, clamp2)
-    }
-
-    /// [`CosFrame::max_cos_signed_and_over_dist2`] of a box's extent.
-    #[inline(always)]
-    pub fn max_cos_signed_and_over_dist2_of(
-        &self,
-        lo: Vec3A,
-        hi: Vec3A,
-        zcap: f32,
-        d2: f32,
-        clamp2: f32,
-    ) -> (f32, f32) {
-        (
-            Self::max_cos_signed_of_extent(lo, hi, zcap),
-            Self::cos_over_dist2_of_extent(lo, hi, zcap, d2, clamp2),
-        )
-    }
-
-    /// An upper bound of `max(0, z/|v|) / max(|v|², clamp2)` over the
-    /// vectors `v` of a box of extent `(lo, hi)` in the frame (`z` = the
-    /// component along the axis) with `z ≤ zcap` and `|v|² ≥ d2`: the cosine
-    /// and the inverse squared distance bounded jointly, where bounding them
-    /// apart takes the largest cosine and the smallest distance even when no
-    /// vector has both. With `r²` the box's smallest squared distance from the
-    /// axis, `|v|² ≥ q(z) = max(d2, z² + r²)`, so the quantity is at most
-    /// `h(z) = z / (√q(z) · max(q(z), clamp2))` for the vector's `z`. On each
-    /// piece of `q` and of the clamp, `h` increases with `z` except where
-    /// `q = z² + r² ≥ clamp2`, where it peaks at `z = r/√2`; so its largest
-    /// value on `[0, z_max]` is at `z_max`, at a breakpoint (`z² + r² = d2`,
-    /// `= clamp2`) or at `r/√2`, each taken at most `z_max`. Returns infinity
-    /// when no distance bounds it (`d2`, `r²`, `clamp2` all zero).
-    #[inline(always)]
-    pub fn cos_over_dist2_of_extent(lo: Vec3A, hi: Vec3A, zcap: f32, d2: f32, clamp2: f32) -> f32 {
-        let zmax = hi.z.min(zcap);
-        if zmax <= 0.0 {
-            return 0.0;
-        }
-        let d = lo.max(Vec3A::ZERO) - hi.min(Vec3A::ZERO);
-        let r2 = d.x * d.x + d.y * d.y;
-        if d2.max(r2).max(clamp2) <= 0.0 {
-            return f32::INFINITY;
-        }
-        let h = |z: f32| {
-            let z = z.min(zmax);
-            let q = d2.max(z * z + r2);
-            let m = q.max(clamp2);
-            if z > 0.0 && m > 0.0 {
-                z / (q.sqrt() * m)
-            } else {
-                0.0
-            }
-        };
-        let cands = [
-            zmax,
-            (d2 - r2).max(0.0).sqrt(),
-            (clamp2 - r2).max(0.0).sqrt(),
-            (0.5 * r2).sqrt(),
-        ];
-        let best = cands.iter().fold(0.0f32, |m, &z| m.max(h(z)));
-        // Round up for the float error of the extent and the arithmetic.
-        best * (1.0 + 1e-4)
-    }
-
-    /// [`CosFrame::max_cos_signed_in_box_capped`] from the box's extent.
-    #[inline(always)]
-    fn max_cos_signed_of_extent(lo: Vec3A, hi: Vec3A, zcap: f32) -> f32 {
         let zmax = hi.z.min(zcap);
         if zmax < 0.0 {
             let f = lo.abs().max(hi.abs());

@@ -17,14 +17,6 @@
 //! * `G`: `1/d²_min` (omni; a spot factor is at most 1), `cos_ub(φ)/d²_min`
 //!   (oriented, φ at the light against the light-normal cone; for a cluster of
 //!   VPLs only, `d²_min` is raised to the clamp distance²), `1` (directional).
-//! * Jointly: the largest cosine and the smallest distance are rarely reached
-//!   by one member (a cluster right above a point is close but seen at steep
-//!   angles). `cos φ / max(d², clamp²)` is also bounded as one function of the
-//!   direction's component along the axis ([`cos_over_dist2_in_cone`]), and
-//!   for purely diffuse gather clusters `cos θ / max(d², clamp²)` likewise;
-//!   the bound is the smallest of the separate and joint products. On the
-//!   Cornell box this takes the geometric mean of bound / exact unoccluded
-//!   sum of the bounded pairs from 3.3× to 2.9× (lightcuts), 8% fewer rays.
 //!
 //! Every bound is checked against the exact `M·G` of random members in this
 //! module's tests (≥ 100,000 cases per light kind and material).
@@ -74,35 +66,6 @@ pub fn widen_by_cone(c: f32, cone: &Cone) -> f32 {
 #[inline(always)]
 pub fn max_cos_in_cone(f: &CosFrame, cone: &Cone, b: &Aabb) -> f32 {
     widen_by_cone(f.max_cos_signed_in_box(b), cone)
-}
-
-/// An upper bound in [0, ∞] of `cos⁺(axis, v) / max(|v|², clamp2)` over the
-/// vectors `v` of box `b` with `a·v ≤ zcap` (`a`: `f`'s axis) and
-/// `|v|² ≥ d2`, for any axis of `cone` (about `a`): the joint bound of
-/// [`CosFrame::cos_over_dist2_of_extent`] widened by the cone. For a cone of
-/// half-angle β ≤ 90° and `v` at angle θ from `a`, the best axis's cosine is
-/// at most `max(0, cos θ) + sin θ · sin β` (it is `cos(θ − β) = cos θ cos β +
-/// sin θ sin β` for θ ≥ β, and 1 ≤ `cos θ + sin θ sin β` for θ ≤ β), and
-/// `sin θ / max(|v|², clamp2) ≤ 1 / max(d2, r², clamp2)`. Wider cones: infinity.
-/// Also returns the signed cosine bound of the same box
-/// ([`CosFrame::max_cos_signed_in_box_capped`]), whose extent it shares.
-#[inline(always)]
-pub fn cos_over_dist2_in_cone(f: &CosFrame, cone: &Cone, b: &Aabb, zcap: f32, d2: f32, clamp2: f32) -> (f32, f32) {
-    let (lo, hi) = f.extent(b);
-    let (c, j) = f.max_cos_signed_and_over_dist2_of(lo, hi, zcap, d2, clamp2);
-    let cb = cone.cos_half;
-    if cb >= 1.0 {
-        return (c, j);
-    }
-    if cb <= 0.0 {
-        return (c, f32::INFINITY);
-    }
-    let sb = ((1.0 - cb) * (1.0 + cb)).max(0.0).sqrt();
-    let d = lo.max(glam::Vec3A::ZERO) - hi.min(glam::Vec3A::ZERO);
-    let r2 = d.x * d.x + d.y * d.y;
-    let m = d2.max(r2).max(clamp2);
-    let side = if m > 0.0 { sb / m * (1.0 + 1e-4) } else { f32::INFINITY };
-    (c, j + side)
 }
 
 /// Upper bound of `M` for lights in direction box `dirs` (vectors from gather points to lights).
@@ -178,40 +141,24 @@ pub fn bound_pair(
             if m == Vec3::ZERO {
                 return Vec3::ZERO;
             }
-            let d2_raw = lb.distance_squared_box(&g.bounds);
-            let d2 = d2_raw.max(clamp2);
-            // `cos φ / max(d², clamp²)` bounded jointly (infinite when it cannot be).
             let mut geo = 1.0;
-            let mut joint_g = f32::INFINITY;
             if kind == LightKind::Oriented {
                 // Directions from the lights to the gather points: −D.
                 // A cone of half-angle ≥ 90° admits every direction within 90° of its axis: no bound.
                 if lcone.cos_half > 0.0 {
                     let back = g.bounds.minus(lb);
                     let gx = slab_along(b, a, g.slab, &g.bounds);
-                    let (c, j) = cos_over_dist2_in_cone(lframe, lcone, &back, gx[1] - lslab[0], d2_raw, clamp2);
-                    geo = widen_by_cone(c, lcone);
-                    joint_g = j;
+                    geo = widen_by_cone(lframe.max_cos_signed_in_box_capped(&back, gx[1] - lslab[0]), lcone);
                 }
                 if geo <= 0.0 {
                     return Vec3::ZERO;
                 }
             }
-            if d2 <= 0.0 && !joint_g.is_finite() {
+            let d2 = lb.distance_squared_box(&g.bounds).max(clamp2);
+            if d2 <= 0.0 {
                 return Vec3::INFINITY;
             }
-            let g_bound = if d2 > 0.0 { (geo / d2).min(joint_g) } else { joint_g };
-            let mut out = m * g_bound;
-            // A purely diffuse gather cluster: `M·G = kd/π · cos θ · cos φ / d²`,
-            // so the gather cosine and the distance can be bounded jointly too.
-            if g.ks_max == Vec3::ZERO && g.kt_max == Vec3::ZERO && !g.mf.present() {
-                let (_, jn) =
-                    cos_over_dist2_in_cone(&g.nframe, &g.normal_cone, &dirs, ly[1] - g.slab[0], d2_raw, clamp2);
-                if jn.is_finite() {
-                    out = out.min(g.kd_max * (FRAC_1_PI * geo * jn));
-                }
-            }
-            out
+            m * (geo / d2)
         }
     }
 }
@@ -436,103 +383,6 @@ mod tests {
         assert!(
             behind > 5_000 && zero_after_widening > 1_000,
             "{behind} {zero_after_widening}"
-        );
-    }
-
-    /// The joint bound of `cos⁺ / max(|v|², clamp2)` covers every sampled
-    /// vector of random boxes (corners, faces, interior) for every axis of a
-    /// random cone, with random slab caps and clamps; and it is tighter than
-    /// the separate bounds (largest cosine over smallest distance) on many
-    /// boxes while staying close to the sampled maximum on some, so the test
-    /// can fail both ways.
-    #[test]
-    fn joint_cos_over_dist2_covers_boxes() {
-        let mut rng = Rng::new(97, 0, 0);
-        let (mut tighter, mut close, mut finite) = (0, 0, 0);
-        for case in 0..40_000 {
-            let a = rand_dir(&mut rng);
-            let c = rand_in(&mut rng, Vec3::ZERO, 1.5);
-            let r = rng.next_f32() * [0.02, 0.2, 1.0][(rng.next_u32() % 3) as usize];
-            let b = Aabb::point(rand_in(&mut rng, c, r)).grow(rand_in(&mut rng, c, r));
-            let cone = Cone {
-                axis: a,
-                cos_half: if rng.next_f32() < 0.4 {
-                    1.0
-                } else {
-                    1.0 - rng.next_f32() * rng.next_f32() * rng.next_f32()
-                },
-            };
-            let clamp2 = if rng.next_f32() < 0.4 {
-                rng.next_f32() * 0.3
-            } else {
-                0.0
-            };
-            let d2 = b.distance_squared_box(&Aabb::point(Vec3::ZERO));
-            // The cap from a slab: a plane cutting the box, or none.
-            let (lo_z, hi_z) = {
-                let f = CosFrame::new(a);
-                let (lo, hi) = f.extent(&b);
-                (lo.z, hi.z)
-            };
-            let zcap = if rng.next_f32() < 0.5 {
-                f32::INFINITY
-            } else {
-                lo_z + (hi_z - lo_z) * rng.next_f32()
-            };
-            let f = CosFrame::new(a);
-            let (signed, bound) = cos_over_dist2_in_cone(&f, &cone, &b, zcap, d2, clamp2);
-            assert_eq!(signed, f.max_cos_signed_in_box_capped(&b, zcap));
-            let separate = if d2.max(clamp2) > 0.0 {
-                widen_by_cone(signed, &cone) / d2.max(clamp2)
-            } else {
-                f32::INFINITY
-            };
-            let mut best = 0.0f32;
-            for k in 0..40 {
-                let t = if k < 8 {
-                    Vec3::new((k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32)
-                } else if k < 20 {
-                    // On a face.
-                    let mut t = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
-                    t[(k % 3) as usize] = (k % 2) as f32;
-                    t
-                } else {
-                    Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32())
-                };
-                let v = b.min + (b.max - b.min) * t;
-                if a.dot(v) > zcap || v.length_squared() <= 0.0 {
-                    continue;
-                }
-                let u = v.normalize();
-                // The cone's axis nearest v: a rotated towards v by up to the half-angle.
-                let theta = a.dot(u).clamp(-1.0, 1.0).acos();
-                let beta = cone.cos_half.clamp(-1.0, 1.0).acos();
-                let cos_best = (theta - beta).max(0.0).cos().max(0.0);
-                // And a random axis of the cone.
-                let perp = (u - a * a.dot(u)).normalize_or_zero();
-                let g = beta * rng.next_f32();
-                let axis = (a * g.cos() + perp * g.sin()).normalize();
-                let dc = v.length_squared().max(clamp2);
-                let q = cos_best.max(axis.dot(u).max(0.0)) / dc;
-                best = best.max(q);
-                assert!(
-                    q <= bound * (1.0 + 1e-4) + 1e-6,
-                    "case {case}: {q} > {bound} (box {b:?}, cone {cone:?}, zcap {zcap}, clamp2 {clamp2})"
-                );
-            }
-            if bound.is_finite() {
-                finite += 1;
-                if bound < 0.8 * separate {
-                    tighter += 1;
-                }
-                if best > 0.0 && bound < 1.5 * best {
-                    close += 1;
-                }
-            }
-        }
-        assert!(
-            finite > 30_000 && tighter > 200 && close > 10_000,
-            "finite {finite}, tighter {tighter}, close {close}"
         );
     }
 
