@@ -405,30 +405,11 @@ impl MaxHeap {
     }
     #[inline]
     fn pop(&mut self) -> Option<u64> {
-        let last = self.v.pop()?;
-        let Some(&top) = self.v.first() else {
+        let v = &mut self.v;
+        let last = v.pop()?;
+        let Some(&top) = v.first() else {
             return Some(last);
         };
-        self.sift_down(last);
-        Some(top)
-    }
-    /// True if every key but the largest is below `k` (the largest
-    /// key's children, the root's, hold the second largest).
-    #[inline]
-    fn second_below(&self, k: u64) -> bool {
-        self.v.iter().skip(1).take(4).all(|&x| x < k)
-    }
-    /// Replace the largest key by `k` (the heap must not be empty): one
-    /// sift-down, where a pop and a push take a sift-down and a sift-up.
-    #[inline]
-    fn replace_top(&mut self, k: u64) {
-        debug_assert!(!self.v.is_empty());
-        self.sift_down(k);
-    }
-    /// Put `last` at the root's place and sift it down.
-    #[inline(always)]
-    fn sift_down(&mut self, last: u64) {
-        let v = &mut self.v;
         let n = v.len();
         let mut i = 0;
         loop {
@@ -457,6 +438,7 @@ impl MaxHeap {
             i = m;
         }
         v[i] = last;
+        Some(top)
     }
 }
 
@@ -807,13 +789,10 @@ impl Refiner<'_, '_> {
     #[inline(always)]
     fn take_bounded(&mut self) -> Option<(f32, usize)> {
         loop {
-            // The top stays in place while it is bounded: a pair that goes
-            // back under its own bound replaces it (one sift-down).
-            let k = *self.heap.peek()?;
+            let k = self.heap.pop()?;
             let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
             let e = self.entries[idx];
             if e.bounded {
-                self.heap.pop();
                 return Some((b, idx));
             }
             let bmg = self.own_bound(e.kind, e.light, e.gather).min(e.bmg);
@@ -822,15 +801,13 @@ impl Refiner<'_, '_> {
             ent.bounded = true;
             let b = luminance(bmg * self.scale(e.kind, e.light, e.gather));
             if b.is_nan() || b <= 0.0 {
-                self.heap.pop();
                 continue;
             }
             let k = key(b, idx);
-            if self.heap.second_below(k) {
-                self.heap.pop();
-                return Some((b, idx));
+            match self.heap.peek() {
+                Some(&top) if top > k => self.heap.push(k),
+                _ => return Some((b, idx)),
             }
-            self.heap.replace_top(k);
         }
     }
 
@@ -937,23 +914,6 @@ mod tests {
                 if rng.next_u32().is_multiple_of(3) {
                     assert_eq!(ours.pop(), std_heap.pop());
                 }
-                assert_eq!(ours.peek(), std_heap.peek());
-            }
-            // Replacing the top: as a pop and a push; `second_below` as a peek after the pop.
-            for _ in 0..(round % 20) {
-                if std_heap.is_empty() {
-                    break;
-                }
-                let k = key(
-                    rng.next_f32() * 10.0,
-                    100_000 + round * 100 + rng.next_u32() as usize % 100,
-                );
-                let top = std_heap.pop().unwrap();
-                let second = std_heap.peek().copied();
-                assert_eq!(ours.second_below(k), second.is_none_or(|s| s < k));
-                assert_eq!(ours.peek(), Some(&top));
-                ours.replace_top(k);
-                std_heap.push(k);
                 assert_eq!(ours.peek(), std_heap.peek());
             }
             while let Some(k) = std_heap.pop() {
