@@ -1,8 +1,10 @@
 //! The render thread and the background precomputation.
 //!
 //! One thread owns the [`Session`] and renders one job at a time: the
-//! preview pass (hybrid MDLC at a reduced size, one gather point per pixel,
-//! ε = 10%, cuts of at most 200),
+//! preview pass (when the cache was made for the request's view, Precomputed
+//! MDLC at every [`preview_stride`]-th pixel of every such row: a sample of
+//! the final image, bit for bit; else hybrid MDLC at a reduced size, one
+//! gather point per pixel, ε = 10%, cuts of at most 200),
 //! then, for `quality: "final"`, the final pass (Precomputed MDLC when the
 //! cache was made for the request's view, else hybrid MDLC at the full size
 //! with a note saying why). A new job replaces the pending one and cancels
@@ -477,7 +479,17 @@ impl Shared {
             self.set_state(job.id, JobState::Running(pass));
             self.emit(json!({"type": "pass", "id": job.id, "pass": pass}));
             let (method, note) = self.method_for(pass, &job.checked);
+            let strided = pass == Pass::Preview && matches!(method, Method::Pmdlc(_));
             let mut r = self.render_pass(session, job, pass, method);
+            if strided {
+                if let Err(e) = &r {
+                    if !matches!(e, lightcuts::Error::Cancelled) {
+                        // The cache does not fit after all: the hybrid preview
+                        // (the final pass finds out again and says why).
+                        r = self.render_pass(session, job, pass, Method::Hybrid(HybridParams::default()));
+                    }
+                }
+            }
             let mut note = note;
             if pass == Pass::Final {
                 if let Err(e) = &r {
@@ -522,13 +534,15 @@ impl Shared {
     /// cannot use the cache.
     fn method_for(&self, pass: Pass, checked: &Checked) -> (Method, Option<String>) {
         let hybrid = Method::Hybrid(HybridParams::default());
-        if pass == Pass::Preview {
-            return (hybrid, None);
-        }
         let st = self.lock();
         let view = checked.camera.as_ref().unwrap_or(&self.camera);
+        let fits = st.cache.camera.as_ref().is_some_and(|c| same_view(c, view));
+        if pass == Pass::Preview {
+            // From the cache when the final will be: a sample of the final image.
+            return (if fits { "pmdlc".parse().expect("pmdlc") } else { hybrid }, None);
+        }
         match &st.cache.camera {
-            Some(c) if same_view(c, view) => ("pmdlc".parse().expect("pmdlc"), None),
+            Some(_) if fits => ("pmdlc".parse().expect("pmdlc"), None),
             Some(_) => (
                 hybrid,
                 Some(
@@ -541,7 +555,7 @@ impl Shared {
 
     fn request(&self, checked: &Checked, pass: Pass, method: Method) -> RenderRequest {
         let mut settings = self.settings.clone();
-        if pass == Pass::Preview {
+        if pass == Pass::Preview && !matches!(method, Method::Pmdlc(_)) {
             let (w, h) = self.info.preview;
             settings.width = Some(w);
             settings.height = Some(h);
@@ -569,7 +583,14 @@ impl Shared {
                 }));
             }
         };
-        let r = self.pool.install(|| session.render(&req, &progress, &job.cancel))?;
+        let r = if pass == Pass::Preview && matches!(method, Method::Pmdlc(_)) {
+            let (w, h) = (self.info.width, self.info.height);
+            let stride = preview_stride(w, h);
+            self.pool
+                .install(|| session.render_pmdlc_strided(&req, stride, &progress, &job.cancel))?
+        } else {
+            self.pool.install(|| session.render(&req, &progress, &job.cancel))?
+        };
         let png = encode::png(&r.image).map_err(lightcuts::Error::InvalidParam)?;
         let mut stats = serde_json::to_value(&r.report).unwrap_or(Value::Null);
         if let Value::Object(m) = &mut stats {
@@ -697,6 +718,14 @@ pub fn preview_size(width: u32, height: u32) -> (u32, u32) {
         ((width as f64 / f).round() as u32).max(1),
         ((height as f64 / f).round() as u32).max(1),
     )
+}
+
+/// The pixel stride of a preview from the cache for a final image of
+/// `width × height`: the smallest ≥ 2 that leaves at most about
+/// [`PREVIEW_PIXELS`] pixels.
+pub fn preview_stride(width: u32, height: u32) -> u32 {
+    let area = width as f64 * height as f64;
+    ((area / PREVIEW_PIXELS as f64).sqrt().ceil() as u32).max(2)
 }
 
 /// Two cameras give the same view (within float noise from the page's JSON).

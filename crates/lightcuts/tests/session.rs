@@ -319,3 +319,57 @@ fn socket_content_materials_take_kd_edits() {
         }
     });
 }
+
+#[test]
+fn a_strided_pmdlc_render_is_a_sample_of_the_full_render() {
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = dir.path().join("c.lcpc");
+        let mut s = Session::new(cornell_box_with_sockets());
+        let mut base = base_request();
+        s.precompute(&cache, &base, &|_, _, _| {}, &CancelToken::new()).unwrap();
+        s.set_cache(Some(cache.clone()));
+        base.method = Some(Method::Pmdlc(PmdlcParams::default()));
+        let mut lamp = base.clone();
+        lamp.sockets = vec![("short".into(), "lamp".into())];
+        let mut edited = base.clone();
+        edited.kd = vec![("white".into(), [0.5, 0.5, 0.4])];
+        for (name, req) in [("block", &base), ("lamp", &lamp), ("kd", &edited)] {
+            for stride in [1, 2, 3, 7] {
+                let part = s
+                    .render_pmdlc_strided(req, stride, &|_, _, _| {}, &CancelToken::new())
+                    .unwrap();
+                let full = render(&mut s, req);
+                let (w, h) = (full.image.width, full.image.height);
+                assert_eq!(
+                    (part.image.width, part.image.height),
+                    (w.div_ceil(stride), h.div_ceil(stride)),
+                    "{name} stride {stride}: size"
+                );
+                for j in 0..part.image.height {
+                    for i in 0..part.image.width {
+                        let (p, f) = (
+                            (j * part.image.width + i) as usize,
+                            (j * stride * w + i * stride) as usize,
+                        );
+                        assert_eq!(
+                            part.image.pixels[p], full.image.pixels[f],
+                            "{name} stride {stride}: pixel ({i}, {j}) differs from the full render's"
+                        );
+                        assert_eq!(part.cut_size[p], full.cut_size[f], "{name} stride {stride}: cut size");
+                    }
+                }
+            }
+        }
+        // Only pmdlc takes a stride, and it is at least 1.
+        let mdlc = RenderRequest {
+            method: Some(Method::Mdlc),
+            ..base.clone()
+        };
+        let e = s.render_pmdlc_strided(&mdlc, 2, &|_, _, _| {}, &CancelToken::new()).err().unwrap();
+        assert!(matches!(e, Error::InvalidParam(_)), "{e}");
+        let e = s.render_pmdlc_strided(&base, 0, &|_, _, _| {}, &CancelToken::new()).err().unwrap();
+        assert!(matches!(e, Error::InvalidParam(_)), "{e}");
+    });
+}

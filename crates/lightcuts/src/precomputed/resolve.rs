@@ -306,6 +306,26 @@ impl OpenCache {
         params: &PrecomputeParams,
         ctl: &crate::control::Control,
     ) -> Result<PmdlcOutput> {
+        self.render_strided(scene, accel, params, ctl, 1)
+    }
+
+    /// [`OpenCache::render`] of every `stride`-th pixel of every
+    /// `stride`-th row only (`stride` ≥ 1): an image of
+    /// `⌈width / stride⌉ × ⌈height / stride⌉` pixels whose pixel `(i, j)` is,
+    /// bit for bit, pixel `(i·stride, j·stride)` of the full render (the same
+    /// records, gather points and random streams). The studio's preview when
+    /// the cache fits: a sample of the final image at a fraction of its cost.
+    pub fn render_strided(
+        &self,
+        scene: &Scene,
+        accel: &Accel,
+        params: &PrecomputeParams,
+        ctl: &crate::control::Control,
+        stride: u32,
+    ) -> Result<PmdlcOutput> {
+        if stride == 0 {
+            return Err(Error::InvalidParam("a pmdlc pixel stride must be at least 1".into()));
+        }
         let r = &params.render;
         r.validate()?;
         let path = self.path.as_path();
@@ -387,6 +407,7 @@ impl OpenCache {
             &dyn_roots,
             corrupt,
             stats,
+            stride,
         )?;
         drop(ctx);
         Ok(PmdlcOutput { output, stats, lights })
@@ -407,6 +428,7 @@ fn render_pixels(
     dyn_roots: &[Vec<NodeId>; 3],
     corrupt: impl Fn(String) -> Error + Sync,
     mut stats: PmdlcStats,
+    stride: u32,
 ) -> Result<(RenderOutput, PmdlcStats)> {
     let r = &params.render;
     let cut_params = r.cut_params();
@@ -422,18 +444,29 @@ fn render_pixels(
     let grid = reader.grid();
     let tiles = grid.count();
     let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
-    let pixel_count = ctl.stage("pixels", r.width as u64 * r.height as u64);
+    let (w, h) = (r.width.div_ceil(stride), r.height.div_ceil(stride));
+    // The pixels rendered: every `stride`-th of every `stride`-th row.
+    let sampled = |x: u32, y: u32| x % stride == 0 && y % stride == 0;
+    let sampled_in = |x0: u32, y0: u32, x1: u32, y1: u32| {
+        let n = |a: u32, b: u32| (b.div_ceil(stride) - a.div_ceil(stride)) as u64;
+        n(x0, x1) * n(y0, y1)
+    };
+    let pixel_count = ctl.stage("pixels", w as u64 * h as u64);
     let t_pixels = Instant::now();
-    type TileOut = (Vec<PixelResult>, Counters);
+    type TileOut = (Vec<(u32, u32, PixelResult)>, Counters);
     let out: Vec<Result<TileOut>> = (0..tiles as usize)
         .into_par_iter()
         .map_init(Scratch::default, |s, i| {
             if ctl.cancelled() {
                 return Err(Error::Cancelled);
             }
-            let records = reader.read_tile(i)?;
             let (x0, y0, x1, y1) = grid.rect(i);
-            let mut px = Vec::with_capacity(records.len());
+            let todo = sampled_in(x0, y0, x1, y1);
+            if todo == 0 {
+                return Ok((Vec::new(), Counters::default()));
+            }
+            let records = reader.read_tile(i)?;
+            let mut px = Vec::with_capacity(todo as usize);
             let mut c = Counters::default();
             let mut recs = records.into_iter();
             for y in y0..y1 {
@@ -441,6 +474,9 @@ fn render_pixels(
                     let Some(rec) = recs.next() else {
                         return Err(corrupt(format!("tile {i} has too few records")));
                     };
+                    if !sampled(x, y) {
+                        continue;
+                    }
                     let mut clock = Instant::now();
                     let pixel = y as u64 * r.width as u64 + x as u64;
                     points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
@@ -555,7 +591,7 @@ fn render_pixels(
                     };
                     // The clamp's share is not tracked here: unclamped = clamped.
                     let radiance = res.radiance.max(Vec3::ZERO) + emitted;
-                    px.push(PixelResult {
+                    px.push((x, y, PixelResult {
                         radiance,
                         unclamped: radiance,
                         compensated: Vec3::ZERO,
@@ -563,26 +599,23 @@ fn render_pixels(
                         rays: res.shadow_rays,
                         gather,
                         capped: (res.cut_size >= cut_params.max_cut) as u32,
-                    });
+                    }));
                 }
             }
-            pixel_count.add(grid.pixels(i) as u64);
+            pixel_count.add(todo);
             Ok((px, c))
         })
         .collect();
     let pixels_wall = t_pixels.elapsed().as_secs_f64();
 
-    let (w, h) = (r.width, r.height);
     let mut assembly = Assembly::new(w, h, r.spp);
     let mut c = Counters::default();
     ctl.check()?;
-    for (i, o) in out.into_iter().enumerate() {
+    for o in out {
         let (px, tc) = o?;
         c.add(&tc);
-        let (x0, y0, x1, _) = grid.rect(i);
-        let tw = x1 - x0;
-        for (k, p) in px.iter().enumerate() {
-            assembly.set(x0 + k as u32 % tw, y0 + k as u32 / tw, p);
+        for (x, y, p) in &px {
+            assembly.set(x / stride, y / stride, p);
         }
     }
     let mut output = assembly.finish();

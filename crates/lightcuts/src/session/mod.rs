@@ -477,12 +477,44 @@ impl Session {
         progress: &Progress<'_>,
         cancel: &CancelToken,
     ) -> Result<RenderResult> {
+        self.render_impl(request, 1, progress, cancel)
+    }
+
+    /// [`Session::render`] of a pmdlc `request` at every `stride`-th pixel
+    /// of every `stride`-th row (`stride` ≥ 1;
+    /// [`crate::precomputed::OpenCache::render_strided`]): an image
+    /// `⌈width / stride⌉ × ⌈height / stride⌉` whose pixels are those of the
+    /// full render at the same places, bit for bit. A preview from the cache
+    /// (the studio's). Any other method is refused ([`Error::InvalidParam`]).
+    pub fn render_pmdlc_strided(
+        &mut self,
+        request: &RenderRequest,
+        stride: u32,
+        progress: &Progress<'_>,
+        cancel: &CancelToken,
+    ) -> Result<RenderResult> {
+        self.render_impl(request, stride, progress, cancel)
+    }
+
+    fn render_impl(
+        &mut self,
+        request: &RenderRequest,
+        stride: u32,
+        progress: &Progress<'_>,
+        cancel: &CancelToken,
+    ) -> Result<RenderResult> {
         let start = Instant::now();
         let ctl = Control::new(progress, cancel);
         let settings = self.resolve(request)?;
         let mut ran = Vec::new();
         let mut times = StageTimes::default();
         let pmdlc = matches!(settings.method, Method::Pmdlc(_));
+        if stride != 1 && !pmdlc {
+            return Err(Error::InvalidParam(format!(
+                "a pixel stride ({stride}) is for method pmdlc only, not {}",
+                settings.method.name()
+            )));
+        }
         self.prepare_impl(request, &settings, !pmdlc, &ctl, &mut ran, &mut times)?;
         ctl.check()?;
         let scene = &self.filled.as_ref().expect("filled").scene;
@@ -521,7 +553,7 @@ impl Session {
                     ran.push(Stage::OpenCache);
                 }
                 let cache = &self.cache.as_ref().expect("opened").cache;
-                let mut res = cache.render(scene, accel, &pp, &ctl)?;
+                let mut res = cache.render_strided(scene, accel, &pp, &ctl, stride)?;
                 ran.push(Stage::DynamicLights);
                 res.stats.trees_seconds += opened_now;
                 times.lights = res.stats.dynamic_lights_seconds;
