@@ -235,3 +235,53 @@ fn socket_pixels_seeded_by_regional_cuts_match_cuts_from_the_roots() {
     assert!(seeded.stats.socket_pixel_count + seeded.stats.recut_pixel_count > 100);
     assert!(mean <= 0.01 && p99 <= 0.05, "mean {mean}, p99 {p99}");
 }
+
+/// One opened cache renders a sequence of fillings, material edits and
+/// strided previews keeping its gather points between renders: every image
+/// is, bit for bit, the one a cache that keeps nothing renders, and the
+/// strided ones are samples of it.
+#[test]
+fn kept_gather_points_give_the_images_of_a_cold_cache() {
+    let base = cornell_box_with_sockets();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.lcpc");
+    let p = params(40, 2, 0.02, 1000, 2000);
+    precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
+    let red = base.materials.iter().find(|m| m.name == "red").unwrap().diffuse;
+    let mut edited = base.clone();
+    edited.set_diffuse("red", red * 0.7).unwrap();
+    let mut edited2 = base.clone();
+    edited2.set_diffuse("red", red * 0.5).unwrap();
+    let steps: Vec<(&str, Scene, u32)> = vec![
+        ("two blocks, preview", filled(&base, VARIANTS[1].1), 3),
+        ("two blocks", filled(&base, VARIANTS[1].1), 1),
+        ("boards", filled(&base, VARIANTS[2].1), 1),
+        ("edit, boards", filled(&edited, VARIANTS[2].1), 1),
+        ("edit, lamp + block", filled(&edited, VARIANTS[3].1), 1),
+        ("other edit, empty", filled(&edited2, VARIANTS[0].1), 1),
+        ("first edit again, preview", filled(&edited, VARIANTS[1].1), 2),
+        ("unedited, lamp + block", filled(&base, VARIANTS[3].1), 1),
+        ("empty", filled(&base, VARIANTS[0].1), 1),
+    ];
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let warm = precomputed::OpenCache::open(&base, &cache, &p).unwrap();
+        let ctl = lightcuts::control::Control::none();
+        for (name, scene, stride) in &steps {
+            let accel = Accel::build(scene).unwrap();
+            let mut cold = precomputed::OpenCache::open(scene, &cache, &p).unwrap();
+            cold.keep_points(false);
+            let a = warm.render_strided(scene, &accel, &p, &ctl, *stride).unwrap();
+            let b = cold.render_strided(scene, &accel, &p, &ctl, *stride).unwrap();
+            assert_eq!(a.output.image.pixels, b.output.image.pixels, "{name}: image");
+            assert_eq!(a.output.cut_size, b.output.cut_size, "{name}: cut sizes");
+            assert_eq!(a.output.stats, b.output.stats, "{name}: counters");
+            let (sa, sb) = (&a.stats, &b.stats);
+            assert_eq!(
+                (sa.resolved_pixel_count, sa.cut_pixel_count, sa.unknown_pairs, sa.reshaded_pixel_count),
+                (sb.resolved_pixel_count, sb.cut_pixel_count, sb.unknown_pairs, sb.reshaded_pixel_count),
+                "{name}: pmdlc counters"
+            );
+        }
+    });
+}

@@ -248,9 +248,86 @@ pub struct OpenCache {
     pub load_seconds: f64,
     /// Building the static trees, seconds.
     pub trees_seconds: f64,
+    /// Gather points kept between renders (see [`PointStore`]); at most
+    /// [`POINT_STORES`], the least recently used dropped first.
+    stores: std::sync::Mutex<Vec<std::sync::Arc<PointStore>>>,
+    /// Keep gather points between renders.
+    keep_points: bool,
+}
+
+/// Sets of static materials whose gather points an [`OpenCache`] keeps:
+/// the cache's own (unedited renders, and the "before" side of an edit) and
+/// the latest edit's.
+pub const POINT_STORES: usize = 2;
+
+/// The gather points of a cache's *unconditional* pixels (records `Resolved`
+/// and `Cut`: their camera paths never enter a socket box, so their points
+/// depend on the static scene, the camera, the sampling and the static
+/// materials, never on the filling), found once for one list of static
+/// materials and reused by every later render: the same function of the
+/// same inputs, so a warm render equals a fresh one bit for bit.
+struct PointStore {
+    materials: Vec<crate::scene::Material>,
+    pixels: Vec<std::sync::OnceLock<Box<[GatherPoint]>>>,
+}
+
+impl PointStore {
+    /// Pixel `pixel`'s points into `out`, found by `find` the first time.
+    fn points(&self, pixel: usize, out: &mut Vec<GatherPoint>, find: impl FnOnce(&mut Vec<GatherPoint>)) {
+        let kept = self.pixels[pixel].get_or_init(|| {
+            find(out);
+            out.as_slice().into()
+        });
+        out.clear();
+        out.extend_from_slice(kept);
+    }
+}
+
+/// The point stores of one render: for the scene's materials and for the
+/// cache's before an edit.
+#[derive(Clone, Copy)]
+struct Stores<'a> {
+    new: Option<&'a PointStore>,
+    old: Option<&'a PointStore>,
 }
 
 impl OpenCache {
+    /// Keep (`true`, the default) or do not keep the gather points of the
+    /// unconditional pixels between renders (memory: about 150 bytes per
+    /// gather point per kept material set).
+    pub fn keep_points(&mut self, keep: bool) {
+        self.keep_points = keep;
+        if !keep {
+            self.stores.lock().unwrap_or_else(|e| e.into_inner()).clear();
+        }
+    }
+
+    /// The store for static `materials` (made empty if none is kept for them).
+    fn store(&self, materials: &[crate::scene::Material]) -> Option<std::sync::Arc<PointStore>> {
+        if !self.keep_points {
+            return None;
+        }
+        let pixels = self.reader.grid().width as usize * self.reader.grid().height as usize;
+        let mut stores = self.stores.lock().unwrap_or_else(|e| e.into_inner());
+        let found = match stores.iter().position(|s| s.materials == materials) {
+            Some(i) => stores.remove(i),
+            None => std::sync::Arc::new(PointStore {
+                materials: materials.to_vec(),
+                pixels: (0..pixels).map(|_| std::sync::OnceLock::new()).collect(),
+            }),
+        };
+        stores.push(found.clone());
+        if stores.len() > POINT_STORES {
+            // Drop the least recently used, but keep the cache's own materials' store.
+            let own = self.materials.as_deref();
+            let drop_at = (0..stores.len() - 1)
+                .find(|&i| Some(stores[i].materials.as_slice()) != own)
+                .unwrap_or(0);
+            stores.remove(drop_at);
+        }
+        Some(found)
+    }
+
     /// Open the cache at `path` for `scene` (any filling; its static part,
     /// camera and `params` must be those the cache was made for, but for the
     /// static materials' diffuse colours) and build the static trees.
@@ -285,6 +362,8 @@ impl OpenCache {
             static_trees,
             load_seconds,
             trees_seconds: t.elapsed().as_secs_f64(),
+            stores: Default::default(),
+            keep_points: true,
         })
     }
 
@@ -395,6 +474,11 @@ impl OpenCache {
         let mut ctx = CutContext::new(accel, &lights, &trees);
         ctx.roots = roots;
         let ctx = ctx;
+        // The gather points of the unconditional pixels kept from earlier
+        // renders: for the scene's static materials, and for the cache's
+        // (a material edit compares with those).
+        let new_store = self.store(new);
+        let old_store = before_edit.as_ref().and_then(|s| self.store(static_materials(s)));
         let (output, stats) = render_pixels(
             scene,
             accel,
@@ -408,6 +492,10 @@ impl OpenCache {
             corrupt,
             stats,
             stride,
+            Stores {
+                new: new_store.as_deref(),
+                old: old_store.as_deref(),
+            },
         )?;
         drop(ctx);
         Ok(PmdlcOutput { output, stats, lights })
@@ -429,6 +517,7 @@ fn render_pixels(
     corrupt: impl Fn(String) -> Error + Sync,
     mut stats: PmdlcStats,
     stride: u32,
+    stores: Stores,
 ) -> Result<(RenderOutput, PmdlcStats)> {
     let r = &params.render;
     let cut_params = r.cut_params();
@@ -479,7 +568,17 @@ fn render_pixels(
                     }
                     let mut clock = Instant::now();
                     let pixel = y as u64 * r.width as u64 + x as u64;
-                    points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
+                    // A pixel cached without condition: its camera paths never
+                    // enter a socket box, so its gather points are the same for
+                    // every filling (and kept for the next render).
+                    let unconditional = matches!(rec, PixelRecord::Resolved(_) | PixelRecord::Cut { .. });
+                    let find = |scene: &Scene, out: &mut Vec<GatherPoint>| {
+                        points_for_pixel(scene, accel, (x, y), &sampling, out)
+                    };
+                    match (unconditional, stores.new) {
+                        (true, Some(store)) => store.points(pixel as usize, &mut s.points, |o| find(scene, o)),
+                        _ => find(scene, &mut s.points),
+                    }
                     s.tree.build(&s.points);
                     let emitted = emitted(&s.points);
                     let gather = s.tree.points.len() as u32;
@@ -500,7 +599,10 @@ fn render_pixels(
                     // A material edit: the factor the cached value scales by, or None to cut again.
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
-                        points_for_pixel(old, accel, (x, y), &sampling, &mut s.old_points);
+                        match (unconditional, stores.old) {
+                            (true, Some(store)) => store.points(pixel as usize, &mut s.old_points, |o| find(old, o)),
+                            _ => find(old, &mut s.old_points),
+                        }
                         factor = reshade_factor(&s.old_points, &s.points)
                             .filter(|f| f.max_element() == 0.0 || f.max_element() <= f.min_element() / keep);
                         match factor {
