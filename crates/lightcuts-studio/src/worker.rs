@@ -42,6 +42,9 @@ pub const KEPT_IMAGES: usize = 8;
 pub const RENDER_NICE: i32 = 10;
 /// Preview images have at most about this many pixels.
 pub const PREVIEW_PIXELS: u32 = 12_000;
+/// Previews from the cache have at most about this many pixels: each is a
+/// pixel of the final image (8 gather points, ε = 2%), so fewer suffice.
+pub const PREVIEW_CACHE_PIXELS: u32 = 6_000;
 /// The preview's relative error threshold ε (the final's default is 2%).
 pub const PREVIEW_ERROR: f32 = 0.1;
 /// The preview's largest cut.
@@ -722,10 +725,10 @@ pub fn preview_size(width: u32, height: u32) -> (u32, u32) {
 
 /// The pixel stride of a preview from the cache for a final image of
 /// `width × height`: the smallest ≥ 2 that leaves at most about
-/// [`PREVIEW_PIXELS`] pixels.
+/// [`PREVIEW_CACHE_PIXELS`] pixels (683 × 384: 7, a 98 × 55 preview).
 pub fn preview_stride(width: u32, height: u32) -> u32 {
     let area = width as f64 * height as f64;
-    ((area / PREVIEW_PIXELS as f64).sqrt().ceil() as u32).max(2)
+    ((area / PREVIEW_CACHE_PIXELS as f64).sqrt().ceil() as u32).max(2)
 }
 
 /// Two cameras give the same view (within float noise from the page's JSON).
