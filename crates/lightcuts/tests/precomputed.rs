@@ -278,8 +278,18 @@ fn kept_gather_points_give_the_images_of_a_cold_cache() {
             assert_eq!(a.output.stats, b.output.stats, "{name}: counters");
             let (sa, sb) = (&a.stats, &b.stats);
             assert_eq!(
-                (sa.resolved_pixel_count, sa.cut_pixel_count, sa.unknown_pairs, sa.reshaded_pixel_count),
-                (sb.resolved_pixel_count, sb.cut_pixel_count, sb.unknown_pairs, sb.reshaded_pixel_count),
+                (
+                    sa.resolved_pixel_count,
+                    sa.cut_pixel_count,
+                    sa.unknown_pairs,
+                    sa.reshaded_pixel_count
+                ),
+                (
+                    sb.resolved_pixel_count,
+                    sb.cut_pixel_count,
+                    sb.unknown_pairs,
+                    sb.reshaded_pixel_count
+                ),
                 "{name}: pmdlc counters"
             );
         }

@@ -367,9 +367,15 @@ fn a_strided_pmdlc_render_is_a_sample_of_the_full_render() {
             method: Some(Method::Mdlc),
             ..base.clone()
         };
-        let e = s.render_pmdlc_strided(&mdlc, 2, &|_, _, _| {}, &CancelToken::new()).err().unwrap();
+        let e = s
+            .render_pmdlc_strided(&mdlc, 2, &|_, _, _| {}, &CancelToken::new())
+            .err()
+            .unwrap();
         assert!(matches!(e, Error::InvalidParam(_)), "{e}");
-        let e = s.render_pmdlc_strided(&base, 0, &|_, _, _| {}, &CancelToken::new()).err().unwrap();
+        let e = s
+            .render_pmdlc_strided(&base, 0, &|_, _, _| {}, &CancelToken::new())
+            .err()
+            .unwrap();
         assert!(matches!(e, Error::InvalidParam(_)), "{e}");
     });
 }

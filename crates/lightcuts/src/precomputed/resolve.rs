@@ -535,7 +535,7 @@ fn render_pixels(
     let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
     let (w, h) = (r.width.div_ceil(stride), r.height.div_ceil(stride));
     // The pixels rendered: every `stride`-th of every `stride`-th row.
-    let sampled = |x: u32, y: u32| x % stride == 0 && y % stride == 0;
+    let sampled = |x: u32, y: u32| x.is_multiple_of(stride) && y.is_multiple_of(stride);
     let sampled_in = |x0: u32, y0: u32, x1: u32, y1: u32| {
         let n = |a: u32, b: u32| (b.div_ceil(stride) - a.div_ceil(stride)) as u64;
         n(x0, x1) * n(y0, y1)
