@@ -4,7 +4,8 @@
 //! preview pass (when the cache was made for the request's view, Precomputed
 //! MDLC at every [`preview_stride`]-th pixel of every such row: a sample of
 //! the final image, bit for bit; else hybrid MDLC at a reduced size, one
-//! gather point per pixel, ε = 10%, cuts of at most 200),
+//! gather point per pixel, ε = 10%, cuts of at most 200, without the clamp's
+//! compensation),
 //! then, for `quality: "final"`, the final pass (Precomputed MDLC when the
 //! cache was made for the request's view, else hybrid MDLC at the full size
 //! with a note saying why). A new job replaces the pending one and cancels
@@ -565,6 +566,10 @@ impl Shared {
             settings.spp = Some(1);
             settings.error = Some(PREVIEW_ERROR);
             settings.max_cut = Some(PREVIEW_MAX_CUT);
+            // The clamp's compensation made this preview 3-4x slower on the
+            // kitchen (its paths outnumber the preview's shadow rays); the
+            // preview leaves it out, as Precomputed MDLC does.
+            settings.no_clamp_compensation = true;
         }
         RenderRequest {
             method: Some(method),

@@ -189,6 +189,16 @@ async fn precompute_then_pmdlc_and_another_view_falls_back() {
     assert_eq!(rec["final"]["method"], "pmdlc", "{rec}");
     assert!(rec["note"].is_null(), "{rec}");
     assert!(rec["final"]["stats"]["pmdlc"].is_object());
+    // The preview came from the cache too: every other pixel of every other
+    // row of the final image (32x32: stride 2), exactly.
+    assert_eq!(rec["preview"]["method"], "pmdlc", "{rec}");
+    let stride = lightcuts_studio::worker::preview_stride(32, 32);
+    let (preview, _) = s.image(id, "preview").await;
+    let (fin, _) = s.image(id, "final").await;
+    assert_eq!(preview.dimensions(), (32u32.div_ceil(stride), 32u32.div_ceil(stride)));
+    for (i, j, p) in preview.enumerate_pixels() {
+        assert_eq!(p, fin.get_pixel(i * stride, j * stride), "preview pixel ({i}, {j})");
+    }
 
     let (_, scene) = s.get_json("/api/scene").await;
     let mut cam = scene["camera"].clone();
@@ -199,6 +209,7 @@ async fn precompute_then_pmdlc_and_another_view_falls_back() {
     let rec = s.wait(id).await;
     assert_eq!(rec["state"], "done", "{rec}");
     assert_eq!(rec["final"]["method"], "hybrid");
+    assert_eq!(rec["preview"]["method"], "hybrid", "{rec}");
     assert!(rec["note"].as_str().unwrap().contains("another view"), "{rec}");
 }
 
