@@ -248,9 +248,86 @@ pub struct OpenCache {
     pub load_seconds: f64,
     /// Building the static trees, seconds.
     pub trees_seconds: f64,
+    /// Gather points kept between renders (see [`PointStore`]); at most
+    /// [`POINT_STORES`], the least recently used dropped first.
+    stores: std::sync::Mutex<Vec<std::sync::Arc<PointStore>>>,
+    /// Keep gather points between renders.
+    keep_points: bool,
+}
+
+/// Sets of static materials whose gather points an [`OpenCache`] keeps:
+/// the cache's own (unedited renders, and the "before" side of an edit) and
+/// the latest edit's.
+pub const POINT_STORES: usize = 2;
+
+/// The gather points of a cache's *unconditional* pixels (records `Resolved`
+/// and `Cut`: their camera paths never enter a socket box, so their points
+/// depend on the static scene, the camera, the sampling and the static
+/// materials, never on the filling), found once for one list of static
+/// materials and reused by every later render: the same function of the
+/// same inputs, so a warm render equals a fresh one bit for bit.
+struct PointStore {
+    materials: Vec<crate::scene::Material>,
+    pixels: Vec<std::sync::OnceLock<Box<[GatherPoint]>>>,
+}
+
+impl PointStore {
+    /// Pixel `pixel`'s points into `out`, found by `find` the first time.
+    fn points(&self, pixel: usize, out: &mut Vec<GatherPoint>, find: impl FnOnce(&mut Vec<GatherPoint>)) {
+        let kept = self.pixels[pixel].get_or_init(|| {
+            find(out);
+            out.as_slice().into()
+        });
+        out.clear();
+        out.extend_from_slice(kept);
+    }
+}
+
+/// The point stores of one render: for the scene's materials and for the
+/// cache's before an edit.
+#[derive(Clone, Copy)]
+struct Stores<'a> {
+    new: Option<&'a PointStore>,
+    old: Option<&'a PointStore>,
 }
 
 impl OpenCache {
+    /// Keep (`true`, the default) or do not keep the gather points of the
+    /// unconditional pixels between renders (memory: about 150 bytes per
+    /// gather point per kept material set).
+    pub fn keep_points(&mut self, keep: bool) {
+        self.keep_points = keep;
+        if !keep {
+            self.stores.lock().unwrap_or_else(|e| e.into_inner()).clear();
+        }
+    }
+
+    /// The store for static `materials` (made empty if none is kept for them).
+    fn store(&self, materials: &[crate::scene::Material]) -> Option<std::sync::Arc<PointStore>> {
+        if !self.keep_points {
+            return None;
+        }
+        let pixels = self.reader.grid().width as usize * self.reader.grid().height as usize;
+        let mut stores = self.stores.lock().unwrap_or_else(|e| e.into_inner());
+        let found = match stores.iter().position(|s| s.materials == materials) {
+            Some(i) => stores.remove(i),
+            None => std::sync::Arc::new(PointStore {
+                materials: materials.to_vec(),
+                pixels: (0..pixels).map(|_| std::sync::OnceLock::new()).collect(),
+            }),
+        };
+        stores.push(found.clone());
+        if stores.len() > POINT_STORES {
+            // Drop the least recently used, but keep the cache's own materials' store.
+            let own = self.materials.as_deref();
+            let drop_at = (0..stores.len() - 1)
+                .find(|&i| Some(stores[i].materials.as_slice()) != own)
+                .unwrap_or(0);
+            stores.remove(drop_at);
+        }
+        Some(found)
+    }
+
     /// Open the cache at `path` for `scene` (any filling; its static part,
     /// camera and `params` must be those the cache was made for, but for the
     /// static materials' diffuse colours) and build the static trees.
@@ -285,6 +362,8 @@ impl OpenCache {
             static_trees,
             load_seconds,
             trees_seconds: t.elapsed().as_secs_f64(),
+            stores: Default::default(),
+            keep_points: true,
         })
     }
 
@@ -306,6 +385,26 @@ impl OpenCache {
         params: &PrecomputeParams,
         ctl: &crate::control::Control,
     ) -> Result<PmdlcOutput> {
+        self.render_strided(scene, accel, params, ctl, 1)
+    }
+
+    /// [`OpenCache::render`] of every `stride`-th pixel of every
+    /// `stride`-th row only (`stride` ≥ 1): an image of
+    /// `⌈width / stride⌉ × ⌈height / stride⌉` pixels whose pixel `(i, j)` is,
+    /// bit for bit, pixel `(i·stride, j·stride)` of the full render (the same
+    /// records, gather points and random streams). The studio's preview when
+    /// the cache fits: a sample of the final image at a fraction of its cost.
+    pub fn render_strided(
+        &self,
+        scene: &Scene,
+        accel: &Accel,
+        params: &PrecomputeParams,
+        ctl: &crate::control::Control,
+        stride: u32,
+    ) -> Result<PmdlcOutput> {
+        if stride == 0 {
+            return Err(Error::InvalidParam("a pmdlc pixel stride must be at least 1".into()));
+        }
         let r = &params.render;
         r.validate()?;
         let path = self.path.as_path();
@@ -375,6 +474,11 @@ impl OpenCache {
         let mut ctx = CutContext::new(accel, &lights, &trees);
         ctx.roots = roots;
         let ctx = ctx;
+        // The gather points of the unconditional pixels kept from earlier
+        // renders: for the scene's static materials, and for the cache's
+        // (a material edit compares with those).
+        let new_store = self.store(new);
+        let old_store = before_edit.as_ref().and_then(|s| self.store(static_materials(s)));
         let (output, stats) = render_pixels(
             scene,
             accel,
@@ -387,6 +491,11 @@ impl OpenCache {
             &dyn_roots,
             corrupt,
             stats,
+            stride,
+            Stores {
+                new: new_store.as_deref(),
+                old: old_store.as_deref(),
+            },
         )?;
         drop(ctx);
         Ok(PmdlcOutput { output, stats, lights })
@@ -407,6 +516,8 @@ fn render_pixels(
     dyn_roots: &[Vec<NodeId>; 3],
     corrupt: impl Fn(String) -> Error + Sync,
     mut stats: PmdlcStats,
+    stride: u32,
+    stores: Stores,
 ) -> Result<(RenderOutput, PmdlcStats)> {
     let r = &params.render;
     let cut_params = r.cut_params();
@@ -422,18 +533,29 @@ fn render_pixels(
     let grid = reader.grid();
     let tiles = grid.count();
     let keep = 1.0 - params.recut_drop.clamp(0.0, 1.0);
-    let pixel_count = ctl.stage("pixels", r.width as u64 * r.height as u64);
+    let (w, h) = (r.width.div_ceil(stride), r.height.div_ceil(stride));
+    // The pixels rendered: every `stride`-th of every `stride`-th row.
+    let sampled = |x: u32, y: u32| x.is_multiple_of(stride) && y.is_multiple_of(stride);
+    let sampled_in = |x0: u32, y0: u32, x1: u32, y1: u32| {
+        let n = |a: u32, b: u32| (b.div_ceil(stride) - a.div_ceil(stride)) as u64;
+        n(x0, x1) * n(y0, y1)
+    };
+    let pixel_count = ctl.stage("pixels", w as u64 * h as u64);
     let t_pixels = Instant::now();
-    type TileOut = (Vec<PixelResult>, Counters);
+    type TileOut = (Vec<(u32, u32, PixelResult)>, Counters);
     let out: Vec<Result<TileOut>> = (0..tiles as usize)
         .into_par_iter()
         .map_init(Scratch::default, |s, i| {
             if ctl.cancelled() {
                 return Err(Error::Cancelled);
             }
-            let records = reader.read_tile(i)?;
             let (x0, y0, x1, y1) = grid.rect(i);
-            let mut px = Vec::with_capacity(records.len());
+            let todo = sampled_in(x0, y0, x1, y1);
+            if todo == 0 {
+                return Ok((Vec::new(), Counters::default()));
+            }
+            let records = reader.read_tile(i)?;
+            let mut px = Vec::with_capacity(todo as usize);
             let mut c = Counters::default();
             let mut recs = records.into_iter();
             for y in y0..y1 {
@@ -441,9 +563,22 @@ fn render_pixels(
                     let Some(rec) = recs.next() else {
                         return Err(corrupt(format!("tile {i} has too few records")));
                     };
+                    if !sampled(x, y) {
+                        continue;
+                    }
                     let mut clock = Instant::now();
                     let pixel = y as u64 * r.width as u64 + x as u64;
-                    points_for_pixel(scene, accel, (x, y), &sampling, &mut s.points);
+                    // A pixel cached without condition: its camera paths never
+                    // enter a socket box, so its gather points are the same for
+                    // every filling (and kept for the next render).
+                    let unconditional = matches!(rec, PixelRecord::Resolved(_) | PixelRecord::Cut { .. });
+                    let find = |scene: &Scene, out: &mut Vec<GatherPoint>| {
+                        points_for_pixel(scene, accel, (x, y), &sampling, out)
+                    };
+                    match (unconditional, stores.new) {
+                        (true, Some(store)) => store.points(pixel as usize, &mut s.points, |o| find(scene, o)),
+                        _ => find(scene, &mut s.points),
+                    }
                     s.tree.build(&s.points);
                     let emitted = emitted(&s.points);
                     let gather = s.tree.points.len() as u32;
@@ -464,7 +599,10 @@ fn render_pixels(
                     // A material edit: the factor the cached value scales by, or None to cut again.
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
-                        points_for_pixel(old, accel, (x, y), &sampling, &mut s.old_points);
+                        match (unconditional, stores.old) {
+                            (true, Some(store)) => store.points(pixel as usize, &mut s.old_points, |o| find(old, o)),
+                            _ => find(old, &mut s.old_points),
+                        }
                         factor = reshade_factor(&s.old_points, &s.points)
                             .filter(|f| f.max_element() == 0.0 || f.max_element() <= f.min_element() / keep);
                         match factor {
@@ -555,7 +693,7 @@ fn render_pixels(
                     };
                     // The clamp's share is not tracked here: unclamped = clamped.
                     let radiance = res.radiance.max(Vec3::ZERO) + emitted;
-                    px.push(PixelResult {
+                    px.push((x, y, PixelResult {
                         radiance,
                         unclamped: radiance,
                         compensated: Vec3::ZERO,
@@ -563,26 +701,23 @@ fn render_pixels(
                         rays: res.shadow_rays,
                         gather,
                         capped: (res.cut_size >= cut_params.max_cut) as u32,
-                    });
+                    }));
                 }
             }
-            pixel_count.add(grid.pixels(i) as u64);
+            pixel_count.add(todo);
             Ok((px, c))
         })
         .collect();
     let pixels_wall = t_pixels.elapsed().as_secs_f64();
 
-    let (w, h) = (r.width, r.height);
     let mut assembly = Assembly::new(w, h, r.spp);
     let mut c = Counters::default();
     ctl.check()?;
-    for (i, o) in out.into_iter().enumerate() {
+    for o in out {
         let (px, tc) = o?;
         c.add(&tc);
-        let (x0, y0, x1, _) = grid.rect(i);
-        let tw = x1 - x0;
-        for (k, p) in px.iter().enumerate() {
-            assembly.set(x0 + k as u32 % tw, y0 + k as u32 / tw, p);
+        for (x, y, p) in &px {
+            assembly.set(x / stride, y / stride, p);
         }
     }
     let mut output = assembly.finish();
