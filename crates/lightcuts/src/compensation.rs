@@ -23,11 +23,12 @@
 //! for each reflecting gather point x (strength S), n = ⌈samples / points⌉ times:
 //!     ω ~ x's BSDF (diffuse, transmission, Phong lobe: one-sample mixture, pdf p)
 //!     y = first hit along ω within c, else nothing
-//!     L(y) = y's diffuse terms lit by every light (direct ones unclamped,
-//!            VPLs clamped): brute force for brute force, a cut (ε = error,
-//!            at most max_cut nodes) otherwise
+//!     roulette: go on with probability w = weight(d), then count w as 1
+//!     L(y) = y's diffuse terms lit by every light, all oriented ones clamped
+//!            (VPLs and area-light samples): brute force for brute force,
+//!            a cut (ε = error, at most max_cut nodes) otherwise
 //!          + the same correction at y (one sample), up to max_depth levels
-//!     add S · f cos θ / p · weight(d) · L(y) / n
+//!     add S · f cos θ / p · w · L(y) / n
 //! ```
 //!
 //! Kollig & Keller estimate `L(y)` with the clamped estimator and recurse into
@@ -49,7 +50,7 @@ use crate::accel::offset_ray_origin;
 use crate::cut::refine::{refine, CutContext, CutScratch};
 use crate::cut::CutParams;
 use crate::gather::{GatherPoint, GatherTree};
-use crate::lights::LightKind;
+use crate::lights::{Light, LightKind};
 use crate::math::{luminance, sample_cosine_hemisphere, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::{Specular, SurfaceBsdf};
 use crate::scene::surface::SurfacePoint;
@@ -68,7 +69,9 @@ pub struct CompensationParams {
     /// Add the correction. Default true (off: `lightcuts render --no-clamp-compensation`).
     pub enabled: bool,
     /// Correction paths per pixel, shared out over its reflecting gather
-    /// points (each gets ⌈samples / points⌉, at least 1). Default 8.
+    /// points (each gets ⌈samples / points⌉, at least 1). Default 12: two
+    /// per gather point at the default 8 (with the roulette, cheaper and less
+    /// noisy than the earlier 8 paths without it; docs/accuracy.md).
     pub samples: u32,
     /// Most levels of the recursion (1 = only at the gather points). Default 2.
     pub max_depth: u32,
@@ -76,18 +79,32 @@ pub struct CompensationParams {
     /// the correction is a few percent of the image, so a loose cut's error
     /// is a small share of it. Default 0.1.
     pub error: f32,
-    /// Largest cut that lights a hit point (not brute force). Default 100.
+    /// Largest cut that lights a hit point (not brute force). Default 60
+    /// (smaller cuts are cheaper but keep the tree's top clusters, whose fixed
+    /// representatives bias the term: 30 puts back ~19% less in the kitchen).
     pub max_cut: u32,
+    /// Russian roulette by the weight: a hit at weight `w` is lit with
+    /// probability `w` and then counted with weight 1 (unbiased; hits the
+    /// clamp barely touches are rarely lit). Default true.
+    pub roulette: bool,
+    /// Light the hit points with every oriented light clamped, the direct
+    /// ones (area-light samples) too. Default true: the VPLs a hit stands for
+    /// carry the area light's bounded irradiance, not the `1/d²` singularity
+    /// of one of its point samples (unclamped, those gave the kitchen's
+    /// correction a heavy tail and 14% more than the clamp removed).
+    pub clamp_direct: bool,
 }
 
 impl Default for CompensationParams {
     fn default() -> Self {
         CompensationParams {
             enabled: true,
-            samples: 8,
+            samples: 12,
             max_depth: 2,
             error: 0.1,
-            max_cut: 100,
+            max_cut: 60,
+            roulette: true,
+            clamp_direct: true,
         }
     }
 }
@@ -124,6 +141,9 @@ pub struct Correction {
 pub struct Compensator<'a> {
     scene: &'a Scene,
     ctx: &'a CutContext<'a>,
+    /// The context the hit points' cuts are refined over: `ctx` with every
+    /// oriented node clamped (`None`: `ctx` itself).
+    lookup: Option<CutContext<'a>>,
     params: CompensationParams,
     cut: CutParams,
     brute: bool,
@@ -148,9 +168,28 @@ impl<'a> Compensator<'a> {
         if idle || clamp.is_nan() || clamp <= 0.0 || !has_vpl {
             return None;
         }
+        let direct = ctx.lights.of(LightKind::Oriented).iter().any(|l| !l.is_vpl);
+        let lookup = (params.clamp_direct && direct && !brute).then(|| {
+            let mut nodes = ctx.nodes.clone();
+            for n in &mut nodes[LightKind::Oriented as usize] {
+                n.is_vpl = true;
+                n.clamped = true;
+            }
+            CutContext {
+                accel: ctx.accel,
+                lights: ctx.lights,
+                trees: ctx.trees,
+                clamp2: ctx.clamp2,
+                nodes,
+                record: None,
+                roots: ctx.roots.clone(),
+                unknown_boxes: ctx.unknown_boxes.clone(),
+            }
+        });
         Some(Compensator {
             scene,
             ctx,
+            lookup,
             params,
             cut: CutParams {
                 error: params.error,
@@ -208,9 +247,15 @@ impl<'a> Compensator<'a> {
             return Vec3::ZERO;
         };
         let sp = SurfacePoint::from_hit(self.scene, &hit);
-        let w = weight((sp.position - gp.position).length_squared(), self.clamp * self.clamp);
+        let mut w = weight((sp.position - gp.position).length_squared(), self.clamp * self.clamp);
         if w <= 0.0 || self.scene.materials[sp.material as usize].specular_kind != Specular::None {
             return Vec3::ZERO;
+        }
+        if self.params.roulette {
+            if rng.next_f32() >= w {
+                return Vec3::ZERO;
+            }
+            w = 1.0;
         }
         let full = sp.bsdf(self.scene);
         let bsdf = SurfaceBsdf { ks: Vec3::ZERO, ..full };
@@ -240,13 +285,24 @@ impl<'a> Compensator<'a> {
         f_over_p * w * l
     }
 
+    /// The light `clamped` evaluates at a hit point: oriented lights clamped
+    /// like VPLs when `clamp_direct` is set.
+    #[inline]
+    fn hit_light(&self, l: &Light, kind: LightKind) -> Light {
+        Light {
+            is_vpl: l.is_vpl || (self.params.clamp_direct && kind == LightKind::Oriented),
+            ..*l
+        }
+    }
+
     /// Reflected radiance at `y` (strength 1) from every light, VPLs clamped.
     fn light_at(&self, y: &GatherPoint, scratch: &mut CompensationScratch, rays: &mut u32) -> Vec3 {
         if self.brute {
             let mut sum = Vec3::ZERO;
             for kind in LightKind::ALL {
                 for l in self.ctx.lights.of(kind) {
-                    let (mg, _) = eval_mg(y.position, y.ns, y.wo, &y.bsdf, l, kind, self.ctx.clamp2);
+                    let clamped = self.hit_light(l, kind);
+                    let (mg, _) = eval_mg(y.position, y.ns, y.wo, &y.bsdf, &clamped, kind, self.ctx.clamp2);
                     if mg == Vec3::ZERO {
                         continue;
                     }
@@ -262,7 +318,7 @@ impl<'a> Compensator<'a> {
             // A single-point tree draws no representatives: a fixed generator
             // keeps `rng`'s sequence (the paths) the same as brute force's.
             let c = refine(
-                self.ctx,
+                self.lookup.as_ref().unwrap_or(self.ctx),
                 &scratch.tree,
                 &self.cut,
                 &mut scratch.cut,
@@ -321,7 +377,6 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lights::Light;
 
     #[test]
     fn weight_is_the_share_the_clamp_removes() {

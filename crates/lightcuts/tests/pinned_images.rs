@@ -36,12 +36,19 @@ const PINNED: &[(&str, &str)] = &[
     // fda4755eeb08324d, hybrid-adaptive 30c36a76a539efe7, pmdlc-empty
     // ee303747ba42b869, pmdlc-filled aa27d3f293a8e92c, pmdlc-kd
     // 6a08a76de358e409 (with the socket content edited too: 254fbad5fa7d10f3).
-    ("brute", "c78a7a2a1b1d6e1e"),
-    ("lightcuts", "81283e4b644d2730"),
-    ("mdlc", "7c527f8f03fbc6e2"),
-    ("hybrid-4x3", "b33de11ecbf3ae24"),
-    ("hybrid-4x3-incoherent-region", "696260cf779b15a1"),
-    ("hybrid-adaptive", "fec9b9c3646b3020"),
+    // The compensation's cheaper defaults (roulette by the weight, 12 paths,
+    // hit points' cuts of at most 60 nodes with the area-light samples
+    // clamped) changed the first six again; with the first compensation
+    // (f8b003c) they were brute c78a7a2a1b1d6e1e, lightcuts 81283e4b644d2730,
+    // mdlc 7c527f8f03fbc6e2, hybrid-4x3 b33de11ecbf3ae24,
+    // hybrid-4x3-incoherent-region 696260cf779b15a1, hybrid-adaptive
+    // fec9b9c3646b3020.
+    ("brute", "1c1aabc3dba7706a"),
+    ("lightcuts", "612fc156cf76adf3"),
+    ("mdlc", "9006fd2c5c683794"),
+    ("hybrid-4x3", "e8718c499396249f"),
+    ("hybrid-4x3-incoherent-region", "c7bac64fbd4ea13e"),
+    ("hybrid-adaptive", "a9737ec360b8b938"),
     ("pmdlc-empty", "bcbd500eca292888"),
     ("pmdlc-filled", "be103faf2c4f6bd1"),
     // The kd edit of "white", static and socket content alike (since socket
