@@ -37,7 +37,8 @@
 //! The estimate is unbiased up to that depth with respect to the unclamped VPL
 //! sum in expectation over VPL sets, and it brings back no splotch: `y` is
 //! lit by the whole light set, never by one VPL alone at a singular distance.
-//! The correction is noise instead (one path per gather point); its
+//! The correction is noise instead (⌈samples / points⌉ paths per gather
+//! point); its
 //! deviation is reported in docs/accuracy.md.
 //!
 //! Random numbers: stream `streams::CLAMP_COMPENSATION`, index = pixel, drawn in
