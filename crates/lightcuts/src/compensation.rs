@@ -21,7 +21,7 @@
 //!
 //! ```text
 //! for each reflecting gather point x (strength S), n = ⌈samples / points⌉ times:
-//!     ω ~ x's BSDF (diffuse, transmission, Phong lobe: one-sample mixture, pdf p)
+//!     ω ~ x's BSDF (diffuse, transmission, Phong, GGX lobe: one-sample mixture, pdf p)
 //!     y = first hit along ω within c, else nothing
 //!     roulette: go on with probability w = weight(d), then count w as 1
 //!     L(y) = y's diffuse terms lit by every light, all oriented ones clamped
@@ -54,6 +54,7 @@ use crate::gather::{GatherPoint, GatherTree};
 use crate::lights::{Light, LightKind};
 use crate::math::{luminance, sample_cosine_hemisphere, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::{Specular, SurfaceBsdf};
+use crate::scene::microfacet::MicrofacetLobe;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::Scene;
 use crate::shade::{eval_mg, shadow_segment};
@@ -258,8 +259,14 @@ impl<'a> Compensator<'a> {
             }
             w = 1.0;
         }
+        // Only the diffuse terms: VPLs stand for nothing else (no Phong, no
+        // GGX lobe; a hit on a rough metal, which holds no VPL, adds nothing).
         let full = sp.bsdf(self.scene);
-        let bsdf = SurfaceBsdf { ks: Vec3::ZERO, ..full };
+        let bsdf = SurfaceBsdf {
+            ks: Vec3::ZERO,
+            mf: MicrofacetLobe::NONE,
+            ..full
+        };
         if !bsdf.scatters() {
             return Vec3::ZERO;
         }
@@ -333,28 +340,32 @@ impl<'a> Compensator<'a> {
 
 /// Sample a direction from `bsdf` at a point with shading normal `ns`, view
 /// direction `wo` and mirror direction `refl`, from the one-sample mixture of
-/// its diffuse (cosine about `ns`), transmission (cosine about `−ns`) and
-/// Phong (about `refl`) terms chosen in proportion to their luminances.
+/// its diffuse (cosine about `ns`), transmission (cosine about `−ns`), Phong
+/// (about `refl`) and GGX (visible normals) terms chosen in proportion to
+/// their luminances (the GGX lobe's: its Fresnel term at `wo`).
 /// Returns the direction and `f·|cos θ| / pdf` with the mixture's pdf.
 fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) -> Option<(Vec3, Vec3)> {
     let glossy = bsdf.ks.max_element() > 0.0 && refl != Vec3::ZERO;
     let (ld, lt) = (luminance(bsdf.kd).max(0.0), luminance(bsdf.kt).max(0.0));
     let lg = if glossy { luminance(bsdf.ks).max(0.0) } else { 0.0 };
-    let total = ld + lt + lg;
+    let lm = luminance(bsdf.mf.albedo_hint(ns, wo)).max(0.0);
+    let total = ld + lt + lg + lm;
     if total.is_nan() || total <= 0.0 {
         return None;
     }
-    let (pd, pt, pg) = (ld / total, lt / total, lg / total);
+    let (pd, pt, pg, pm) = (ld / total, lt / total, lg / total, lm / total);
     let uv = Vec2::new(u[1], u[2]);
     let wi = if u[0] < pd {
         Frame::from_z(ns).to_world(sample_cosine_hemisphere(uv))
     } else if u[0] < pd + pt {
         Frame::from_z(-ns).to_world(sample_cosine_hemisphere(uv))
-    } else {
+    } else if u[0] < pd + pt + pg {
         let cos_a = uv.x.powf(1.0 / (bsdf.exponent + 1.0));
         let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
         let phi = 2.0 * PI * uv.y;
         Frame::from_z(refl).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a))
+    } else {
+        bsdf.mf.sample(ns, wo, uv)?.0
     };
     let cos = ns.dot(wi);
     let mut pdf = pd * cos.max(0.0) / PI + pt * (-cos).max(0.0) / PI;
@@ -363,6 +374,9 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
         if c > 0.0 {
             pdf += pg * (bsdf.exponent + 1.0) * (0.5 / PI) * c.powf(bsdf.exponent);
         }
+    }
+    if pm > 0.0 {
+        pdf += pm * bsdf.mf.pdf(ns, wo, wi);
     }
     if pdf.is_nan() || pdf <= 0.0 {
         return None;

@@ -232,3 +232,58 @@ fn correction_noise_against_the_cut_error() {
     );
     assert!(noise < 0.1, "correction noise {noise}");
 }
+
+/// A hit on a rough metal holds no VPL (VPLs are left by diffuse reflection
+/// only), so the correction must not light it: with the box's red and green
+/// walls made rough GGX conductors, compensated brute force does not pass
+/// the unclamped brute force with the same lights. (The first compensation lit
+/// the hits' GGX lobe: on Veach Ajar, with its metal floor, it put back 12.1%
+/// where the clamp removed 9.0%.)
+#[test]
+fn hits_on_rough_metal_add_nothing() {
+    use lightcuts::scene::material::{Fresnel, MicrofacetLobe};
+    let mut scene = cornell_box();
+    let copper = Fresnel::Conductor {
+        eta: Vec3::new(0.2, 0.92, 1.1),
+        k: Vec3::new(3.9, 2.45, 2.14),
+    };
+    for m in [1, 2] {
+        scene.materials[m].diffuse = Vec3::ZERO;
+        scene.materials[m].microfacet = MicrofacetLobe::new(0.3, 0.3, copper, Vec3::ONE);
+    }
+    let mut s = setup(scene, 3_000);
+    s.lights.clamp_distance = 0.2 * s.scene.bounds().diagonal();
+    let unclamped = Setup {
+        scene: s.scene.clone(),
+        accel: lightcuts::accel::Accel::build(&s.scene).unwrap(),
+        lights: LightSet {
+            clamp_distance: 0.0,
+            ..s.lights.clone()
+        },
+        trees: s.trees.clone(),
+    };
+    let u = mean(&run(&unclamped, &params(Method::Brute, false)));
+    let c = mean(&run(&s, &params(Method::Brute, false)));
+    let out = run(&s, &params(Method::Brute, true));
+    let with = mean(&out);
+    let (e0, e1) = ((c - u).abs() / u, (with - u).abs() / u);
+    println!(
+        "metal walls: clamped off by {:.3}%, compensated {:.3}% (put back {:.4})",
+        100.0 * e0,
+        100.0 * e1,
+        out.stats.clamp_compensated_fraction
+    );
+    assert!(e0 > 0.01, "the test needs a clamp that removes light ({e0})");
+    // Lighting the metal hits would overshoot the unclamped image; the
+    // correction must put light back without passing it. It does not put
+    // back all of it yet (2.3% of 5.2% is still missing here: not separated;
+    // docs/accuracy.md).
+    assert!(
+        with > c + 0.25 * (u - c),
+        "compensated {with}, clamped {c}, unclamped {u}"
+    );
+    assert!(
+        with < u * (1.0 + 0.25 * e0),
+        "compensated {with} overshoots unclamped {u}"
+    );
+}
