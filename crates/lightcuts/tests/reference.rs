@@ -35,6 +35,16 @@ fn run_capped(s: &Setup, method: Method, size: u32, spp: u32, error: f32, max_cu
         spp,
         error,
         max_cut,
+        // The clamp's compensation lights its hit points with a cut as fine
+        // as the one under test (brute force lights them exactly), so the
+        // comparison measures the cut, not the compensation's loose default
+        // lookup (ε 10%, at most 60 nodes: 1.02% MDLC / 1.06% lightcuts mean
+        // error at the acceptance ε with it).
+        clamp_compensation: lightcuts::compensation::CompensationParams {
+            error,
+            max_cut,
+            ..Default::default()
+        },
         ..RenderParams::default()
     };
     render(&s.scene, &s.accel, &s.lights, &s.trees, &p, &|_| {}).unwrap()
