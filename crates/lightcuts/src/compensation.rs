@@ -21,13 +21,14 @@
 //!
 //! ```text
 //! for each reflecting gather point x (strength S), n = ⌈samples / points⌉ times:
-//!     ω ~ x's BSDF (diffuse, transmission, Phong lobe: one-sample mixture, pdf p)
+//!     ω ~ x's BSDF (diffuse, transmission, Phong, GGX lobe: one-sample mixture, pdf p)
 //!     y = first hit along ω within c, else nothing
-//!     L(y) = y's diffuse terms lit by every light (direct ones unclamped,
-//!            VPLs clamped): brute force for brute force, a cut (ε = error,
-//!            at most max_cut nodes) otherwise
+//!     roulette: go on with probability w = weight(d), then count w as 1
+//!     L(y) = y's diffuse terms lit by every light, all oriented ones clamped
+//!            (VPLs and area-light samples): brute force for brute force,
+//!            a cut (ε = error, at most max_cut nodes) otherwise
 //!          + the same correction at y (one sample), up to max_depth levels
-//!     add S · f cos θ / p · weight(d) · L(y) / n
+//!     add S · f cos θ / p · w · L(y) / n
 //! ```
 //!
 //! Kollig & Keller estimate `L(y)` with the clamped estimator and recurse into
@@ -36,7 +37,8 @@
 //! The estimate is unbiased up to that depth with respect to the unclamped VPL
 //! sum in expectation over VPL sets, and it brings back no splotch: `y` is
 //! lit by the whole light set, never by one VPL alone at a singular distance.
-//! The correction is noise instead (one path per gather point); its
+//! The correction is noise instead (⌈samples / points⌉ paths per gather
+//! point); its
 //! deviation is reported in docs/accuracy.md.
 //!
 //! Random numbers: stream `streams::CLAMP_COMPENSATION`, index = pixel, drawn in
@@ -49,9 +51,10 @@ use crate::accel::offset_ray_origin;
 use crate::cut::refine::{refine, CutContext, CutScratch};
 use crate::cut::CutParams;
 use crate::gather::{GatherPoint, GatherTree};
-use crate::lights::LightKind;
+use crate::lights::{Light, LightKind};
 use crate::math::{luminance, sample_cosine_hemisphere, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::{Specular, SurfaceBsdf};
+use crate::scene::microfacet::MicrofacetLobe;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::Scene;
 use crate::shade::{eval_mg, shadow_segment};
@@ -68,7 +71,9 @@ pub struct CompensationParams {
     /// Add the correction. Default true (off: `lightcuts render --no-clamp-compensation`).
     pub enabled: bool,
     /// Correction paths per pixel, shared out over its reflecting gather
-    /// points (each gets ⌈samples / points⌉, at least 1). Default 8.
+    /// points (each gets ⌈samples / points⌉, at least 1). Default 12: two
+    /// per gather point at the default 8 (with the roulette, cheaper and less
+    /// noisy than the earlier 8 paths without it; docs/accuracy.md).
     pub samples: u32,
     /// Most levels of the recursion (1 = only at the gather points). Default 2.
     pub max_depth: u32,
@@ -76,18 +81,32 @@ pub struct CompensationParams {
     /// the correction is a few percent of the image, so a loose cut's error
     /// is a small share of it. Default 0.1.
     pub error: f32,
-    /// Largest cut that lights a hit point (not brute force). Default 100.
+    /// Largest cut that lights a hit point (not brute force). Default 60
+    /// (smaller cuts are cheaper but keep the tree's top clusters, whose fixed
+    /// representatives bias the term: 30 puts back ~19% less in the kitchen).
     pub max_cut: u32,
+    /// Russian roulette by the weight: a hit at weight `w` is lit with
+    /// probability `w` and then counted with weight 1 (unbiased; hits the
+    /// clamp barely touches are rarely lit). Default true.
+    pub roulette: bool,
+    /// Light the hit points with every oriented light clamped, the direct
+    /// ones (area-light samples) too. Default true: the VPLs a hit stands for
+    /// carry the area light's bounded irradiance, not the `1/d²` singularity
+    /// of one of its point samples (unclamped, those gave the kitchen's
+    /// correction a heavy tail and 14% more than the clamp removed).
+    pub clamp_direct: bool,
 }
 
 impl Default for CompensationParams {
     fn default() -> Self {
         CompensationParams {
             enabled: true,
-            samples: 8,
+            samples: 12,
             max_depth: 2,
             error: 0.1,
-            max_cut: 100,
+            max_cut: 60,
+            roulette: true,
+            clamp_direct: true,
         }
     }
 }
@@ -124,6 +143,9 @@ pub struct Correction {
 pub struct Compensator<'a> {
     scene: &'a Scene,
     ctx: &'a CutContext<'a>,
+    /// The context the hit points' cuts are refined over: `ctx` with every
+    /// oriented node clamped (`None`: `ctx` itself).
+    lookup: Option<CutContext<'a>>,
     params: CompensationParams,
     cut: CutParams,
     brute: bool,
@@ -148,9 +170,28 @@ impl<'a> Compensator<'a> {
         if idle || clamp.is_nan() || clamp <= 0.0 || !has_vpl {
             return None;
         }
+        let direct = ctx.lights.of(LightKind::Oriented).iter().any(|l| !l.is_vpl);
+        let lookup = (params.clamp_direct && direct && !brute).then(|| {
+            let mut nodes = ctx.nodes.clone();
+            for n in &mut nodes[LightKind::Oriented as usize] {
+                n.is_vpl = true;
+                n.clamped = true;
+            }
+            CutContext {
+                accel: ctx.accel,
+                lights: ctx.lights,
+                trees: ctx.trees,
+                clamp2: ctx.clamp2,
+                nodes,
+                record: None,
+                roots: ctx.roots.clone(),
+                unknown_boxes: ctx.unknown_boxes.clone(),
+            }
+        });
         Some(Compensator {
             scene,
             ctx,
+            lookup,
             params,
             cut: CutParams {
                 error: params.error,
@@ -208,12 +249,24 @@ impl<'a> Compensator<'a> {
             return Vec3::ZERO;
         };
         let sp = SurfacePoint::from_hit(self.scene, &hit);
-        let w = weight((sp.position - gp.position).length_squared(), self.clamp * self.clamp);
+        let mut w = weight((sp.position - gp.position).length_squared(), self.clamp * self.clamp);
         if w <= 0.0 || self.scene.materials[sp.material as usize].specular_kind != Specular::None {
             return Vec3::ZERO;
         }
+        if self.params.roulette {
+            if rng.next_f32() >= w {
+                return Vec3::ZERO;
+            }
+            w = 1.0;
+        }
+        // Only the diffuse terms: VPLs stand for nothing else (no Phong, no
+        // GGX lobe; a hit on a rough metal, which holds no VPL, adds nothing).
         let full = sp.bsdf(self.scene);
-        let bsdf = SurfaceBsdf { ks: Vec3::ZERO, ..full };
+        let bsdf = SurfaceBsdf {
+            ks: Vec3::ZERO,
+            mf: MicrofacetLobe::NONE,
+            ..full
+        };
         if !bsdf.scatters() {
             return Vec3::ZERO;
         }
@@ -240,13 +293,24 @@ impl<'a> Compensator<'a> {
         f_over_p * w * l
     }
 
+    /// The light `clamped` evaluates at a hit point: oriented lights clamped
+    /// like VPLs when `clamp_direct` is set.
+    #[inline]
+    fn hit_light(&self, l: &Light, kind: LightKind) -> Light {
+        Light {
+            is_vpl: l.is_vpl || (self.params.clamp_direct && kind == LightKind::Oriented),
+            ..*l
+        }
+    }
+
     /// Reflected radiance at `y` (strength 1) from every light, VPLs clamped.
     fn light_at(&self, y: &GatherPoint, scratch: &mut CompensationScratch, rays: &mut u32) -> Vec3 {
         if self.brute {
             let mut sum = Vec3::ZERO;
             for kind in LightKind::ALL {
                 for l in self.ctx.lights.of(kind) {
-                    let (mg, _) = eval_mg(y.position, y.ns, y.wo, &y.bsdf, l, kind, self.ctx.clamp2);
+                    let clamped = self.hit_light(l, kind);
+                    let (mg, _) = eval_mg(y.position, y.ns, y.wo, &y.bsdf, &clamped, kind, self.ctx.clamp2);
                     if mg == Vec3::ZERO {
                         continue;
                     }
@@ -262,7 +326,7 @@ impl<'a> Compensator<'a> {
             // A single-point tree draws no representatives: a fixed generator
             // keeps `rng`'s sequence (the paths) the same as brute force's.
             let c = refine(
-                self.ctx,
+                self.lookup.as_ref().unwrap_or(self.ctx),
                 &scratch.tree,
                 &self.cut,
                 &mut scratch.cut,
@@ -276,28 +340,32 @@ impl<'a> Compensator<'a> {
 
 /// Sample a direction from `bsdf` at a point with shading normal `ns`, view
 /// direction `wo` and mirror direction `refl`, from the one-sample mixture of
-/// its diffuse (cosine about `ns`), transmission (cosine about `−ns`) and
-/// Phong (about `refl`) terms chosen in proportion to their luminances.
+/// its diffuse (cosine about `ns`), transmission (cosine about `−ns`), Phong
+/// (about `refl`) and GGX (visible normals) terms chosen in proportion to
+/// their luminances (the GGX lobe's: its Fresnel term at `wo`).
 /// Returns the direction and `f·|cos θ| / pdf` with the mixture's pdf.
 fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) -> Option<(Vec3, Vec3)> {
     let glossy = bsdf.ks.max_element() > 0.0 && refl != Vec3::ZERO;
     let (ld, lt) = (luminance(bsdf.kd).max(0.0), luminance(bsdf.kt).max(0.0));
     let lg = if glossy { luminance(bsdf.ks).max(0.0) } else { 0.0 };
-    let total = ld + lt + lg;
+    let lm = luminance(bsdf.mf.albedo_hint(ns, wo)).max(0.0);
+    let total = ld + lt + lg + lm;
     if total.is_nan() || total <= 0.0 {
         return None;
     }
-    let (pd, pt, pg) = (ld / total, lt / total, lg / total);
+    let (pd, pt, pg, pm) = (ld / total, lt / total, lg / total, lm / total);
     let uv = Vec2::new(u[1], u[2]);
     let wi = if u[0] < pd {
         Frame::from_z(ns).to_world(sample_cosine_hemisphere(uv))
     } else if u[0] < pd + pt {
         Frame::from_z(-ns).to_world(sample_cosine_hemisphere(uv))
-    } else {
+    } else if u[0] < pd + pt + pg {
         let cos_a = uv.x.powf(1.0 / (bsdf.exponent + 1.0));
         let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
         let phi = 2.0 * PI * uv.y;
         Frame::from_z(refl).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a))
+    } else {
+        bsdf.mf.sample(ns, wo, uv)?.0
     };
     let cos = ns.dot(wi);
     let mut pdf = pd * cos.max(0.0) / PI + pt * (-cos).max(0.0) / PI;
@@ -306,6 +374,9 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
         if c > 0.0 {
             pdf += pg * (bsdf.exponent + 1.0) * (0.5 / PI) * c.powf(bsdf.exponent);
         }
+    }
+    if pm > 0.0 {
+        pdf += pm * bsdf.mf.pdf(ns, wo, wi);
     }
     if pdf.is_nan() || pdf <= 0.0 {
         return None;
@@ -321,7 +392,6 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lights::Light;
 
     #[test]
     fn weight_is_the_share_the_clamp_removes() {
