@@ -253,6 +253,16 @@ fn stats_json_has_every_key() {
     assert!(s["time_s"]["total"].as_f64() >= s["time_s"]["render"].as_f64());
     assert!(s["cut_size"]["mean"].is_number() && s["cut_size"]["max"].is_u64());
     assert_eq!(s["method"], "mdlc");
+    assert_eq!(s["clamp_compensation"], true, "the default compensates: {s}");
+    d.render_ok(&[
+        "scene.toml",
+        "-o",
+        "out.exr",
+        "--stats",
+        "stats.json",
+        "--no-clamp-compensation",
+    ]);
+    assert_eq!(read_json(&d.path("stats.json"))["clamp_compensation"], false);
     assert_eq!(
         (s["width"].as_u64(), s["height"].as_u64(), s["spp"].as_u64()),
         (Some(16), Some(16), Some(2))

@@ -211,6 +211,7 @@ fn precompute_then_render_a_filling() {
     assert!(px.iter().any(|v| *v > 0.0), "all black");
     let st = read_json(&d.path("out.json"));
     assert_eq!(st["method"], "pmdlc", "{st}");
+    assert_eq!(st["clamp_compensation"], false, "pmdlc never compensates: {st}");
     assert_eq!(
         st["sockets"],
         serde_json::json!({"short": "lamp", "tall": "block"}),

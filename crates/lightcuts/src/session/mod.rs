@@ -613,6 +613,7 @@ impl Session {
             clamp: l.clamp_distance,
             env_lights: l.environment_lights,
             specular_depth: r.specular_depth,
+            clamp_compensation: r.clamp_compensation.enabled && !matches!(settings.method, Method::Pmdlc(_)),
             triangles: scene.mesh.len(),
             threads: rayon::current_num_threads(),
             lights,

@@ -4,6 +4,7 @@
 //! | key | meaning |
 //! |---|---|
 //! | `method`, `width`, `height`, `spp`, `error`, `max_cut`, `seed`, `indirect`, `area_samples`, `clamp`, `env_lights`, `specular_depth` | the resolved settings |
+//! | `clamp_compensation` | whether the VPL clamp's energy was put back ([`crate::compensation`]): the setting, false for `pmdlc`, which never compensates |
 //! | `triangles` | triangles of the loaded scene |
 //! | `threads` | worker threads of the pool the render ran in |
 //! | `lights` | `omni`, `oriented`, `directional`, `total`, `vpl`, `particle_paths` |
@@ -110,6 +111,9 @@ pub struct Report {
     pub env_lights: u32,
     /// Specular bounces of camera paths.
     pub specular_depth: u32,
+    /// Whether the render put the VPL clamp's energy back (the setting;
+    /// always false for Precomputed MDLC, which does not compensate).
+    pub clamp_compensation: bool,
     /// Triangles in the scene.
     pub triangles: usize,
     /// Worker threads used.
