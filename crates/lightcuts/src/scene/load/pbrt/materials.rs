@@ -334,20 +334,27 @@ impl Materials {
         match ty {
             "diffuse" => {
                 let r = self.input(p, "reflectance", Vec3::splat(0.5), loc, images, warnings)?;
-                set_diffuse(&mut m, &mut map, &r, 1.0);
+                set_diffuse(&mut m, &mut map, &r, Vec3::ONE);
             }
             "coateddiffuse" => {
                 let r = self.input(p, "reflectance", Vec3::splat(0.5), loc, images, warnings)?;
                 let eta = self.eta(p, loc, warnings)?;
                 let (au, av) = self.roughness_uv(p, "", loc, warnings)?;
-                // The coat darkens the base (smooth-plastic model); a textured
-                // base is taken at albedo 0.5 for the inter-reflection term.
-                let rho = if r.texture.is_some() {
-                    0.5
+                // The coat darkens the base (smooth-plastic model), channel by
+                // channel: the inter-reflection term 1/(1 − ρ·F_dr) lifts a
+                // saturated channel (ρ near 1) far more than a dark one, so an
+                // orange base stays orange (a grey ρ would lose 43% of its red).
+                // A textured base is taken at albedo 0.5 for that term.
+                let factor = if r.texture.is_some() {
+                    Vec3::splat(coated_diffuse_factor(eta, 0.5))
                 } else {
-                    crate::math::luminance(r.value)
+                    Vec3::new(
+                        coated_diffuse_factor(eta, r.value.x),
+                        coated_diffuse_factor(eta, r.value.y),
+                        coated_diffuse_factor(eta, r.value.z),
+                    )
                 };
-                set_diffuse(&mut m, &mut map, &r, coated_diffuse_factor(eta, rho));
+                set_diffuse(&mut m, &mut map, &r, factor);
                 // The coat: a GGX lobe with the interface's Fresnel reflectance.
                 m.microfacet = MicrofacetLobe::new(au, av, Fresnel::Dielectric { eta }, Vec3::ONE);
             }
@@ -395,7 +402,7 @@ impl Materials {
             "diffusetransmission" => {
                 let s = p.float("scale", 1.0)?;
                 let r = self.input(p, "reflectance", Vec3::splat(0.25), loc, images, warnings)?;
-                set_diffuse(&mut m, &mut map, &r, s);
+                set_diffuse(&mut m, &mut map, &r, Vec3::splat(s));
                 let t = self.input(p, "transmittance", Vec3::splat(0.25), loc, images, warnings)?;
                 if t.texture.is_some() {
                     warnings.once(
@@ -433,7 +440,7 @@ impl Materials {
                         r.value
                     ),
                 );
-                set_diffuse(&mut m, &mut map, &r, 1.0);
+                set_diffuse(&mut m, &mut map, &r, Vec3::ONE);
                 for q in &p.list {
                     p.find(&q.name);
                 }
@@ -742,7 +749,7 @@ impl Materials {
 }
 
 /// The diffuse term from input `r` times `factor`.
-fn set_diffuse(m: &mut Material, map: &mut Option<UvMap>, r: &Input, factor: f32) {
+fn set_diffuse(m: &mut Material, map: &mut Option<UvMap>, r: &Input, factor: Vec3) {
     m.diffuse = r.value * factor;
     if let Some((slot, tmap)) = r.texture {
         m.diffuse_texture = Some(TextureId(slot as u32));

@@ -329,6 +329,7 @@ fn materials_map_as_documented() {
             "\"string type\" \"coateddiffuse\" \"rgb reflectance\" [0.8 0.8 0.8] \"float roughness\" 0.1 \
              \"bool remaproughness\" false \"float thickness\" 0.2",
         ),
+        ("orange", "\"string type\" \"coateddiffuse\" \"rgb reflectance\" [1 0.378676 0.013473]"),
         ("cd2", "\"string type\" \"coateddiffuse\" \"float uroughness\" 0.04 \"float vroughness\" 0.16 \"float eta\" 1.33"),
         ("cu", "\"string type\" \"conductor\" \"float roughness\" 0.01"),
         ("ag", "\"string type\" \"conductor\" \"spectrum eta\" \"metal-Ag-eta\" \"spectrum k\" \"metal-Ag-k\" \"float roughness\" 0"),
@@ -377,6 +378,16 @@ fn materials_map_as_documented() {
         MicrofacetLobe::new(0.1, 0.1, Fresnel::Dielectric { eta: 1.5 }, Vec3::ONE)
     );
     assert!((cd.microfacet.fresnel.eval(1.0).x - f0).abs() < 1e-6);
+    // The inter-reflection term is per channel (the coffee maker's orange
+    // plastic): its red is lifted by 1/(1 − F_dr), its blue hardly at all.
+    let orange = material(&s, "orange").diffuse;
+    let want = Vec3::new(
+        coated_diffuse_factor(1.5, 1.0),
+        0.378676 * coated_diffuse_factor(1.5, 0.378676),
+        0.013473 * coated_diffuse_factor(1.5, 0.013473),
+    );
+    assert!(close(orange, want, 1e-6), "{orange} vs {want}");
+    assert!(orange.x / orange.y > 1.5 / 0.378676, "red lifted more than green");
     let cd2 = material(&s, "cd2");
     assert!(close(
         cd2.diffuse,
