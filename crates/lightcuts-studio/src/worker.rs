@@ -1,11 +1,9 @@
 //! The render thread and the background precomputation.
 //!
 //! One thread owns the [`Session`] and renders one job at a time: the
-//! preview pass (when the cache was made for the request's view, Precomputed
-//! MDLC at every [`preview_stride`]-th pixel of every such row: a sample of
-//! the final image, bit for bit; else hybrid MDLC at a reduced size, one
-//! gather point per pixel, ε = 10%, cuts of at most 200, without the clamp's
-//! compensation),
+//! preview pass (a [`lightcuts::session::PreviewParams`] preview: from the
+//! cache when it was made for the request's view, a strided sample of the
+//! final image, bit for bit; else a reduced hybrid MDLC render),
 //! then, for `quality: "final"`, the final pass (Precomputed MDLC when the
 //! cache was made for the request's view, else hybrid MDLC at the full size
 //! with a note saying why). A new job replaces the pending one and cancels
@@ -26,7 +24,7 @@ use lightcuts::hybrid::HybridParams;
 use lightcuts::image::Image;
 use lightcuts::method::Method;
 use lightcuts::scene::{Camera, Scene};
-use lightcuts::session::{RenderRequest, Session, Settings};
+use lightcuts::session::{PreviewParams, RenderRequest, Session, Settings};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::VecDeque;
@@ -41,15 +39,6 @@ pub const KEPT_JOBS: usize = 256;
 pub const KEPT_IMAGES: usize = 8;
 /// Nice value of the render threads: the HTTP threads answer first.
 pub const RENDER_NICE: i32 = 10;
-/// Preview images have at most about this many pixels.
-pub const PREVIEW_PIXELS: u32 = 12_000;
-/// Previews from the cache have at most about this many pixels: each is a
-/// pixel of the final image (8 gather points, ε = 2%), so fewer suffice.
-pub const PREVIEW_CACHE_PIXELS: u32 = 6_000;
-/// The preview's relative error threshold ε (the final's default is 2%).
-pub const PREVIEW_ERROR: f32 = 0.1;
-/// The preview's largest cut.
-pub const PREVIEW_MAX_CUT: u32 = 200;
 /// Shortest interval between two progress events of one stage, milliseconds.
 const PROGRESS_MS: u64 = 50;
 
@@ -287,7 +276,7 @@ impl Shared {
             name: scene.name.clone(),
             width,
             height,
-            preview: preview_size(width, height),
+            preview: PreviewParams::default().size(width, height),
             camera: CameraSpec::of(&camera),
             sockets: scene
                 .sockets
@@ -560,16 +549,7 @@ impl Shared {
     fn request(&self, checked: &Checked, pass: Pass, method: Method) -> RenderRequest {
         let mut settings = self.settings.clone();
         if pass == Pass::Preview && !matches!(method, Method::Pmdlc(_)) {
-            let (w, h) = self.info.preview;
-            settings.width = Some(w);
-            settings.height = Some(h);
-            settings.spp = Some(1);
-            settings.error = Some(PREVIEW_ERROR);
-            settings.max_cut = Some(PREVIEW_MAX_CUT);
-            // The clamp's compensation made this preview 3-4x slower on the
-            // kitchen (its paths outnumber the preview's shadow rays); the
-            // preview leaves it out, as Precomputed MDLC does.
-            settings.no_clamp_compensation = true;
+            settings = PreviewParams::default().settings(&settings, self.info.width, self.info.height);
         }
         RenderRequest {
             method: Some(method),
@@ -593,7 +573,7 @@ impl Shared {
         };
         let r = if pass == Pass::Preview && matches!(method, Method::Pmdlc(_)) {
             let (w, h) = (self.info.width, self.info.height);
-            let stride = preview_stride(w, h);
+            let stride = PreviewParams::default().stride(w, h);
             self.pool
                 .install(|| session.render_pmdlc_strided(&req, stride, &progress, &job.cancel))?
         } else {
@@ -715,25 +695,6 @@ impl Throttle {
             false
         }
     }
-}
-
-/// The preview size for a final image of `width × height`: the same aspect,
-/// at most about [`PREVIEW_PIXELS`] pixels and at most half each side.
-pub fn preview_size(width: u32, height: u32) -> (u32, u32) {
-    let area = width as f64 * height as f64;
-    let f = (area / PREVIEW_PIXELS as f64).sqrt().max(2.0);
-    (
-        ((width as f64 / f).round() as u32).max(1),
-        ((height as f64 / f).round() as u32).max(1),
-    )
-}
-
-/// The pixel stride of a preview from the cache for a final image of
-/// `width × height`: the smallest ≥ 2 that leaves at most about
-/// [`PREVIEW_CACHE_PIXELS`] pixels (683 × 384: 7, a 98 × 55 preview).
-pub fn preview_stride(width: u32, height: u32) -> u32 {
-    let area = width as f64 * height as f64;
-    ((area / PREVIEW_CACHE_PIXELS as f64).sqrt().ceil() as u32).max(2)
 }
 
 /// Two cameras give the same view (within float noise from the page's JSON).

@@ -192,7 +192,7 @@ async fn precompute_then_pmdlc_and_another_view_falls_back() {
     // The preview came from the cache too: every other pixel of every other
     // row of the final image (32x32: stride 2), exactly.
     assert_eq!(rec["preview"]["method"], "pmdlc", "{rec}");
-    let stride = lightcuts_studio::worker::preview_stride(32, 32);
+    let stride = lightcuts::session::PreviewParams::default().stride(32, 32);
     let (preview, _) = s.image(id, "preview").await;
     let (fin, _) = s.image(id, "final").await;
     assert_eq!(preview.dimensions(), (32u32.div_ceil(stride), 32u32.div_ceil(stride)));
