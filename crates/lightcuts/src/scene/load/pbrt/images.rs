@@ -23,6 +23,19 @@ pub(super) enum Slot {
         /// 8-bit codes are linear (pbrt's `linear` encoding), not sRGB.
         linear: bool,
     },
+    /// Slot `source` as the diffuse base under a dielectric coat: each texel
+    /// `t` becomes `t / (1 − (scale ⊙ t) · fdr)`, the smooth-plastic model's
+    /// inter-reflection between the base (albedo `scale ⊙ t`) and the coat
+    /// (`fdr`: its hemispherical reflectance from inside), texel by texel.
+    /// Made after every other slot is ready (`source` is never such a slot).
+    Coated {
+        /// The base image's slot.
+        source: usize,
+        /// The reflectance's scale (pbrt's `scale` texture, or 1).
+        scale: Vec3,
+        /// `F_dr` of the coat from inside.
+        fdr: f32,
+    },
     /// Ready.
     Ready(Texture),
 }
@@ -34,6 +47,7 @@ pub(super) struct Images {
     pub slots: Vec<Slot>,
     files: HashMap<(PathBuf, bool, bool), usize>,
     checkers: HashMap<[u32; 6], usize>,
+    coated: HashMap<(usize, [u32; 4]), usize>,
 }
 
 /// Texels per checkerboard square in a baked checkerboard (bilinear lookups
@@ -90,6 +104,18 @@ impl Images {
         self.slots.len() - 1
     }
 
+    /// The slot of `source` under a coat (see [`Slot::Coated`]), made once
+    /// per (source, scale, fdr).
+    pub(super) fn coated(&mut self, source: usize, scale: Vec3, fdr: f32) -> usize {
+        let key = (source, [scale.x, scale.y, scale.z, fdr].map(f32::to_bits));
+        if let Some(&i) = self.coated.get(&key) {
+            return i;
+        }
+        self.slots.push(Slot::Coated { source, scale, fdr });
+        self.coated.insert(key, self.slots.len() - 1);
+        self.slots.len() - 1
+    }
+
     /// Decode every pending image in parallel. An image that cannot be decoded
     /// becomes a 1×1 texture of 0.5 (pbrt's default reflectance), with a warning.
     pub fn load_all(&mut self, warnings: &mut Warnings) {
@@ -108,7 +134,7 @@ impl Images {
                     }
                     t
                 })),
-                Slot::Ready(_) => None,
+                Slot::Ready(_) | Slot::Coated { .. } => None,
             })
             .collect();
         for (slot, r) in self.slots.iter_mut().zip(loaded) {
@@ -131,6 +157,20 @@ impl Images {
                     }
                 }
             });
+        }
+        for i in 0..self.slots.len() {
+            let Slot::Coated { source, scale, fdr } = self.slots[i] else {
+                continue;
+            };
+            let Slot::Ready(base) = &self.slots[source] else {
+                unreachable!("a coated slot's source is an image or a checkerboard, ready by now");
+            };
+            let mut t = base.clone();
+            for c in &mut t.texels {
+                let rho = (scale * *c).clamp(Vec3::ZERO, Vec3::ONE);
+                *c /= Vec3::ONE - rho * fdr;
+            }
+            self.slots[i] = Slot::Ready(t);
         }
     }
 }

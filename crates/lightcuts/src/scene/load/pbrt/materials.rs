@@ -341,20 +341,32 @@ impl Materials {
                 let eta = self.eta(p, loc, warnings)?;
                 let (au, av) = self.roughness_uv(p, "", loc, warnings)?;
                 // The coat darkens the base (smooth-plastic model), channel by
-                // channel: the inter-reflection term 1/(1 − ρ·F_dr) lifts a
-                // saturated channel (ρ near 1) far more than a dark one, so an
-                // orange base stays orange (a grey ρ would lose 43% of its red).
-                // A textured base is taken at albedo 0.5 for that term.
-                let factor = if r.texture.is_some() {
-                    Vec3::splat(coated_diffuse_factor(eta, 0.5))
-                } else {
-                    Vec3::new(
-                        coated_diffuse_factor(eta, r.value.x),
-                        coated_diffuse_factor(eta, r.value.y),
-                        coated_diffuse_factor(eta, r.value.z),
-                    )
-                };
-                set_diffuse(&mut m, &mut map, &r, factor);
+                // channel and texel by texel: the inter-reflection term
+                // 1/(1 − ρ·F_dr) lifts a saturated channel (ρ near 1) far more
+                // than a dark one, so an orange base stays orange (a grey ρ
+                // would lose 43% of its red). A textured base gets the term
+                // baked into a copy of its image.
+                match r.texture {
+                    Some((slot, tmap)) => {
+                        let f0 = dielectric_f0(eta);
+                        let fdr = crate::scene::material::diffuse_fresnel_reflectance(1.0 / eta);
+                        let coated = images.coated(slot, r.value, fdr);
+                        let outside = (1.0 - f0) * (1.0 - f0) / (eta * eta);
+                        let r = Input {
+                            value: r.value,
+                            texture: Some((coated, tmap)),
+                        };
+                        set_diffuse(&mut m, &mut map, &r, Vec3::splat(outside));
+                    }
+                    None => {
+                        let factor = Vec3::new(
+                            coated_diffuse_factor(eta, r.value.x),
+                            coated_diffuse_factor(eta, r.value.y),
+                            coated_diffuse_factor(eta, r.value.z),
+                        );
+                        set_diffuse(&mut m, &mut map, &r, factor);
+                    }
+                }
                 // The coat: a GGX lobe with the interface's Fresnel reflectance.
                 m.microfacet = MicrofacetLobe::new(au, av, Fresnel::Dielectric { eta }, Vec3::ONE);
             }

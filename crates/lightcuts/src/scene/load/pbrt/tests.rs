@@ -1188,3 +1188,37 @@ fn shared_veach_ajar_floor_is_an_untextured_conductor_in_the_file() {
         s.textures.iter().map(|t| &t.path).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn a_textured_coated_base_gets_the_inter_reflection_texel_by_texel() {
+    use crate::scene::material::diffuse_fresnel_reflectance;
+    let dir = tempfile::tempdir().unwrap();
+    let p = scene(
+        dir.path(),
+        &format!(
+            "Texture \"c\" \"spectrum\" \"checkerboard\" \"rgb tex1\" [1 0.5 0] \"rgb tex2\" [0.2 0.2 0.2]\n\
+             MakeNamedMaterial \"plain\" \"string type\" \"diffuse\" \"texture reflectance\" \"c\"\n\
+             MakeNamedMaterial \"coated\" \"string type\" \"coateddiffuse\" \"texture reflectance\" \"c\"\n\
+             NamedMaterial \"plain\"\n{TRI}NamedMaterial \"coated\"\n{TRI}"
+        ),
+    );
+    let s = load_ok(&p);
+    let (plain, coated) = (material(&s, "plain"), material(&s, "coated"));
+    let tex = |m: &Material| &s.textures[m.diffuse_texture.unwrap().0 as usize];
+    assert_ne!(
+        plain.diffuse_texture, coated.diffuse_texture,
+        "the coated base has its own copy"
+    );
+    let f0 = dielectric_f0(1.5);
+    assert!(close(coated.diffuse, Vec3::splat((1.0 - f0) * (1.0 - f0) / 2.25), 1e-6));
+    let fdr = diffuse_fresnel_reflectance(1.0 / 1.5);
+    let (a, b) = (tex(plain), tex(coated));
+    assert_eq!(a.texels.len(), b.texels.len());
+    for (t, c) in a.texels.iter().zip(&b.texels) {
+        let want = *t / (Vec3::ONE - *t * fdr);
+        assert!(close(*c, want, 1e-5), "{t} -> {c}, want {want}");
+    }
+    // Exactly the constant-base factor, texel by texel.
+    let white = coated.diffuse * b.texels.iter().copied().fold(Vec3::ZERO, Vec3::max);
+    assert!((white.x - coated_diffuse_factor(1.5, 1.0)).abs() < 1e-5, "{white}");
+}

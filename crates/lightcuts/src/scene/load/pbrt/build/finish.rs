@@ -374,7 +374,7 @@ impl Builder {
             .into_iter()
             .map(|s| match s {
                 Slot::Ready(t) => t,
-                Slot::Pending { .. } => unreachable!("every image was loaded"),
+                Slot::Pending { .. } | Slot::Coated { .. } => unreachable!("every image was loaded"),
             })
             .collect();
         if self.mode == Mode::Mesh && self.ignored_lights > 0 {
