@@ -336,39 +336,101 @@ fn ggx_lobes_under_a_sky_match_their_albedo() {
     }
 }
 
+/// A large floor of material `m` seen straight down (8 × 8 pixels, 2° field
+/// of view) under a constant sky of radiance 1.
+fn floor_setup(m: Material) -> common::Setup {
+    let v = Vec3::new;
+    let mut mesh = TriangleMesh::default();
+    push_quad(
+        &mut mesh,
+        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
+        Vec3::Y,
+        0,
+    );
+    let mut scene = Scene::new(
+        "glossy",
+        Camera {
+            up: Vec3::Z,
+            fov_y_deg: 2.0,
+            ..camera(v(0.0, 1.0, 0.0), v(0.0, 0.0, 0.0))
+        },
+        Film { width: 8, height: 8 },
+        mesh,
+        vec![m],
+        vec![],
+    );
+    scene.environment = Some(lightcuts::scene::Environment {
+        texture: None,
+        mapping: lightcuts::scene::EnvMapping::Equirectangular,
+        env_from_world: glam::Mat3::IDENTITY,
+        scale: Vec3::ONE,
+    });
+    setup(scene, 0)
+}
+
+/// A camera sample that meets a followed (sharp) lobe over a diffuse base
+/// splits there: one gather point for the base at full weight, one down the
+/// lobe's sampled direction. A weak sharp lobe over a bright base (a clear
+/// coat, 2% reflectance, over kd 0.8) is the case a choice between the two
+/// got wrong: the lobe was taken by at least 10% of the paths at ten times
+/// the weight (and the base by the rest at 1/0.9), so 8 samples left pixels
+/// about 9% apart under a uniform sky. Split, every pixel is within 1% of
+/// the image's mean (itself within 2% of `kd + ks`), and each sample made
+/// two gather points.
+#[test]
+fn a_sharp_lobe_over_a_diffuse_base_splits_the_camera_path() {
+    let (kd, ks) = (0.8f32, 0.02f32);
+    let s = floor_setup(Material {
+        name: "coat".into(),
+        diffuse: Vec3::splat(kd),
+        specular: Vec3::splat(ks),
+        exponent: 300.0,
+        ..Material::default()
+    });
+    let p = RenderParams {
+        method: Method::Brute,
+        width: 8,
+        height: 8,
+        spp: 8,
+        ..RenderParams::default()
+    };
+    // Each sample: the floor's point (the base alone, full weight) and the
+    // lobe's leg, which escapes to the sky (an emission-only point).
+    let mut points = Vec::new();
+    lightcuts::gather::point::points_for_pixel(&s.scene, &s.accel, (3, 4), &p.sampling(), &mut points);
+    assert_eq!(points.len(), 16, "two gather points per camera sample");
+    let on_floor: Vec<_> = points.iter().filter(|g| g.bsdf.kd.x > 0.0).collect();
+    assert_eq!(on_floor.len(), 8);
+    for g in &on_floor {
+        assert_eq!(
+            (g.bsdf.kd, g.bsdf.ks, g.strength),
+            (Vec3::splat(kd), Vec3::ZERO, 1.0 / 8.0)
+        );
+    }
+    for g in points.iter().filter(|g| g.bsdf.kd.x == 0.0) {
+        assert!(
+            g.emitted.x > 0.5 * ks && g.emitted.x < 1.5 * ks,
+            "the sky through the lobe: {}",
+            g.emitted
+        );
+    }
+    let out = run(&s, &p);
+    let exact = (kd + ks) as f64;
+    let lum: Vec<f64> = out.image.pixels.iter().map(|c| luminance(*c) as f64).collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    assert!((mean - exact).abs() < 0.02 * exact, "mean {mean} vs {exact}");
+    for (i, l) in lum.iter().enumerate() {
+        assert!((l - mean).abs() < 0.01 * mean, "pixel {i}: {l} vs the mean {mean}");
+    }
+}
+
 /// A large floor of material `m` seen straight down under a constant sky of
 /// radiance 1: the followed render (default) must be within 2% of `exact`, the
 /// gathered one (`glossy_follow` off) within `gathered_tol`.
 fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
-    let v = Vec3::new;
     {
-        let mut mesh = TriangleMesh::default();
-        push_quad(
-            &mut mesh,
-            [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
-            Vec3::Y,
-            0,
-        );
         let name = m.name.clone();
-        let mut scene = Scene::new(
-            "glossy",
-            Camera {
-                up: Vec3::Z,
-                fov_y_deg: 2.0,
-                ..camera(v(0.0, 1.0, 0.0), v(0.0, 0.0, 0.0))
-            },
-            Film { width: 8, height: 8 },
-            mesh,
-            vec![m],
-            vec![],
-        );
-        scene.environment = Some(lightcuts::scene::Environment {
-            texture: None,
-            mapping: lightcuts::scene::EnvMapping::Equirectangular,
-            env_from_world: glam::Mat3::IDENTITY,
-            scale: Vec3::ONE,
-        });
-        let s = setup(scene, 0);
+        let s = floor_setup(m);
         let p = RenderParams {
             method: Method::Brute,
             width: 8,

@@ -16,7 +16,11 @@
 //! leaves the scene sees the environment light, if any. A path still on a
 //! specular surface after `specular_depth` bounces is dropped (it adds nothing).
 //! Glossy lobes at least as sharp as [`GLOSSY_FOLLOW_EXPONENT`] are followed
-//! too, stochastically: see [`follow_specular`].
+//! too, stochastically: see [`follow_specular`]. In [`points_for_pixel`] a
+//! camera sample's first such lobe over other terms splits the path instead:
+//! the surface gathers with its other terms and the lobe's sampled direction
+//! is followed as well, each ending in a gather point of the sample's
+//! strength (a clear coat's reflections no longer come from one path in ten).
 
 use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Segment};
 use crate::math::{luminance, radical_inverse, Aabb, Frame, Rng, Vec2, Vec3};
@@ -146,17 +150,61 @@ pub fn follow_specular(
 pub fn follow_specular_watching(
     scene: &Scene,
     accel: &Accel,
-    mut origin: Vec3,
-    mut dir: Vec3,
+    origin: Vec3,
+    dir: Vec3,
     max_bounces: u32,
     glossy_follow: f32,
     rng: &mut Rng,
     boxes: &[Aabb],
     crossed: &mut bool,
 ) -> Option<PathEnd> {
-    let mut throughput = Vec3::ONE;
+    let start = Leg {
+        origin,
+        dir,
+        throughput: Vec3::ONE,
+        bounces: max_bounces,
+    };
+    follow_path(scene, accel, start, glossy_follow, rng, boxes, crossed, None)
+}
+
+/// A camera path's leg still to follow: from `origin` along `dir`, carrying
+/// `throughput`, with at most `bounces` more specular bounces.
+#[derive(Clone, Copy, Debug)]
+struct Leg {
+    origin: Vec3,
+    dir: Vec3,
+    throughput: Vec3,
+    bounces: u32,
+}
+
+/// [`follow_specular_watching`] from `leg`. With `fork` given, the first
+/// surface that has both a followed (sharp) glossy lobe and other terms
+/// *splits* the path instead of choosing between them: the path ends there
+/// gathering with the other terms at full weight, and the lobe's sampled
+/// direction is stored in `fork` as a second leg to follow (at most one
+/// split per camera sample). Both halves are then estimated by every sample:
+/// with the choice, a near-mirror coat over a diffuse base (pbrt's
+/// `coateddiffuse` at roughness 0.001) reflected the lights with about one
+/// path of the pixel's eight, at ten times the weight, as speckles.
+#[allow(clippy::too_many_arguments)]
+fn follow_path(
+    scene: &Scene,
+    accel: &Accel,
+    leg: Leg,
+    glossy_follow: f32,
+    rng: &mut Rng,
+    boxes: &[Aabb],
+    crossed: &mut bool,
+    mut fork: Option<&mut Option<Leg>>,
+) -> Option<PathEnd> {
+    let Leg {
+        mut origin,
+        mut dir,
+        mut throughput,
+        bounces: max_bounces,
+    } = leg;
     let mut emitted = Vec3::ZERO;
-    for _ in 0..=max_bounces {
+    for bounce in 0..=max_bounces {
         let hit = accel.intersect(origin, dir, 0.0, f32::INFINITY);
         if !boxes.is_empty() && !*crossed {
             let seg = Segment {
@@ -206,22 +254,31 @@ pub fn follow_specular_watching(
                     (lobe / (rest + lobe)).clamp(0.1, 0.9)
                 }
             };
+            if let (true, Some(slot)) = (p_g > 0.0 && p_g < 1.0, fork.as_deref_mut()) {
+                // Split: the lobe's direction becomes the second leg, the
+                // other terms gather here at full weight.
+                let (u1, u2) = (rng.next_f32(), rng.next_f32());
+                if let Some((wi, weight)) = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, Vec2::new(u1, u2))
+                    .filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0)
+                {
+                    *slot = Some(Leg {
+                        origin: offset_ray_origin(sp.position, ng),
+                        dir: wi,
+                        throughput: throughput * weight,
+                        bounces: max_bounces - bounce,
+                    });
+                }
+                if sharp_mf {
+                    bsdf.mf = crate::scene::material::MicrofacetLobe::NONE;
+                } else {
+                    bsdf.ks = Vec3::ZERO;
+                }
+                bsdf.scale(throughput);
+                return Some(PathEnd::Surface { sp, wo, bsdf, emitted });
+            }
             if p_g > 0.0 && rng.next_f32() < p_g {
                 let (u1, u2) = (rng.next_f32(), rng.next_f32());
-                let sampled = if sharp_mf {
-                    // Sample the visible normals: f·cos θ/pdf = F·G/G1.
-                    bsdf.mf.sample(ns, wo, crate::math::Vec2::new(u1, u2))
-                } else {
-                    // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
-                    // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
-                    let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-                    let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
-                    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                    let phi = 2.0 * std::f32::consts::PI * u2;
-                    let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
-                    let cos_i = ns.dot(wi);
-                    (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
-                };
+                let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, Vec2::new(u1, u2));
                 let Some((wi, weight)) = sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0) else {
                     return if emitted.max_element() > 0.0 {
                         Some(PathEnd::Escaped { radiance: emitted })
@@ -254,6 +311,26 @@ pub fn follow_specular_watching(
         }
     }
     (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted })
+}
+
+/// A direction sampled from a followed glossy lobe (the GGX lobe when
+/// `microfacet`, else the Phong lobe) at a surface of shading normal `ns`
+/// seen from `wo`, with its weight `f·cos θ / pdf`; `None` below the surface.
+fn sample_sharp_lobe(bsdf: &SurfaceBsdf, microfacet: bool, ns: Vec3, wo: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
+    if microfacet {
+        // Sample the visible normals: f·cos θ/pdf = F·G/G1.
+        bsdf.mf.sample(ns, wo, u)
+    } else {
+        // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
+        // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
+        let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+        let cos_a = u.x.powf(1.0 / (bsdf.exponent + 1.0));
+        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+        let phi = 2.0 * std::f32::consts::PI * u.y;
+        let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
+        let cos_i = ns.dot(wi);
+        (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
+    }
 }
 
 /// How pixels are sampled.
@@ -321,46 +398,63 @@ pub fn points_for_pixel_watching(
         let ray = scene
             .camera
             .generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
-        let Some(end) = follow_specular_watching(
+        // The sample's path, split once at most (see `follow_path`): each
+        // half ends in a gather point of the sample's full strength.
+        let first = Leg {
+            origin: ray.origin,
+            dir: ray.dir,
+            throughput: Vec3::ONE,
+            bounces: sampling.specular_depth,
+        };
+        let mut second = None;
+        let glossy = sampling.glossy_follow;
+        let end = follow_path(
             scene,
             accel,
-            ray.origin,
-            ray.dir,
-            sampling.specular_depth,
-            sampling.glossy_follow,
+            first,
+            glossy,
             &mut rng,
             boxes,
             &mut crossed,
-        ) else {
-            continue;
-        };
-        let (sp, wo, bsdf, emitted) = match end {
-            PathEnd::Surface { sp, wo, bsdf, emitted } => (sp, wo, bsdf, emitted),
-            PathEnd::Escaped { radiance } => {
-                if radiance.max_element() > 0.0 {
-                    out.push(GatherPoint::emission_only(radiance, strength));
-                }
-                continue;
-            }
-        };
-        let (ng, ns) = if sp.ng.dot(wo) < 0.0 {
-            (-sp.ng, -sp.ns)
-        } else {
-            (sp.ng, sp.ns)
-        };
-        let refl = (2.0 * ns.dot(wo) * ns - wo).normalize_or_zero();
-        out.push(GatherPoint {
-            position: sp.position,
-            ng,
-            ns,
-            wo,
-            refl,
-            bsdf,
-            strength,
-            emitted,
-        });
+            Some(&mut second),
+        );
+        push_end(out, end, strength);
+        if let Some(leg) = second {
+            let end = follow_path(scene, accel, leg, glossy, &mut rng, boxes, &mut crossed, None);
+            push_end(out, end, strength);
+        }
     }
     crossed
+}
+
+/// The gather point where a camera path ended, if any, of `strength`.
+fn push_end(out: &mut Vec<GatherPoint>, end: Option<PathEnd>, strength: f32) {
+    let (sp, wo, bsdf, emitted) = match end {
+        None => return,
+        Some(PathEnd::Surface { sp, wo, bsdf, emitted }) => (sp, wo, bsdf, emitted),
+        Some(PathEnd::Escaped { radiance }) => {
+            if radiance.max_element() > 0.0 {
+                out.push(GatherPoint::emission_only(radiance, strength));
+            }
+            return;
+        }
+    };
+    let (ng, ns) = if sp.ng.dot(wo) < 0.0 {
+        (-sp.ng, -sp.ns)
+    } else {
+        (sp.ng, sp.ns)
+    };
+    let refl = (2.0 * ns.dot(wo) * ns - wo).normalize_or_zero();
+    out.push(GatherPoint {
+        position: sp.position,
+        ng,
+        ns,
+        wo,
+        refl,
+        bsdf,
+        strength,
+        emitted,
+    });
 }
 
 /// Radiance of the scene's environment light arriving from direction `dir` (zero without one).
