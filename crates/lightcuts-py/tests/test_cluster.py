@@ -85,7 +85,7 @@ def test_two_node_cluster(tmp_path):
     ray_bin = shutil.which("ray") or os.path.join(os.path.dirname(sys.executable), "ray")
     gcs = free_ports(1)[0]
     temp = tempfile.mkdtemp(prefix="lcray-", dir="/tmp")  # short: Ray's socket paths
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="disabled")
     procs = []
     try:
         head = subprocess.Popen(
