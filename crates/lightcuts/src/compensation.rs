@@ -196,6 +196,7 @@ impl<'a> Compensator<'a> {
             cut: CutParams {
                 error: params.error,
                 max_cut: params.max_cut.max(1),
+                ..CutParams::default()
             },
             brute,
             seed,

@@ -403,6 +403,12 @@ impl CosFrame {
             ],
         }
     }
+    /// The three columns: `cols()[i]` = (x_i, y_i, z_i), component `i` of
+    /// the frame's x, y and z axes (what [`CosFrame::pack`] lists).
+    #[inline(always)]
+    pub fn cols(&self) -> &[Vec3A; 3] {
+        &self.cols
+    }
     /// The frame's z axis.
     #[inline(always)]
     pub fn axis(&self) -> Vec3 {

@@ -5,5 +5,6 @@
 pub mod bound;
 pub mod microfacet_bound;
 pub mod refine;
+pub mod wide_bound;
 
 pub use refine::{CutParams, CutResult};

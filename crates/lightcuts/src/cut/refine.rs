@@ -30,6 +30,7 @@
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
+use super::wide_bound::bound_pair4;
 pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
@@ -48,6 +49,16 @@ pub struct CutParams {
     pub error: f32,
     /// Maximum cut size in pairs. Default 1000.
     pub max_cut: u32,
+    /// Refine a light node two levels at a time, to its up to four
+    /// grandchildren bounded in one SIMD pass, as a 4-wide light tree would
+    /// (`Refiner::refine_light_wide`); false: one level (the binary tree).
+    /// Default true.
+    #[serde(default = "yes")]
+    pub wide: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for CutParams {
@@ -55,6 +66,7 @@ impl Default for CutParams {
         CutParams {
             error: 0.02,
             max_cut: 1000,
+            wide: true,
         }
     }
 }
@@ -587,6 +599,8 @@ fn refine_impl(
         heap,
         res,
         live: 0,
+        max_cut: params.max_cut,
+        wide: params.wide,
     };
 
     let roots = match start {
@@ -619,8 +633,7 @@ fn refine_impl(
             break;
         }
         r.prefetch_top();
-        r.refine_entry(idx, draws);
-        r.live += 1;
+        r.live += r.refine_entry(idx, draws) - 1;
     }
     let mut res = r.res;
     let live = r.live;
@@ -640,6 +653,8 @@ struct Refiner<'r, 'a> {
     heap: &'r mut MaxHeap,
     res: CutResult,
     live: u32,
+    max_cut: u32,
+    wide: bool,
 }
 
 impl Refiner<'_, '_> {
@@ -747,8 +762,26 @@ impl Refiner<'_, '_> {
         light: u32,
         gather: u32,
         grep: u32,
+        outcome: (Vec3, Vec3, PairVisibility),
+        parent_bmg: Option<Vec3>,
+    ) {
+        self.push_with(kind, light, gather, grep, outcome, parent_bmg, None)
+    }
+
+    /// [`Refiner::push`] with the pair's own bound already known (`own`,
+    /// the minimum of its own and its parent's, as [`Refiner::take_bounded`]
+    /// would make it): it goes on the heap under it, bounded.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn push_with(
+        &mut self,
+        kind: LightKind,
+        light: u32,
+        gather: u32,
+        grep: u32,
         (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility),
         parent_bmg: Option<Vec3>,
+        own: Option<Vec3>,
     ) {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
@@ -757,10 +790,11 @@ impl Refiner<'_, '_> {
         self.res.radiance += mgv * scale;
         self.res.radiance_unclamped += mgv_u * scale;
         let exact = gn.is_leaf() && ln.is_leaf();
-        let (bmg, bounded) = match parent_bmg {
+        let (bmg, bounded) = match (parent_bmg, own) {
             _ if exact => (Vec3::ZERO, true),
-            Some(p) => (p, false),
-            None => (self.own_bound(kind, light, gather), true),
+            (_, Some(o)) => (o, true),
+            (Some(p), None) => (p, false),
+            (None, None) => (self.own_bound(kind, light, gather), true),
         };
         if !exact {
             let b = luminance(bmg * scale);
@@ -823,9 +857,87 @@ impl Refiner<'_, '_> {
         }
     }
 
+    /// Replace light node `light` of pair (`light`, `gather`) by its up to
+    /// four grandchildren (a child that is a leaf stands for itself): two
+    /// binary levels in one step, as in a 4-wide light tree. The child that
+    /// holds the parent's representative keeps its `M·G·V`; each other costs
+    /// one evaluation. All of them are bounded at once, in one SIMD pass
+    /// ([`bound_pair4`]; small pairs exactly), each bound the minimum of its
+    /// own and the parent's `parent_bmg` (both hold). Returns the number of
+    /// pairs that replace the parent.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn refine_light_wide(
+        &mut self,
+        kind: LightKind,
+        light: u32,
+        gather: u32,
+        grep: u32,
+        parent: (Vec3, Vec3, PairVisibility),
+        parent_bmg: Vec3,
+        draws: &mut GoldenSequence,
+    ) -> u32 {
+        let ctx = self.ctx;
+        let gt = self.gt;
+        let gn = &gt.nodes[gather as usize];
+        let ln = ctx.node(kind, light);
+        let mut kids = [light; 4];
+        let mut nk = 0;
+        for child in [light + 1, ln.right] {
+            let cn = ctx.node(kind, child);
+            if cn.is_leaf() {
+                kids[nk] = child;
+                nk += 1;
+            } else {
+                prefetch(ctx.node(kind, cn.right));
+                kids[nk] = child + 1;
+                kids[nk + 1] = cn.right;
+                nk += 2;
+            }
+        }
+        let nodes = kids.map(|k| ctx.node(kind, k));
+        // Representatives (in child order: the draws are the same at any thread count).
+        let mut reps = [(grep, parent); 4];
+        for (j, cn) in nodes.iter().enumerate().take(nk) {
+            if cn.rep != ln.rep {
+                let g = gt.sample_member(gn, draws.next_u());
+                reps[j] = (g, self.eval(kind, g, &cn.light()));
+            }
+        }
+        // Bounds: the wide pass over the children that need one.
+        let mut lanes = [nodes[0]; 4];
+        let mut lane_of = [usize::MAX; 4];
+        let mut nl = 0;
+        for (j, cn) in nodes.iter().enumerate().take(nk) {
+            let exact = gn.is_leaf() && cn.is_leaf();
+            if !exact && !is_small(gn.count, cn.count as u32) {
+                lanes[nl] = cn;
+                lane_of[j] = nl;
+                nl += 1;
+            }
+        }
+        let wide = if nl > 0 {
+            bound_pair4(&gn.bound, kind, lanes, nl, ctx.clamp2)
+        } else {
+            [Vec3::ZERO; 4]
+        };
+        for j in 0..nk {
+            let own = if lane_of[j] != usize::MAX {
+                wide[lane_of[j]]
+            } else if is_small(gn.count, nodes[j].count as u32) {
+                self.exact_bound(kind, kids[j], gather)
+            } else {
+                Vec3::ZERO // an exact pair: `push_with` ignores it
+            };
+            let (g, outcome) = reps[j];
+            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own.min(parent_bmg)));
+        }
+        nk as u32
+    }
+
     /// Replace pair `idx` by its two children.
     #[inline(always)]
-    fn refine_entry(&mut self, idx: usize, draws: &mut GoldenSequence) {
+    fn refine_entry(&mut self, idx: usize, draws: &mut GoldenSequence) -> u32 {
         let ctx = self.ctx;
         let gt = self.gt;
         let e = &mut self.entries[idx];
@@ -865,6 +977,11 @@ impl Refiner<'_, '_> {
             // The right child is far from its parent in memory: start loading
             // it while the left child's representative is evaluated.
             prefetch(ctx.node(kind, r));
+            if let Some(pbmg) = bmg {
+                if self.wide && self.live + 3 <= self.max_cut {
+                    return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
+                }
+            }
             for child in [l, r] {
                 let cn = ctx.node(kind, child);
                 if cn.rep == ln.rep {
@@ -876,6 +993,7 @@ impl Refiner<'_, '_> {
                 }
             }
         }
+        2
     }
 }
 
@@ -1008,10 +1126,17 @@ mod tests {
 
     /// End to end, with lazy bounds: after refining real pixels' cuts, every
     /// pair the refinement bounded — under its own bound or still under its
-    /// parent's — has a bound `bmg ⊙ I_L·S_G` at least the exact
-    /// `Σ S·I ⊙ M·G` over all its (gather point, light) members.
+    /// parent's, or by the wide pass of a two-level step — has a bound
+    /// `bmg ⊙ I_L·S_G` at least the exact `Σ S·I ⊙ M·G` over all its
+    /// (gather point, light) members; with binary and with wide steps.
     #[test]
     fn every_pair_bound_covers_its_members() {
+        for wide in [false, true] {
+            pair_bounds_cover_members(wide);
+        }
+    }
+
+    fn pair_bounds_cover_members(wide: bool) {
         let f = fixture();
         let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
         let sampling = PixelSampling {
@@ -1025,6 +1150,7 @@ mod tests {
         let params = CutParams {
             error: 0.02,
             max_cut: 300,
+            wide,
         };
         let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
         let (mut lazy, mut own, mut lights) = (0, 0, Vec::new());
@@ -1063,6 +1189,89 @@ mod tests {
                 }
             }
         }
-        assert!(own > 1000 && lazy > 1000, "own {own}, lazy {lazy}");
+        assert!(own > 1000 && lazy > 1000, "wide {wide}: own {own}, lazy {lazy}");
+    }
+
+    /// A finished cut, binary or wide, covers every (gather point, light)
+    /// pair exactly once, holds at most `max_cut` pairs, and its radiance is
+    /// the sum of its pairs' estimates; lightcuts (one gather point) and MDLC
+    /// (8), with ε small enough that many cuts reach the cap.
+    #[test]
+    fn cuts_partition_the_pairs_within_the_cap() {
+        let f = fixture();
+        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        let n_lights: usize = LightKind::ALL.iter().map(|&k| f.lights.of(k).len()).sum();
+        let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
+        let mut lights = Vec::new();
+        let mut capped = 0;
+        for (spp, wide, error) in [
+            (1, false, 0.02),
+            (1, true, 0.02),
+            (8, true, 0.02),
+            (8, true, 0.002),
+            (1, true, 0.002),
+        ] {
+            let sampling = PixelSampling {
+                width: 12,
+                height: 12,
+                spp,
+                seed: 3,
+                specular_depth: 8,
+                glossy_follow: GLOSSY_FOLLOW_EXPONENT,
+            };
+            let params = CutParams {
+                error,
+                max_cut: 200,
+                wide,
+            };
+            for y in 0..12 {
+                for x in 0..12 {
+                    points_for_pixel(&f.scene, &f.accel, (x, y), &sampling, &mut points);
+                    gt.build(&points);
+                    let mut rng = Rng::new(3, 0, (y * 12 + x) as u64);
+                    let res = refine(&ctx, &gt, &params, &mut scratch, &mut rng);
+                    if gt.points.is_empty() {
+                        continue;
+                    }
+                    assert!(res.cut_size <= params.max_cut, "cut {}", res.cut_size);
+                    capped += (res.cut_size + 3 > params.max_cut) as u32;
+                    // Covered count per (gather point, light of a kind).
+                    let mut cover = vec![0u32; gt.points.len() * n_lights];
+                    let offset = |k: LightKind| {
+                        LightKind::ALL
+                            .iter()
+                            .take_while(|&&j| j != k)
+                            .map(|&j| f.lights.of(j).len())
+                            .sum::<usize>()
+                    };
+                    let mut sum = Vec3::ZERO;
+                    let mut live = 0;
+                    for p in scratch.live_pairs(&ctx, &gt) {
+                        live += 1;
+                        sum += p.estimate;
+                        let gn = &gt.nodes[p.gather as usize];
+                        lights.clear();
+                        members(f.trees.get(p.kind), p.light, &mut lights);
+                        for g in gn.first..gn.first + gn.count {
+                            for &l in &lights {
+                                cover[g as usize * n_lights + offset(p.kind) + l as usize] += 1;
+                            }
+                        }
+                    }
+                    assert_eq!(live, res.cut_size);
+                    assert!(
+                        cover.iter().all(|&c| c == 1),
+                        "pixel ({x}, {y}): a pair is not covered exactly once"
+                    );
+                    let tol = Vec3::splat(1e-3 * luminance(sum).max(1e-6));
+                    assert!(
+                        (sum.max(Vec3::ZERO) - res.radiance).abs().cmple(tol).all(),
+                        "{sum} vs {}",
+                        res.radiance
+                    );
+                }
+            }
+        }
+        assert!(capped > 20, "{capped} cuts at the cap");
     }
 }

@@ -118,6 +118,7 @@ impl RenderParams {
         CutParams {
             error: self.error,
             max_cut: self.max_cut,
+            ..CutParams::default()
         }
     }
     /// How the image's pixels are sampled (a reduced image changes the size and seed).
