@@ -43,14 +43,21 @@ const PINNED: &[(&str, &str)] = &[
     // mdlc 7c527f8f03fbc6e2, hybrid-4x3 b33de11ecbf3ae24,
     // hybrid-4x3-incoherent-region 696260cf779b15a1, hybrid-adaptive
     // fec9b9c3646b3020.
+    // The cut engine's wide steps (issue 10: a pair far above the threshold
+    // refined to its light node's grandchildren at once) changed every case
+    // but brute force; before them (e1d5058): lightcuts 612fc156cf76adf3,
+    // mdlc 9006fd2c5c683794, hybrid-4x3 e8718c499396249f,
+    // hybrid-4x3-incoherent-region c7bac64fbd4ea13e, hybrid-adaptive
+    // a9737ec360b8b938, pmdlc-empty bcbd500eca292888, pmdlc-filled
+    // be103faf2c4f6bd1, pmdlc-kd 66f408c9067701ce.
     ("brute", "1c1aabc3dba7706a"),
-    ("lightcuts", "612fc156cf76adf3"),
-    ("mdlc", "9006fd2c5c683794"),
-    ("hybrid-4x3", "e8718c499396249f"),
-    ("hybrid-4x3-incoherent-region", "c7bac64fbd4ea13e"),
-    ("hybrid-adaptive", "a9737ec360b8b938"),
-    ("pmdlc-empty", "bcbd500eca292888"),
-    ("pmdlc-filled", "be103faf2c4f6bd1"),
+    ("lightcuts", "76531011c2c02c06"),
+    ("mdlc", "fe16b49adb1fea4a"),
+    ("hybrid-4x3", "d0bdd65e7a24dc2f"),
+    ("hybrid-4x3-incoherent-region", "0805592c333ee984"),
+    ("hybrid-adaptive", "b3f09ad6aa929bee"),
+    ("pmdlc-empty", "aa018773eb5891a4"),
+    ("pmdlc-filled", "d35f8966c64c98c1"),
     // The kd edit of "white", static and socket content alike (since socket
     // content's materials take edits; before, only the static white took it).
     // At 0d32ca6
@@ -59,7 +66,7 @@ const PINNED: &[(&str, &str)] = &[
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "66f408c9067701ce"),
+    ("pmdlc-kd", "ad6383223792495d"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray
@@ -302,11 +309,11 @@ fn every_method_renders_the_pinned_image() {
 /// images alone, so its changes stay checkable apart from the compensation.
 const PINNED_UNCOMPENSATED: &[(&str, &str)] = &[
     ("brute", "46b56266dee5051c"),
-    ("lightcuts", "c2777c6360029db7"),
-    ("mdlc", "3fbec07b7fd5c762"),
-    ("hybrid-4x3", "b52f483043aa2aea"),
-    ("hybrid-4x3-incoherent-region", "434525286ce81ca7"),
-    ("hybrid-adaptive", "c9650dfb30e4180e"),
+    ("lightcuts", "c1624f34184b52cc"),
+    ("mdlc", "23f45d71850556a9"),
+    ("hybrid-4x3", "ea4ba28d0999a482"),
+    ("hybrid-4x3-incoherent-region", "ca60a8e7c8090f99"),
+    ("hybrid-adaptive", "a1a8dd34da51ab8c"),
 ];
 
 #[test]

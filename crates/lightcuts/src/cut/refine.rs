@@ -11,6 +11,13 @@
 //! ray. Pairs of two leaves are exact and never refined. With a gather tree of
 //! a single point this is exactly Lightcuts (Walter et al. 2005).
 //!
+//! Wide steps: a pair whose bound is more than [`WIDE_FACTOR`] × the
+//! threshold, refined on its light side, goes straight to its light node's
+//! up to four grandchildren (two binary levels, as a step of a 4-wide light
+//! tree), one of which keeps the representative (three new shadow rays at
+//! most); the four are bounded at once in one SSE pass
+//! ([`super::wide_bound`]). Near the threshold steps stay binary.
+//!
 //! Gather representatives belong to the *pair*, not to the gather node: a new
 //! pair draws its gather point from its gather node in proportion to strength
 //! (the child that holds the parent's point keeps it). With one representative
@@ -49,10 +56,11 @@ pub struct CutParams {
     pub error: f32,
     /// Maximum cut size in pairs. Default 1000.
     pub max_cut: u32,
-    /// Refine a light node two levels at a time, to its up to four
+    /// Refine a light node of a pair whose bound is well above the
+    /// threshold ([`WIDE_FACTOR`]) two levels at a time, to its up to four
     /// grandchildren bounded in one SIMD pass, as a 4-wide light tree would
-    /// (`Refiner::refine_light_wide`); false: one level (the binary tree).
-    /// Default true.
+    /// (`Refiner::refine_light_wide`); false: always one level (the binary
+    /// tree). Default true.
     #[serde(default = "yes")]
     pub wide: bool,
 }
@@ -356,6 +364,16 @@ struct Entry {
     bmg: Vec3,
 }
 
+/// A pair is refined two light levels at once ([`CutParams::wide`]) when
+/// its bound is more than `WIDE_FACTOR ×` the threshold `ε × total`: a
+/// child's bound is about half its parent's, so the children of such a pair
+/// would most likely be refined in turn. Nearer the threshold a step is
+/// binary, so the final cut does not pay rays for grandchildren it does not
+/// need. (Always wide, factor 0: 32% more shadow rays on the Cornell box
+/// and a slower render; factor 2: 7% more rays, lower errors, the fastest
+/// of 0, 2, 4 and 8 by `ab`.)
+pub const WIDE_FACTOR: f32 = 2.0;
+
 /// Largest pair, in (gather point, light) members, bounded exactly
 /// ([`Refiner::exact_bound`]): one `M·G` evaluation per member, no ray.
 pub const SMALL_PAIR: u32 = 8;
@@ -629,11 +647,13 @@ fn refine_impl(
     }
 
     while let Some((b, idx)) = r.take_bounded() {
-        if b <= params.error * luminance(r.res.radiance) || r.live >= params.max_cut {
+        let t = params.error * luminance(r.res.radiance);
+        if b <= t || r.live >= params.max_cut {
             break;
         }
         r.prefetch_top();
-        r.live += r.refine_entry(idx, draws) - 1;
+        let wide = b > WIDE_FACTOR * t;
+        r.live += r.refine_entry(idx, draws, wide) - 1;
     }
     let mut res = r.res;
     let live = r.live;
@@ -937,7 +957,7 @@ impl Refiner<'_, '_> {
 
     /// Replace pair `idx` by its two children.
     #[inline(always)]
-    fn refine_entry(&mut self, idx: usize, draws: &mut GoldenSequence) -> u32 {
+    fn refine_entry(&mut self, idx: usize, draws: &mut GoldenSequence, wide: bool) -> u32 {
         let ctx = self.ctx;
         let gt = self.gt;
         let e = &mut self.entries[idx];
@@ -978,7 +998,7 @@ impl Refiner<'_, '_> {
             // it while the left child's representative is evaluated.
             prefetch(ctx.node(kind, r));
             if let Some(pbmg) = bmg {
-                if self.wide && self.live + 3 <= self.max_cut {
+                if wide && self.wide && self.live + 3 <= self.max_cut {
                     return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
                 }
             }
