@@ -16,7 +16,9 @@
 //! up to four grandchildren (two binary levels, as a step of a 4-wide light
 //! tree), one of which keeps the representative (three new shadow rays at
 //! most); the four are bounded at once in one SSE pass
-//! ([`super::wide_bound`]). Near the threshold steps stay binary.
+//! ([`super::wide_bound`]). Near the threshold steps stay binary, and so do
+//! pairs the SSE pass does not cover (directional lights; glossy,
+//! translucent or microfacet gather clusters).
 //!
 //! Gather representatives belong to the *pair*, not to the gather node: a new
 //! pair draws its gather point from its gather node in proportion to strength
@@ -37,7 +39,7 @@
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
-use super::wide_bound::bound_pair4;
+use super::wide_bound::{bound_pair4, wide_applies};
 pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
@@ -883,8 +885,11 @@ impl Refiner<'_, '_> {
     /// holds the parent's representative keeps its `M·G·V`; each other costs
     /// one evaluation. All of them are bounded at once, in one SIMD pass
     /// ([`bound_pair4`]; small pairs exactly), each bound the minimum of its
-    /// own and the parent's `parent_bmg` (both hold). Returns the number of
-    /// pairs that replace the parent.
+    /// own and the parent's `parent_bmg` (both hold). Only for pairs the
+    /// SIMD pass covers ([`wide_applies`]: omni and oriented lights, diffuse
+    /// gather clusters); the others take binary steps (scalar bounds of four
+    /// children each, or lazy bounds of four, were not measured to pay).
+    /// Returns the number of pairs that replace the parent.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn refine_light_wide(
@@ -998,7 +1003,7 @@ impl Refiner<'_, '_> {
             // it while the left child's representative is evaluated.
             prefetch(ctx.node(kind, r));
             if let Some(pbmg) = bmg {
-                if wide && self.wide && self.live + 3 <= self.max_cut {
+                if wide && self.wide && self.live + 3 <= self.max_cut && wide_applies(&gn.bound, kind) {
                     return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
                 }
             }
