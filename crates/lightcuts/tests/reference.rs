@@ -4,8 +4,8 @@
 //! 99th percentile ≤ 5% over pixels brighter than 1% of the image mean.
 //!
 //! Measured here (run with `--nocapture` to see the figures): at the default
-//! ε = 2% the mean error is 1.43% (lightcuts) and 1.53% (MDLC), p99 4.9% and
-//! 6.4%. A cut's error is the sum of its clusters' errors, each bounded only
+//! ε = 2% the mean error is 1.28% (lightcuts) and 1.35% (MDLC), p99 4.5% and
+//! 5.5% (with the cut engine's wide steps; before them 1.41% and 1.49%). A cut's error is the sum of its clusters' errors, each bounded only
 //! by ε·total, and the clusters' visibility errors do not always cancel; and
 //! 14% of MDLC's pixels (shadowed floor, the blocks' edges) stop at the
 //! 1000-pair cap that their 8 gather points share. The acceptance figures hold
