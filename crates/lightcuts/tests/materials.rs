@@ -428,37 +428,35 @@ fn a_sharp_lobe_over_a_diffuse_base_splits_the_camera_path() {
 /// radiance 1: the followed render (default) must be within 2% of `exact`, the
 /// gathered one (`glossy_follow` off) within `gathered_tol`.
 fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
-    {
-        let name = m.name.clone();
-        let s = floor_setup(m);
-        let p = RenderParams {
-            method: Method::Brute,
-            width: 8,
-            height: 8,
-            spp: 64,
-            ..RenderParams::default()
-        };
-        let mean = |img: &lightcuts::render::RenderOutput| {
-            img.image.pixels.iter().map(|&c| luminance(c) as f64).sum::<f64>() / 64.0
-        };
-        let followed = mean(&run(&s, &p));
-        assert!(
-            (followed - exact).abs() < 0.02 * exact,
-            "{name}: followed {followed}, exact {exact}"
-        );
-        let gathered = mean(&run(
-            &s,
-            &RenderParams {
-                glossy_follow: f32::INFINITY,
-                spp: 4,
-                ..p.clone()
-            },
-        ));
-        // 1,024 directional lights cannot resolve a sharp lobe well; the mean still matches.
-        assert!(
-            (gathered - exact).abs() < gathered_tol * exact,
-            "{name}: gathered {gathered}, exact {exact}"
-        );
-        println!("{name}: followed {followed:.4}, gathered {gathered:.4}, exact {exact:.4}");
-    }
+    let name = m.name.clone();
+    let s = floor_setup(m);
+    let p = RenderParams {
+        method: Method::Brute,
+        width: 8,
+        height: 8,
+        spp: 64,
+        ..RenderParams::default()
+    };
+    let mean = |img: &lightcuts::render::RenderOutput| {
+        img.image.pixels.iter().map(|&c| luminance(c) as f64).sum::<f64>() / 64.0
+    };
+    let followed = mean(&run(&s, &p));
+    assert!(
+        (followed - exact).abs() < 0.02 * exact,
+        "{name}: followed {followed}, exact {exact}"
+    );
+    let gathered = mean(&run(
+        &s,
+        &RenderParams {
+            glossy_follow: f32::INFINITY,
+            spp: 4,
+            ..p.clone()
+        },
+    ));
+    // 1,024 directional lights cannot resolve a sharp lobe well; the mean still matches.
+    assert!(
+        (gathered - exact).abs() < gathered_tol * exact,
+        "{name}: gathered {gathered}, exact {exact}"
+    );
+    println!("{name}: followed {followed:.4}, gathered {gathered:.4}, exact {exact:.4}");
 }

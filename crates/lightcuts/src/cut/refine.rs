@@ -1023,7 +1023,7 @@ impl Refiner<'_, '_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::gather::point::{points_for_pixel, PixelSampling, GLOSSY_FOLLOW_EXPONENT};
     use crate::light_tree::TreeParams;
@@ -1077,18 +1077,24 @@ mod tests {
         }
     }
 
-    struct Fixture {
-        scene: crate::scene::Scene,
-        accel: Accel,
-        lights: LightSet,
-        trees: LightTrees,
+    /// The Cornell box with its lights and trees (also `cut::wide_bound`'s tests).
+    pub(crate) struct Fixture {
+        pub(crate) scene: crate::scene::Scene,
+        pub(crate) accel: Accel,
+        pub(crate) lights: LightSet,
+        pub(crate) trees: LightTrees,
     }
 
     fn fixture() -> Fixture {
+        fixture_with(400)
+    }
+
+    /// [`Fixture`] with `indirect` VPLs and 64 area-light samples.
+    pub(crate) fn fixture_with(indirect: u32) -> Fixture {
         let scene = cornell_box();
         let accel = Accel::build(&scene).unwrap();
         let params = LightParams {
-            indirect: 400,
+            indirect,
             area_samples: 64,
             ..LightParams::default()
         };

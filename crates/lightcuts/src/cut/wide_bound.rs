@@ -322,12 +322,8 @@ mod sse {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::accel::Accel;
     use crate::cut::refine::CutContext;
-    use crate::light_tree::{LightTrees, TreeParams};
-    use crate::lights::{LightParams, LightSet};
     use crate::math::{sample_uniform_sphere, Aabb, Rng, Vec2};
-    use crate::scene::cornell::cornell_box;
     use crate::scene::material::SurfaceBsdf;
 
     fn rand_dir(rng: &mut Rng) -> Vec3 {
@@ -373,15 +369,9 @@ mod tests {
     /// degenerate ones (a point, a cluster touching a light's box).
     #[test]
     fn wide_bound_equals_scalar_bound() {
-        let scene = cornell_box();
-        let accel = Accel::build(&scene).unwrap();
-        let params = LightParams {
-            indirect: 2000,
-            area_samples: 64,
-            ..LightParams::default()
-        };
-        let lights = LightSet::generate(&scene, &accel, &params).unwrap();
-        let trees = LightTrees::build(&lights, &TreeParams::default());
+        let crate::cut::refine::tests::Fixture {
+            accel, lights, trees, ..
+        } = crate::cut::refine::tests::fixture_with(2000);
         let ctx = CutContext::new(&accel, &lights, &trees);
         let scene_box: Aabb = lights
             .of(LightKind::Oriented)

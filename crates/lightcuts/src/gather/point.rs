@@ -130,41 +130,13 @@ pub fn follow_specular(
     glossy_follow: f32,
     rng: &mut Rng,
 ) -> Option<PathEnd> {
-    follow_specular_watching(
-        scene,
-        accel,
-        origin,
-        dir,
-        max_bounces,
-        glossy_follow,
-        rng,
-        &[],
-        &mut false,
-    )
-}
-
-/// [`follow_specular`], also setting `*crossed` when a segment of the path
-/// (up to its hit, or to infinity) meets one of `boxes` (Precomputed MDLC's
-/// socket boxes: the path may see socket content).
-#[allow(clippy::too_many_arguments)]
-pub fn follow_specular_watching(
-    scene: &Scene,
-    accel: &Accel,
-    origin: Vec3,
-    dir: Vec3,
-    max_bounces: u32,
-    glossy_follow: f32,
-    rng: &mut Rng,
-    boxes: &[Aabb],
-    crossed: &mut bool,
-) -> Option<PathEnd> {
     let start = Leg {
         origin,
         dir,
         throughput: Vec3::ONE,
         bounces: max_bounces,
     };
-    follow_path(scene, accel, start, glossy_follow, rng, boxes, crossed, None)
+    follow_path(scene, accel, start, glossy_follow, rng, &[], &mut false, None)
 }
 
 /// A camera path's leg still to follow: from `origin` along `dir`, carrying
@@ -177,7 +149,9 @@ struct Leg {
     bounces: u32,
 }
 
-/// [`follow_specular_watching`] from `leg`. With `fork` given, the first
+/// [`follow_specular`] from `leg`, also setting `*crossed` when a segment of
+/// the path (up to its hit, or to infinity) meets one of `boxes` (Precomputed
+/// MDLC's socket boxes: the path may see socket content). With `fork` given, the first
 /// surface that has both a followed (sharp) glossy lobe and other terms
 /// *splits* the path instead of choosing between them: the path ends there
 /// gathering with the other terms at full weight, and the lobe's sampled
@@ -364,7 +338,7 @@ pub fn points_for_pixel(
 }
 
 /// [`points_for_pixel`], returning true when a camera path of the pixel
-/// meets one of `boxes` (see [`follow_specular_watching`]).
+/// meets one of `boxes` (see `follow_path`).
 pub fn points_for_pixel_watching(
     scene: &Scene,
     accel: &Accel,
