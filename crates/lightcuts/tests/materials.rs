@@ -369,14 +369,14 @@ fn floor_setup(m: Material) -> common::Setup {
 }
 
 /// A camera sample that meets a followed (sharp) lobe over a diffuse base
-/// splits there: one gather point for the base at full weight, one down the
-/// lobe's sampled direction. A weak sharp lobe over a bright base (a clear
+/// splits there: one gather point for the base at full weight, and one down
+/// each of the lobe's `SHARP_LOBE_SAMPLES` sampled directions. A weak sharp lobe over a bright base (a clear
 /// coat, 2% reflectance, over kd 0.8) is the case a choice between the two
 /// got wrong: the lobe was taken by at least 10% of the paths at ten times
 /// the weight (and the base by the rest at 1/0.9), so 8 samples left pixels
 /// about 9% apart under a uniform sky. Split, every pixel is within 1% of
 /// the image's mean (itself within 2% of `kd + ks`), and each sample made
-/// two gather points.
+/// `1 + SHARP_LOBE_SAMPLES` gather points.
 #[test]
 fn a_sharp_lobe_over_a_diffuse_base_splits_the_camera_path() {
     let (kd, ks) = (0.8f32, 0.02f32);
@@ -395,10 +395,16 @@ fn a_sharp_lobe_over_a_diffuse_base_splits_the_camera_path() {
         ..RenderParams::default()
     };
     // Each sample: the floor's point (the base alone, full weight) and the
-    // lobe's leg, which escapes to the sky (an emission-only point).
+    // lobe's legs, which escape to the sky (emission-only points, each
+    // with its share of the lobe).
     let mut points = Vec::new();
     lightcuts::gather::point::points_for_pixel(&s.scene, &s.accel, (3, 4), &p.sampling(), &mut points);
-    assert_eq!(points.len(), 16, "two gather points per camera sample");
+    let k = lightcuts::gather::point::SHARP_LOBE_SAMPLES;
+    assert_eq!(
+        points.len(),
+        8 * (1 + k),
+        "the base's and the lobe's gather points per camera sample"
+    );
     let on_floor: Vec<_> = points.iter().filter(|g| g.bsdf.kd.x > 0.0).collect();
     assert_eq!(on_floor.len(), 8);
     for g in &on_floor {
@@ -409,7 +415,7 @@ fn a_sharp_lobe_over_a_diffuse_base_splits_the_camera_path() {
     }
     for g in points.iter().filter(|g| g.bsdf.kd.x == 0.0) {
         assert!(
-            g.emitted.x > 0.5 * ks && g.emitted.x < 1.5 * ks,
+            g.emitted.x * (k as f32) > 0.5 * ks && g.emitted.x * (k as f32) < 1.5 * ks,
             "the sky through the lobe: {}",
             g.emitted
         );
@@ -459,4 +465,119 @@ fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
         "{name}: gathered {gathered}, exact {exact}"
     );
     println!("{name}: followed {followed:.4}, gathered {gathered:.4}, exact {exact:.4}");
+}
+
+/// A glossy metal (GGX, α = 0.1, white, Fresnel 1) seen at 45° mirrors a
+/// small square area light (0.3 × 0.3 at distance 1, across its mirror
+/// direction; nothing else lights the scene). The lobe is followed, so each
+/// pixel's light is the lobe's directions meeting the light, weighted by
+/// multiple importance sampling against the points next-event estimation
+/// draws on it. Against the exact reflected radiance (a 256 × 256 quadrature
+/// over the light of `f·cos θ·L·cos θy / d²` at each pixel's centre) the
+/// image's mean must be within 2%, every pixel within 30% and the relative
+/// RMS error under 10% (measured: 7%). With the lobe's own directions alone
+/// (the renderer before next-event estimation) it was 16%: a
+/// direction either meets the light at full strength or misses it.
+#[test]
+fn a_glossy_metal_mirrors_an_area_light_smoothly() {
+    use lightcuts::scene::material::{Fresnel, MicrofacetLobe};
+    let v = Vec3::new;
+    let lobe = MicrofacetLobe::new(0.1, 0.1, Fresnel::One, Vec3::ONE);
+    let r = v(0.0, 1.0, 1.0).normalize();
+    let (e1, e2) = (Vec3::X, v(0.0, 1.0, -1.0).normalize());
+    let (c, h) = (r, 0.15f32);
+    let quad = [
+        c - e1 * h - e2 * h,
+        c + e1 * h - e2 * h,
+        c + e1 * h + e2 * h,
+        c - e1 * h + e2 * h,
+    ];
+    let mut mesh = TriangleMesh::default();
+    push_quad(
+        &mut mesh,
+        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
+        Vec3::Y,
+        0,
+    );
+    push_quad(&mut mesh, quad, -r, 1);
+    let metal = Material {
+        name: "metal".into(),
+        diffuse: Vec3::ZERO,
+        microfacet: lobe,
+        ..Material::default()
+    };
+    let light = Material {
+        name: "light".into(),
+        diffuse: Vec3::ZERO,
+        emission: Vec3::ONE,
+        ..Material::default()
+    };
+    let cam = v(0.0, 1.0, -1.0);
+    let scene = Scene::new(
+        "metal",
+        Camera {
+            fov_y_deg: 2.0,
+            ..camera(cam, v(0.0, 0.0, 0.0))
+        },
+        Film { width: 8, height: 8 },
+        mesh,
+        vec![metal, light],
+        vec![],
+    );
+    let s = setup(scene, 0);
+    let p = RenderParams {
+        method: Method::Brute,
+        width: 8,
+        height: 8,
+        spp: 16,
+        ..RenderParams::default()
+    };
+    let out = run(&s, &p);
+    // Exact radiance at each pixel centre's floor point.
+    let exact_at = |x: u32, y: u32| -> f64 {
+        let ray = s.scene.camera.generate_ray(
+            lightcuts::math::Vec2::new(x as f32 + 0.5, y as f32 + 0.5),
+            8,
+            8,
+            lightcuts::math::Vec2::splat(0.5),
+        );
+        let t = -ray.origin.y / ray.dir.y;
+        let p = ray.origin + ray.dir * t;
+        let wo = (cam - p).normalize();
+        let n = 256;
+        let mut sum = 0.0f64;
+        for i in 0..n {
+            for j in 0..n {
+                let (a, b) = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
+                let y = quad[0] + (quad[1] - quad[0]) * a + (quad[3] - quad[0]) * b;
+                let d = y - p;
+                let d2 = d.length_squared();
+                let wi = d / d2.sqrt();
+                let cos_y = r.dot(wi).max(0.0);
+                sum += (luminance(lobe.eval_m(Vec3::Y, wo, wi)) * cos_y / d2) as f64;
+            }
+        }
+        sum * (4.0 * h as f64 * h as f64) / (n * n) as f64
+    };
+    let (mut mean, mut mean_exact, mut sq) = (0.0f64, 0.0f64, 0.0f64);
+    for y in 0..8 {
+        for x in 0..8 {
+            let got = luminance(out.image.pixels[(y * 8 + x) as usize]) as f64;
+            let exact = exact_at(x, y);
+            assert!(exact > 0.1, "the light is in the lobe: {exact}");
+            sq += ((got - exact) / exact).powi(2) / 64.0;
+            assert!(
+                (got - exact).abs() < 0.3 * exact,
+                "pixel ({x}, {y}): {got} vs exact {exact}"
+            );
+            mean += got / 64.0;
+            mean_exact += exact / 64.0;
+        }
+    }
+    assert!(
+        (mean - mean_exact).abs() < 0.02 * mean_exact,
+        "mean {mean} vs {mean_exact}"
+    );
+    let rms = sq.sqrt();
+    assert!(rms < 0.1, "relative RMS error {rms}");
 }

@@ -224,6 +224,7 @@ impl AccelParts {
                 transparent,
                 bounds,
                 alpha,
+                emitters: crate::lights::direct::EmitterSampler::new(scene),
             };
             let scenes: Vec<sys::RTCScene> = all.iter().map(|(s, _)| *s).collect();
             for &s in &scenes {

@@ -25,6 +25,7 @@ pub use crate::ray::{offset_ray_origin, Hit, Segment};
 pub use instanced::AccelParts;
 
 use crate::error::{Error, Result};
+use crate::lights::direct::EmitterSampler;
 use crate::math::{Aabb, Vec3};
 use crate::scene::{Scene, TriangleMesh};
 use alpha::AlphaFilter;
@@ -129,6 +130,10 @@ pub struct Accel {
     /// Opacity data of the geometries with alpha-masked triangles, read by
     /// their filter functions (kept alive as long as the scenes).
     alpha: Vec<Arc<AlphaFilter>>,
+    /// The emitting faces of the same triangles, for camera paths' next-event
+    /// estimation (built with the accelerator so that it always describes the
+    /// geometry the rays see).
+    emitters: EmitterSampler,
 }
 
 /// The scene triangles of an instance's primitives: `base + prims[primID]`.
@@ -306,6 +311,7 @@ impl Accel {
                 transparent: !clear.is_empty(),
                 bounds: mesh.bounds(),
                 alpha: Vec::new(),
+                emitters: EmitterSampler::new(scene),
             };
             let fail = |accel: &Accel, what: &str| accel.device_error(what);
             let all = 0..mesh.positions.len();
@@ -353,6 +359,10 @@ impl Accel {
         }
     }
 
+    /// The scene's emitting faces as a sampling distribution (see [`EmitterSampler`]).
+    pub fn emitters(&self) -> &EmitterSampler {
+        &self.emitters
+    }
     /// True when some triangles are transparent to shadow rays (dielectrics).
     pub fn has_transparent(&self) -> bool {
         self.transparent

@@ -17,10 +17,15 @@
 //! specular surface after `specular_depth` bounces is dropped (it adds nothing).
 //! Glossy lobes at least as sharp as [`GLOSSY_FOLLOW_EXPONENT`] are followed
 //! too, stochastically: see [`follow_specular`]. In [`points_for_pixel`] a
-//! camera sample's first such lobe over other terms splits the path instead:
-//! the surface gathers with its other terms and the lobe's sampled direction
-//! is followed as well, each ending in a gather point of the sample's
+//! camera sample's first such lobe splits the path instead: the surface
+//! gathers with its other terms and [`SHARP_LOBE_SAMPLES`] directions of the
+//! lobe are followed as well, each ending in a gather point of the sample's
 //! strength (a clear coat's reflections no longer come from one path in ten).
+//! Where a followed lobe leaves a surface, one point on the emitters is
+//! sampled as well (next-event estimation), and the power heuristic weighs
+//! it against the lobe's own direction meeting an emitter (multiple
+//! importance sampling, docs/accuracy.md), so a glossy metal mirrors an area
+//! light smoothly instead of in a few of its samples.
 
 use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Segment};
 use crate::math::{luminance, radical_inverse, Aabb, Frame, Rng, Vec2, Vec3};
@@ -112,6 +117,16 @@ pub enum PathEnd {
 /// down to single lights, and VPLs reflected in it show as spots.
 pub const GLOSSY_FOLLOW_EXPONENT: f32 = 100.0;
 
+/// Directions a camera sample's first followed (sharp) glossy lobe is
+/// sampled in: each is a further leg of the path, with a point of next-event
+/// estimation, and ends in its own gather point (of the sample's strength,
+/// carrying its share of the lobe). One direction per sample left a glossy
+/// metal's reflection of a high-contrast neighbourhood (a window and its
+/// frame in a cooker hood) as speckles; two made Country Kitchen's HDR-FLIP
+/// (1/4 size) 0.168 against 0.170 with one, and four 0.167 for 33% more
+/// gather points than two (docs/accuracy.md).
+pub const SHARP_LOBE_SAMPLES: usize = 2;
+
 /// Follow the ray `origin + t·dir` through at most `max_bounces` specular
 /// bounces (the first hit counts as bounce 0). Mirrors and dielectrics are
 /// followed always; a glossy lobe of exponent ≥ `glossy_follow` is followed
@@ -135,6 +150,8 @@ pub fn follow_specular(
         dir,
         throughput: Vec3::ONE,
         bounces: max_bounces,
+        emitted: Vec3::ZERO,
+        lobe_pdf: None,
     };
     follow_path(scene, accel, start, glossy_follow, rng, &[], &mut false, None)
 }
@@ -147,16 +164,24 @@ struct Leg {
     dir: Vec3,
     throughput: Vec3,
     bounces: u32,
+    /// Radiance already gathered for the path (next-event estimation at the
+    /// sharp lobe the leg leaves), added to its end's emission.
+    emitted: Vec3,
+    /// The density of `dir` when a sharp lobe sampled it (`None` for a
+    /// camera ray): an emitter met first is weighted against next-event estimation.
+    lobe_pdf: Option<f32>,
 }
 
 /// [`follow_specular`] from `leg`, also setting `*crossed` when a segment of
 /// the path (up to its hit, or to infinity) meets one of `boxes` (Precomputed
 /// MDLC's socket boxes: the path may see socket content). With `fork` given, the first
-/// surface that has both a followed (sharp) glossy lobe and other terms
-/// *splits* the path instead of choosing between them: the path ends there
-/// gathering with the other terms at full weight, and the lobe's sampled
-/// direction is stored in `fork` as a second leg to follow (at most one
-/// split per camera sample). Both halves are then estimated by every sample:
+/// surface that has a followed (sharp) glossy lobe *splits* the path instead
+/// of choosing between the lobe and the other terms: the path ends there
+/// gathering with the other terms at full weight (no gather point when there
+/// are none), and [`SHARP_LOBE_SAMPLES`] stratified directions of the lobe
+/// are stored in `fork` as further legs to follow, each with a share of the
+/// lobe and a point of next-event estimation ([`next_event`]); at most one
+/// split per camera sample. Every part is then estimated by every sample:
 /// with the choice, a near-mirror coat over a diffuse base (pbrt's
 /// `coateddiffuse` at roughness 0.001) reflected the lights with about one
 /// path of the pixel's eight, at ten times the weight, as speckles.
@@ -169,16 +194,22 @@ fn follow_path(
     rng: &mut Rng,
     boxes: &[Aabb],
     crossed: &mut bool,
-    mut fork: Option<&mut Option<Leg>>,
+    mut fork: Option<&mut [Option<Leg>; SHARP_LOBE_SAMPLES]>,
 ) -> Option<PathEnd> {
     let Leg {
         mut origin,
         mut dir,
         mut throughput,
         bounces: max_bounces,
+        mut emitted,
+        mut lobe_pdf,
     } = leg;
-    let mut emitted = Vec3::ZERO;
+    if throughput.max_element() <= 0.0 {
+        // Only next-event estimation's light is left (the lobe's sample fell below the surface).
+        return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
+    }
     for bounce in 0..=max_bounces {
+        let lobe = lobe_pdf.take();
         let hit = accel.intersect(origin, dir, 0.0, f32::INFINITY);
         if !boxes.is_empty() && !*crossed {
             let seg = Segment {
@@ -201,7 +232,11 @@ fn follow_path(
             origin = b.origin;
             dir = b.dir;
         } else {
-            emitted += sp.emitted(scene, wo) * throughput;
+            let e = sp.emitted(scene, wo);
+            if e.max_element() > 0.0 {
+                let w = lobe.map_or(1.0, |pdf| lobe_hit_weight(accel, &sp, hit.prim, wo, origin, pdf));
+                emitted += e * throughput * w;
+            }
             let mut bsdf = sp.bsdf(scene);
             // A microfacet lobe as sharp as a Phong lobe of exponent `glossy_follow`
             // (the same peak, α = sqrt(2/(n+2))) is followed too.
@@ -228,19 +263,32 @@ fn follow_path(
                     (lobe / (rest + lobe)).clamp(0.1, 0.9)
                 }
             };
-            if let (true, Some(slot)) = (p_g > 0.0 && p_g < 1.0, fork.as_deref_mut()) {
-                // Split: the lobe's direction becomes the second leg, the
-                // other terms gather here at full weight.
-                let (u1, u2) = (rng.next_f32(), rng.next_f32());
-                if let Some((wi, weight)) = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, Vec2::new(u1, u2))
-                    .filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0)
-                {
-                    *slot = Some(Leg {
-                        origin: offset_ray_origin(sp.position, ng),
-                        dir: wi,
-                        throughput: throughput * weight,
-                        bounces: max_bounces - bounce,
-                    });
+            if let (true, Some(slots)) = (p_g > 0.0, fork.as_deref_mut()) {
+                // Split: the lobe's directions become the further legs (each
+                // with its share of the lobe and one point of next-event
+                // estimation), the other terms gather here at full weight.
+                let from = offset_ray_origin(sp.position, ng);
+                let k = slots.len() as f32;
+                for (i, slot) in slots.iter_mut().enumerate() {
+                    let u = Vec2::new((i as f32 + rng.next_f32()) / k, rng.next_f32());
+                    let nee = next_event(scene, accel, from, ng, ns, wo, &bsdf, sharp_mf, rng);
+                    let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, u)
+                        .filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0);
+                    if sampled.is_some() || nee.max_element() > 0.0 {
+                        let (wi, weight) = sampled.unwrap_or((ns, Vec3::ZERO));
+                        *slot = Some(Leg {
+                            origin: from,
+                            dir: wi,
+                            throughput: throughput * weight / k,
+                            bounces: max_bounces - bounce,
+                            emitted: nee * throughput / k,
+                            lobe_pdf: Some(sharp_lobe_eval(&bsdf, sharp_mf, ns, wo, wi).1),
+                        });
+                    }
+                }
+                if p_g >= 1.0 {
+                    // Nothing but the lobe: no gather point here.
+                    return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
                 }
                 if sharp_mf {
                     bsdf.mf = crate::scene::material::MicrofacetLobe::NONE;
@@ -252,6 +300,8 @@ fn follow_path(
             }
             if p_g > 0.0 && rng.next_f32() < p_g {
                 let (u1, u2) = (rng.next_f32(), rng.next_f32());
+                let from = offset_ray_origin(sp.position, ng);
+                emitted += next_event(scene, accel, from, ng, ns, wo, &bsdf, sharp_mf, rng) * (throughput / p_g);
                 let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, Vec2::new(u1, u2));
                 let Some((wi, weight)) = sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0) else {
                     return if emitted.max_element() > 0.0 {
@@ -260,8 +310,9 @@ fn follow_path(
                         None
                     };
                 };
+                lobe_pdf = Some(sharp_lobe_eval(&bsdf, sharp_mf, ns, wo, wi).1);
                 throughput *= weight / p_g;
-                origin = offset_ray_origin(sp.position, ng);
+                origin = from;
                 dir = wi;
             } else {
                 if p_g > 0.0 {
@@ -285,6 +336,107 @@ fn follow_path(
         }
     }
     (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted })
+}
+
+/// `(f·cos θ, pdf)` of a followed glossy lobe (as [`sample_sharp_lobe`]
+/// draws it) for light direction `wi`: the value of the lobe alone and the
+/// solid-angle density with which the sampler picks `wi`.
+fn sharp_lobe_eval(bsdf: &SurfaceBsdf, microfacet: bool, ns: Vec3, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+    if microfacet {
+        (bsdf.mf.eval_m(ns, wo, wi), bsdf.mf.pdf(ns, wo, wi))
+    } else {
+        let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+        let (cos_a, cos_i) = (r.dot(wi), ns.dot(wi));
+        if cos_a <= 0.0 || cos_i <= 0.0 {
+            return (Vec3::ZERO, 0.0);
+        }
+        let lobe = cos_a.powf(bsdf.exponent) * (0.5 / std::f32::consts::PI);
+        (
+            bsdf.ks * ((bsdf.exponent + 2.0) * lobe * cos_i),
+            (bsdf.exponent + 1.0) * lobe,
+        )
+    }
+}
+
+/// Power-heuristic weight of a strategy of density `a` against one of density `b`.
+#[inline]
+fn power_heuristic(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    if a2 + b2 > 0.0 && (a2 + b2).is_finite() {
+        a2 / (a2 + b2)
+    } else if a.is_infinite() {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// Next-event estimation at a surface whose sharp lobe a camera path
+/// follows: one point drawn on the scene's emitters ([`Accel::emitters`]),
+/// `f·cos θ·L / pdf` of the lobe towards it, weighted by the power heuristic
+/// against the lobe's own sampling (the emitter that the sampled direction
+/// meets gets the complementary weight, [`lobe_hit_weight`]). The point must
+/// be the first surface seen from `from`: an emitter behind glass is reached
+/// by the lobe's sampling alone (shadow rays pass through glass, a camera
+/// path refracts). Without it a glossy metal that mirrors a window showed
+/// the window in one pixel in three, at full strength (Country Kitchen's hood).
+#[allow(clippy::too_many_arguments)]
+fn next_event(
+    scene: &Scene,
+    accel: &Accel,
+    from: Vec3,
+    ng: Vec3,
+    ns: Vec3,
+    wo: Vec3,
+    bsdf: &SurfaceBsdf,
+    microfacet: bool,
+    rng: &mut Rng,
+) -> Vec3 {
+    let emitters = accel.emitters();
+    if emitters.is_empty() {
+        return Vec3::ZERO;
+    }
+    let (u, u1, u2) = (rng.next_f32(), rng.next_f32(), rng.next_f32());
+    let Some(s) = emitters.sample(scene, u, Vec2::new(u1, u2)) else {
+        return Vec3::ZERO;
+    };
+    let to = s.position - from;
+    let d2 = to.length_squared();
+    if !(d2 > 0.0 && d2.is_finite()) {
+        return Vec3::ZERO;
+    }
+    let d = d2.sqrt();
+    let wi = to / d;
+    let cos_y = -s.normal.dot(wi);
+    if cos_y <= 0.0 || ns.dot(wi) <= 0.0 || ng.dot(wi) <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let (f_cos, pdf_lobe) = sharp_lobe_eval(bsdf, microfacet, ns, wo, wi);
+    if f_cos.max_element() <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let pdf_light = s.pdf_area * d2 / cos_y;
+    if !(pdf_light > 0.0 && pdf_light.is_finite()) {
+        return Vec3::ZERO;
+    }
+    match accel.intersect(from, wi, 0.0, d * (1.0 + 1e-3)) {
+        Some(h) if h.prim != s.triangle && h.t < d * (1.0 - 1e-3) => return Vec3::ZERO,
+        _ => {}
+    }
+    f_cos * s.radiance * (power_heuristic(pdf_light, pdf_lobe) / pdf_light)
+}
+
+/// The weight of emission met by a direction a sharp lobe sampled with
+/// density `pdf_lobe` from `from`, at `sp` (triangle `prim`, seen from `wo`):
+/// the power heuristic against [`next_event`]'s density for that point.
+fn lobe_hit_weight(accel: &Accel, sp: &SurfacePoint, prim: u32, wo: Vec3, from: Vec3, pdf_lobe: f32) -> f32 {
+    let cos_y = sp.ng.dot(wo);
+    let pdf_area = accel.emitters().pdf_area(prim, cos_y > 0.0);
+    if pdf_area <= 0.0 || cos_y == 0.0 {
+        return 1.0;
+    }
+    let pdf_light = pdf_area * (sp.position - from).length_squared() / cos_y.abs();
+    power_heuristic(pdf_lobe, pdf_light)
 }
 
 /// A direction sampled from a followed glossy lobe (the GGX lobe when
@@ -373,14 +525,17 @@ pub fn points_for_pixel_watching(
             .camera
             .generate_ray(Vec2::new(x as f32, y as f32) + film, width, height, lens);
         // The sample's path, split once at most (see `follow_path`): each
-        // half ends in a gather point of the sample's full strength.
+        // part ends in a gather point of the sample's full strength (the
+        // lobe's legs carry their share in their throughput).
         let first = Leg {
             origin: ray.origin,
             dir: ray.dir,
             throughput: Vec3::ONE,
             bounces: sampling.specular_depth,
+            emitted: Vec3::ZERO,
+            lobe_pdf: None,
         };
-        let mut second = None;
+        let mut second = [None; SHARP_LOBE_SAMPLES];
         let glossy = sampling.glossy_follow;
         let end = follow_path(
             scene,
@@ -393,7 +548,7 @@ pub fn points_for_pixel_watching(
             Some(&mut second),
         );
         push_end(out, end, strength);
-        if let Some(leg) = second {
+        for leg in second.into_iter().flatten() {
             let end = follow_path(scene, accel, leg, glossy, &mut rng, boxes, &mut crossed, None);
             push_end(out, end, strength);
         }

@@ -154,3 +154,168 @@ pub fn environment_directions(scene: &Scene, params: &LightParams) -> Vec<(Vec3,
         e.sample_directions(&scene.textures, params.environment_lights, params.seed)
     })
 }
+
+/// The scene's emitting faces as a distribution to sample points from, for
+/// next-event estimation on camera paths (`gather::point`): a face is chosen
+/// in proportion to its power (luminance of π·L·A), a point uniformly on it.
+/// [`EmitterSampler::pdf_area`] gives the same density for a point that a ray
+/// found, so that the two strategies can be weighted against each other.
+#[derive(Clone, Debug, Default)]
+pub struct EmitterSampler {
+    faces: Vec<EmitterFace>,
+    /// Cumulative face probabilities (last = 1).
+    cdf: Vec<f32>,
+    /// Per emissive triangle: the area density of its front face and of its back face (0 when it does not emit there).
+    by_triangle: std::collections::HashMap<u32, [f32; 2]>,
+}
+
+/// A point drawn from an [`EmitterSampler`].
+#[derive(Clone, Copy, Debug)]
+pub struct EmitterSample {
+    /// The point.
+    pub position: Vec3,
+    /// Unit normal the face emits about.
+    pub normal: Vec3,
+    /// Emitted radiance.
+    pub radiance: Vec3,
+    /// Triangle index.
+    pub triangle: u32,
+    /// Density per unit area of drawing this point.
+    pub pdf_area: f32,
+}
+
+impl EmitterSampler {
+    /// The sampler over every emitting face of `scene` (empty without emitters).
+    pub fn new(scene: &Scene) -> Self {
+        let faces = emitter_faces(scene);
+        let weights: Vec<f32> = faces
+            .iter()
+            .map(|f| luminance(f.power()))
+            .map(|w| if w.is_finite() && w > 0.0 { w } else { 0.0 })
+            .collect();
+        let total: f64 = weights.iter().map(|&w| w as f64).sum();
+        if faces.is_empty() || total <= 0.0 {
+            return EmitterSampler::default();
+        }
+        let mut cdf = Vec::with_capacity(faces.len());
+        let mut by_triangle = std::collections::HashMap::new();
+        let mut acc = 0.0f64;
+        for (f, &w) in faces.iter().zip(&weights) {
+            acc += w as f64;
+            cdf.push((acc / total) as f32);
+            let p = (w as f64 / total) as f32 / f.area;
+            let front = scene.mesh.cross(f.triangle as usize).dot(f.normal) > 0.0;
+            by_triangle.entry(f.triangle).or_insert([0.0; 2])[usize::from(!front)] = p;
+        }
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        EmitterSampler {
+            faces,
+            cdf,
+            by_triangle,
+        }
+    }
+    /// True when the scene emits from no face.
+    pub fn is_empty(&self) -> bool {
+        self.faces.is_empty()
+    }
+    /// A point on an emitting face: `u` chooses the face, `uv` the point on it.
+    pub fn sample(&self, scene: &Scene, u: f32, uv: Vec2) -> Option<EmitterSample> {
+        if self.faces.is_empty() {
+            return None;
+        }
+        let i = self.cdf.partition_point(|&c| c <= u).min(self.faces.len() - 1);
+        let f = &self.faces[i];
+        let prev = if i == 0 { 0.0 } else { self.cdf[i - 1] };
+        let p = self.cdf[i] - prev;
+        if p <= 0.0 {
+            return None;
+        }
+        let [a, b, c] = scene.mesh.corners(f.triangle as usize);
+        let (b1, b2) = sample_uniform_triangle(uv);
+        Some(EmitterSample {
+            position: a * (1.0 - b1 - b2) + b * b1 + c * b2,
+            normal: f.normal,
+            radiance: f.radiance,
+            triangle: f.triangle,
+            pdf_area: p / f.area,
+        })
+    }
+    /// The area density with which [`EmitterSampler::sample`] draws a point of
+    /// triangle `triangle` on its front (`front`: the side its vertex order's
+    /// normal points to) or back face; 0 for a face that does not emit.
+    pub fn pdf_area(&self, triangle: u32, front: bool) -> f32 {
+        self.by_triangle.get(&triangle).map_or(0.0, |p| p[usize::from(!front)])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::cornell::cornell_box;
+
+    /// Faces are drawn in proportion to their power, points uniformly on
+    /// them, and the density a drawn point reports is the one
+    /// [`EmitterSampler::pdf_area`] gives for it (the two strategies of a
+    /// camera path's next-event estimation must agree on it); a two-sided
+    /// emitter is two faces, a triangle that does not emit has density 0.
+    #[test]
+    fn emitter_sampler_densities_agree_with_its_draws() {
+        let mut scene = cornell_box();
+        let faces = emitter_faces(&scene);
+        assert!(!faces.is_empty());
+        let s = EmitterSampler::new(&scene);
+        let total: f32 = faces.iter().map(|f| luminance(f.power())).sum();
+        let mut rng = Rng::new(7, 0, 0);
+        let mut counts = std::collections::HashMap::new();
+        let n = 20_000;
+        for _ in 0..n {
+            let d = s
+                .sample(&scene, rng.next_f32(), Vec2::new(rng.next_f32(), rng.next_f32()))
+                .unwrap();
+            let front = scene.mesh.cross(d.triangle as usize).dot(d.normal) > 0.0;
+            let expect = s.pdf_area(d.triangle, front);
+            assert!(
+                (d.pdf_area - expect).abs() <= 1e-4 * expect,
+                "{} vs {}",
+                d.pdf_area,
+                expect
+            );
+            let [a, b, c] = scene.mesh.corners(d.triangle as usize);
+            // On the triangle: its sub-triangles' areas add up to its area.
+            let area = |p: Vec3, q: Vec3, r: Vec3| 0.5 * (q - p).cross(r - p).length();
+            let whole = area(a, b, c);
+            let parts = area(d.position, b, c) + area(a, d.position, c) + area(a, b, d.position);
+            assert!((parts - whole).abs() < 1e-3 * whole);
+            *counts.entry(d.triangle).or_insert(0u32) += 1;
+        }
+        for f in &faces {
+            let share = luminance(f.power()) / total;
+            let got = counts.get(&f.triangle).copied().unwrap_or(0) as f32 / n as f32;
+            assert!(
+                (got - share).abs() < 0.03,
+                "face of triangle {}: {got} vs {share}",
+                f.triangle
+            );
+            assert!((s.pdf_area(f.triangle, true) - share / f.area).abs() < 1e-4 * share / f.area);
+            assert_eq!(s.pdf_area(f.triangle, false), 0.0, "one-sided");
+        }
+        let dark = (0..scene.mesh.material.len() as u32)
+            .find(|t| !faces.iter().any(|f| f.triangle == *t))
+            .unwrap();
+        assert_eq!(s.pdf_area(dark, true), 0.0);
+        // Two-sided: each face gets half the triangle's share.
+        let light_mat = scene.mesh.material[faces[0].triangle as usize].0 as usize;
+        scene.materials[light_mat].two_sided = true;
+        let s2 = EmitterSampler::new(&scene);
+        let t = faces[0].triangle;
+        assert!(s2.pdf_area(t, true) > 0.0);
+        assert!((s2.pdf_area(t, true) - s2.pdf_area(t, false)).abs() < 1e-6 * s2.pdf_area(t, true));
+        assert!((s2.pdf_area(t, true) - 0.5 * s.pdf_area(t, true)).abs() < 1e-4 * s.pdf_area(t, true));
+        assert!(EmitterSampler::default().is_empty());
+        assert!(EmitterSampler::default()
+            .sample(&scene, 0.5, Vec2::splat(0.5))
+            .is_none());
+    }
+}
