@@ -472,12 +472,14 @@ fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
 /// direction; nothing else lights the scene). The lobe is followed, so each
 /// pixel's light is the lobe's directions meeting the light, weighted by
 /// multiple importance sampling against the points next-event estimation
-/// draws on it. Against the exact reflected radiance (a 256 × 256 quadrature
-/// over the light of `f·cos θ·L·cos θy / d²` at each pixel's centre) the
-/// image's mean must be within 2%, every pixel within 30% and the relative
-/// RMS error under 10% (measured: 7%). With the lobe's own directions alone
-/// (the renderer before next-event estimation) it was 16%: a
-/// direction either meets the light at full strength or misses it.
+/// draws on it (`LOBE_EMISSION_SAMPLES` of each per camera sample). Against
+/// the exact reflected radiance (a 256 × 256 quadrature over the light of
+/// `f·cos θ·L·cos θy / d²` at each pixel's centre) the image's mean must be
+/// within 2%, every pixel within 10% and the relative RMS error under 4%
+/// (measured: 1.7%). With the two legs' directions alone (the renderer
+/// before next-event estimation) it was 16%, with one point of next-event
+/// estimation per leg 7%: a direction either meets the light at full
+/// strength or misses it.
 #[test]
 fn a_glossy_metal_mirrors_an_area_light_smoothly() {
     use lightcuts::scene::material::{Fresnel, MicrofacetLobe};
@@ -567,7 +569,7 @@ fn a_glossy_metal_mirrors_an_area_light_smoothly() {
             assert!(exact > 0.1, "the light is in the lobe: {exact}");
             sq += ((got - exact) / exact).powi(2) / 64.0;
             assert!(
-                (got - exact).abs() < 0.3 * exact,
+                (got - exact).abs() < 0.1 * exact,
                 "pixel ({x}, {y}): {got} vs exact {exact}"
             );
             mean += got / 64.0;
@@ -579,5 +581,6 @@ fn a_glossy_metal_mirrors_an_area_light_smoothly() {
         "mean {mean} vs {mean_exact}"
     );
     let rms = sq.sqrt();
-    assert!(rms < 0.1, "relative RMS error {rms}");
+    println!("glossy metal: mean {mean:.4} vs exact {mean_exact:.4}, relative RMS {rms:.4}");
+    assert!(rms < 0.04, "relative RMS error {rms}");
 }

@@ -151,7 +151,7 @@ pub fn follow_specular(
         throughput: Vec3::ONE,
         bounces: max_bounces,
         emitted: Vec3::ZERO,
-        lobe_pdf: None,
+        first: FirstEmission::Full,
     };
     follow_path(scene, accel, start, glossy_follow, rng, &[], &mut false, None)
 }
@@ -167,9 +167,21 @@ struct Leg {
     /// Radiance already gathered for the path (next-event estimation at the
     /// sharp lobe the leg leaves), added to its end's emission.
     emitted: Vec3,
-    /// The density of `dir` when a sharp lobe sampled it (`None` for a
-    /// camera ray): an emitter met first is weighted against next-event estimation.
-    lobe_pdf: Option<f32>,
+    /// How emission met by the leg's first segment counts.
+    first: FirstEmission,
+}
+
+/// How a leg counts the emission (emitters, the environment) that its first
+/// segment meets.
+#[derive(Clone, Copy, Debug)]
+enum FirstEmission {
+    /// In full (a camera ray).
+    Full,
+    /// Weighted against one sample of next-event estimation: the leg's
+    /// direction was drawn from a sharp lobe with this density.
+    Weighed(f32),
+    /// Not at all: [`lobe_emission`] estimated it for the split the leg leaves.
+    Skip,
 }
 
 /// [`follow_specular`] from `leg`, also setting `*crossed` when a segment of
@@ -202,14 +214,14 @@ fn follow_path(
         mut throughput,
         bounces: max_bounces,
         mut emitted,
-        mut lobe_pdf,
+        mut first,
     } = leg;
     if throughput.max_element() <= 0.0 {
         // Only next-event estimation's light is left (the lobe's sample fell below the surface).
         return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
     }
     for bounce in 0..=max_bounces {
-        let lobe = lobe_pdf.take();
+        let seen = std::mem::replace(&mut first, FirstEmission::Full);
         let hit = accel.intersect(origin, dir, 0.0, f32::INFINITY);
         if !boxes.is_empty() && !*crossed {
             let seg = Segment {
@@ -220,8 +232,11 @@ fn follow_path(
             *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
         }
         let Some(hit) = hit else {
-            let radiance = emitted + environment_radiance(scene, dir) * throughput;
-            return Some(PathEnd::Escaped { radiance });
+            let mut radiance = emitted;
+            if !matches!(seen, FirstEmission::Skip) {
+                radiance += environment_radiance(scene, dir) * throughput;
+            }
+            return (radiance.max_element() > 0.0).then_some(PathEnd::Escaped { radiance });
         };
         let sp = SurfacePoint::from_hit(scene, &hit);
         let wo = -dir;
@@ -234,7 +249,11 @@ fn follow_path(
         } else {
             let e = sp.emitted(scene, wo);
             if e.max_element() > 0.0 {
-                let w = lobe.map_or(1.0, |pdf| lobe_hit_weight(accel, &sp, hit.prim, wo, origin, pdf));
+                let w = match seen {
+                    FirstEmission::Full => 1.0,
+                    FirstEmission::Weighed(pdf) => lobe_hit_weight(accel, &sp, hit.prim, wo, origin, pdf, 1.0),
+                    FirstEmission::Skip => 0.0,
+                };
                 emitted += e * throughput * w;
             }
             let mut bsdf = sp.bsdf(scene);
@@ -265,24 +284,33 @@ fn follow_path(
             };
             if let (true, Some(slots)) = (p_g > 0.0, fork.as_deref_mut()) {
                 // Split: the lobe's directions become the further legs (each
-                // with its share of the lobe and one point of next-event
-                // estimation), the other terms gather here at full weight.
+                // with its share of the lobe), the emission the lobe sees
+                // directly is estimated here (`lobe_emission`), the other
+                // terms gather here at full weight.
                 let from = offset_ray_origin(sp.position, ng);
+                let lobe = LobeAt {
+                    from,
+                    ng,
+                    ns,
+                    wo,
+                    bsdf: &bsdf,
+                    microfacet: sharp_mf,
+                };
+                let direct = lobe_emission(scene, accel, &lobe, rng, boxes, crossed) * throughput;
                 let k = slots.len() as f32;
                 for (i, slot) in slots.iter_mut().enumerate() {
                     let u = Vec2::new((i as f32 + rng.next_f32()) / k, rng.next_f32());
-                    let nee = next_event(scene, accel, from, ng, ns, wo, &bsdf, sharp_mf, rng);
                     let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, u)
                         .filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0);
-                    if sampled.is_some() || nee.max_element() > 0.0 {
+                    if sampled.is_some() || direct.max_element() > 0.0 {
                         let (wi, weight) = sampled.unwrap_or((ns, Vec3::ZERO));
                         *slot = Some(Leg {
                             origin: from,
                             dir: wi,
                             throughput: throughput * weight / k,
                             bounces: max_bounces - bounce,
-                            emitted: nee * throughput / k,
-                            lobe_pdf: Some(sharp_lobe_eval(&bsdf, sharp_mf, ns, wo, wi).1),
+                            emitted: direct / k,
+                            first: FirstEmission::Skip,
                         });
                     }
                 }
@@ -301,7 +329,16 @@ fn follow_path(
             if p_g > 0.0 && rng.next_f32() < p_g {
                 let (u1, u2) = (rng.next_f32(), rng.next_f32());
                 let from = offset_ray_origin(sp.position, ng);
-                emitted += next_event(scene, accel, from, ng, ns, wo, &bsdf, sharp_mf, rng) * (throughput / p_g);
+                let lobe = LobeAt {
+                    from,
+                    ng,
+                    ns,
+                    wo,
+                    bsdf: &bsdf,
+                    microfacet: sharp_mf,
+                };
+                let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+                emitted += next_event(scene, accel, &lobe, u, 1.0, 1.0) * (throughput / p_g);
                 let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, Vec2::new(u1, u2));
                 let Some((wi, weight)) = sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0) else {
                     return if emitted.max_element() > 0.0 {
@@ -310,7 +347,7 @@ fn follow_path(
                         None
                     };
                 };
-                lobe_pdf = Some(sharp_lobe_eval(&bsdf, sharp_mf, ns, wo, wi).1);
+                first = FirstEmission::Weighed(sharp_lobe_eval(&bsdf, sharp_mf, ns, wo, wi).1);
                 throughput *= weight / p_g;
                 origin = from;
                 dir = wi;
@@ -371,36 +408,47 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Next-event estimation at a surface whose sharp lobe a camera path
-/// follows: one point drawn on the scene's emitters ([`Accel::emitters`]),
-/// `f·cos θ·L / pdf` of the lobe towards it, weighted by the power heuristic
-/// against the lobe's own sampling (the emitter that the sampled direction
-/// meets gets the complementary weight, [`lobe_hit_weight`]). The point must
-/// be the first surface seen from `from`: an emitter behind glass is reached
-/// by the lobe's sampling alone (shadow rays pass through glass, a camera
-/// path refracts). Without it a glossy metal that mirrors a window showed
-/// the window in one pixel in three, at full strength (Country Kitchen's hood).
-#[allow(clippy::too_many_arguments)]
-fn next_event(
-    scene: &Scene,
-    accel: &Accel,
+/// A followed sharp lobe where a camera path leaves a surface: the ray
+/// origin `from` (offset from the surface), the normals on the side of
+/// `wo`, the surface's BSDF and whether the lobe is its microfacet lobe.
+struct LobeAt<'a> {
     from: Vec3,
     ng: Vec3,
     ns: Vec3,
     wo: Vec3,
-    bsdf: &SurfaceBsdf,
+    bsdf: &'a SurfaceBsdf,
     microfacet: bool,
-    rng: &mut Rng,
-) -> Vec3 {
+}
+
+/// Directions of a split's lobe that [`lobe_emission`] traces for the
+/// emission the lobe sees directly, and its points of next-event
+/// estimation. One closest-hit ray each, against the few hundred shadow
+/// rays of the legs' gather points: Country Kitchen's steel splashback and
+/// hood (a GGX metal of α 0.08) mirror a window crossed by glazing bars, and
+/// with only the two legs' directions every pixel showed the window or a bar
+/// at random.
+pub const LOBE_EMISSION_SAMPLES: usize = 32;
+
+/// Next-event estimation at a surface whose sharp lobe a camera path
+/// follows: one point drawn on the scene's emitters ([`Accel::emitters`];
+/// `u[0]` picks the emitter, `u[1..]` the point), `f·cos θ·L / pdf` of the
+/// lobe towards it, weighted by the power heuristic for `n_light` such
+/// samples against `n_lobe` directions drawn from the lobe (whose hits on an
+/// emitter get the complementary weight, [`lobe_hit_weight`]). The point
+/// must be the first surface seen from `lobe.from`: an emitter behind glass
+/// is reached by the lobe's sampling alone (shadow rays pass through glass,
+/// a camera path refracts). Without it a glossy metal that mirrors a window
+/// showed the window in one pixel in three, at full strength (Country
+/// Kitchen's hood).
+fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3], n_light: f32, n_lobe: f32) -> Vec3 {
     let emitters = accel.emitters();
     if emitters.is_empty() {
         return Vec3::ZERO;
     }
-    let (u, u1, u2) = (rng.next_f32(), rng.next_f32(), rng.next_f32());
-    let Some(s) = emitters.sample(scene, u, Vec2::new(u1, u2)) else {
+    let Some(s) = emitters.sample(scene, u[0], Vec2::new(u[1], u[2])) else {
         return Vec3::ZERO;
     };
-    let to = s.position - from;
+    let to = s.position - lobe.from;
     let d2 = to.length_squared();
     if !(d2 > 0.0 && d2.is_finite()) {
         return Vec3::ZERO;
@@ -408,10 +456,10 @@ fn next_event(
     let d = d2.sqrt();
     let wi = to / d;
     let cos_y = -s.normal.dot(wi);
-    if cos_y <= 0.0 || ns.dot(wi) <= 0.0 || ng.dot(wi) <= 0.0 {
+    if cos_y <= 0.0 || lobe.ns.dot(wi) <= 0.0 || lobe.ng.dot(wi) <= 0.0 {
         return Vec3::ZERO;
     }
-    let (f_cos, pdf_lobe) = sharp_lobe_eval(bsdf, microfacet, ns, wo, wi);
+    let (f_cos, pdf_lobe) = sharp_lobe_eval(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, wi);
     if f_cos.max_element() <= 0.0 {
         return Vec3::ZERO;
     }
@@ -419,24 +467,88 @@ fn next_event(
     if !(pdf_light > 0.0 && pdf_light.is_finite()) {
         return Vec3::ZERO;
     }
-    match accel.intersect(from, wi, 0.0, d * (1.0 + 1e-3)) {
+    match accel.intersect(lobe.from, wi, 0.0, d * (1.0 + 1e-3)) {
         Some(h) if h.prim != s.triangle && h.t < d * (1.0 - 1e-3) => return Vec3::ZERO,
         _ => {}
     }
-    f_cos * s.radiance * (power_heuristic(pdf_light, pdf_lobe) / pdf_light)
+    f_cos * s.radiance * (power_heuristic(n_light * pdf_light, n_lobe * pdf_lobe) / pdf_light)
 }
 
 /// The weight of emission met by a direction a sharp lobe sampled with
 /// density `pdf_lobe` from `from`, at `sp` (triangle `prim`, seen from `wo`):
-/// the power heuristic against [`next_event`]'s density for that point.
-fn lobe_hit_weight(accel: &Accel, sp: &SurfacePoint, prim: u32, wo: Vec3, from: Vec3, pdf_lobe: f32) -> f32 {
+/// the power heuristic against [`next_event`]'s density for that point,
+/// with `n_light` points of next-event estimation per direction drawn.
+fn lobe_hit_weight(
+    accel: &Accel,
+    sp: &SurfacePoint,
+    prim: u32,
+    wo: Vec3,
+    from: Vec3,
+    pdf_lobe: f32,
+    n_light: f32,
+) -> f32 {
     let cos_y = sp.ng.dot(wo);
     let pdf_area = accel.emitters().pdf_area(prim, cos_y > 0.0);
     if pdf_area <= 0.0 || cos_y == 0.0 {
         return 1.0;
     }
     let pdf_light = pdf_area * (sp.position - from).length_squared() / cos_y.abs();
-    power_heuristic(pdf_lobe, pdf_light)
+    power_heuristic(pdf_lobe, n_light * pdf_light)
+}
+
+/// The emission a split's sharp lobe sees directly (the first surface
+/// along each direction, or the environment), per unit throughput:
+/// [`LOBE_EMISSION_SAMPLES`] stratified directions drawn from the lobe and
+/// as many stratified points of next-event estimation, combined by the
+/// power heuristic. The legs of the split then count no emission on their
+/// first segment ([`FirstEmission::Skip`]), only what they see through
+/// mirrors and glass and the light their gather points gather. Rays that
+/// meet one of `boxes` set `*crossed`, as the paths' own do.
+fn lobe_emission(
+    scene: &Scene,
+    accel: &Accel,
+    lobe: &LobeAt,
+    rng: &mut Rng,
+    boxes: &[Aabb],
+    crossed: &mut bool,
+) -> Vec3 {
+    let n = LOBE_EMISSION_SAMPLES as f32;
+    let mut sum = Vec3::ZERO;
+    for i in 0..LOBE_EMISSION_SAMPLES {
+        let u = [(i as f32 + rng.next_f32()) / n, rng.next_f32(), rng.next_f32()];
+        sum += next_event(scene, accel, lobe, u, n, n);
+    }
+    for i in 0..LOBE_EMISSION_SAMPLES {
+        let u = Vec2::new((i as f32 + rng.next_f32()) / n, rng.next_f32());
+        let Some((wi, weight)) = sample_sharp_lobe(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, u)
+            .filter(|(wi, _)| lobe.ns.dot(*wi) > 0.0 && wi.dot(lobe.ng) > 0.0)
+        else {
+            continue;
+        };
+        let hit = accel.intersect(lobe.from, wi, 0.0, f32::INFINITY);
+        if !boxes.is_empty() && !*crossed {
+            let seg = Segment {
+                origin: lobe.from,
+                dir: wi,
+                tfar: hit.as_ref().map_or(f32::INFINITY, |h| h.t),
+            };
+            *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
+        }
+        let Some(hit) = hit else {
+            sum += environment_radiance(scene, wi) * weight;
+            continue;
+        };
+        let sp = SurfacePoint::from_hit(scene, &hit);
+        if scene.materials[sp.material as usize].specular_kind != Specular::None {
+            continue;
+        }
+        let e = sp.emitted(scene, -wi);
+        if e.max_element() > 0.0 {
+            let pdf_lobe = sharp_lobe_eval(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, wi).1;
+            sum += e * weight * lobe_hit_weight(accel, &sp, hit.prim, -wi, lobe.from, pdf_lobe, 1.0);
+        }
+    }
+    sum / n
 }
 
 /// A direction sampled from a followed glossy lobe (the GGX lobe when
@@ -533,7 +645,7 @@ pub fn points_for_pixel_watching(
             throughput: Vec3::ONE,
             bounces: sampling.specular_depth,
             emitted: Vec3::ZERO,
-            lobe_pdf: None,
+            first: FirstEmission::Full,
         };
         let mut second = [None; SHARP_LOBE_SAMPLES];
         let glossy = sampling.glossy_follow;
