@@ -472,7 +472,8 @@ fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
 /// direction; nothing else lights the scene). The lobe is followed, so each
 /// pixel's light is the lobe's directions meeting the light, weighted by
 /// multiple importance sampling against the points next-event estimation
-/// draws on it (`LOBE_EMISSION_SAMPLES` of each per camera sample). Against
+/// draws on it (`LOBE_EMISSION_SAMPLES` of each per camera sample, the lobe's
+/// albedo being 1). Against
 /// the exact reflected radiance (a 256 × 256 quadrature over the light of
 /// `f·cos θ·L·cos θy / d²` at each pixel's centre) the image's mean must be
 /// within 2%, every pixel within 10% and the relative RMS error under 4%

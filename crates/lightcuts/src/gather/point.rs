@@ -21,11 +21,13 @@
 //! gathers with its other terms and [`SHARP_LOBE_SAMPLES`] directions of the
 //! lobe are followed as well, each ending in a gather point of the sample's
 //! strength (a clear coat's reflections no longer come from one path in ten).
-//! Where a followed lobe leaves a surface, one point on the emitters is
+//! Where a followed lobe leaves a surface, points on the emitters are
 //! sampled as well (next-event estimation), and the power heuristic weighs
-//! it against the lobe's own direction meeting an emitter (multiple
-//! importance sampling, docs/accuracy.md), so a glossy metal mirrors an area
-//! light smoothly instead of in a few of its samples.
+//! them against the lobe's own directions meeting an emitter (multiple
+//! importance sampling, docs/accuracy.md); at the split the emission the lobe
+//! sees directly is estimated apart with many of both ([`lobe_emission`]), so
+//! a glossy metal mirrors an area light smoothly instead of in a few of its
+//! samples.
 
 use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Segment};
 use crate::math::{luminance, radical_inverse, Aabb, Frame, Rng, Vec2, Vec3};
@@ -118,14 +120,13 @@ pub enum PathEnd {
 pub const GLOSSY_FOLLOW_EXPONENT: f32 = 100.0;
 
 /// Directions a camera sample's first followed (sharp) glossy lobe is
-/// sampled in: each is a further leg of the path, with a point of next-event
-/// estimation, and ends in its own gather point (of the sample's strength,
-/// carrying its share of the lobe). One direction per sample left a glossy
-/// metal's reflection of a high-contrast neighbourhood (a window and its
-/// frame in a cooker hood) as speckles; two made Country Kitchen's HDR-FLIP
-/// (1/4 size) 0.168 against 0.170 with one, and four 0.167 for 33% more
-/// gather points than two (docs/accuracy.md).
-pub const SHARP_LOBE_SAMPLES: usize = 2;
+/// sampled in: each is a further leg of the path and ends in its own gather
+/// point (of the sample's strength, carrying its share of the lobe). Two
+/// made Country Kitchen's HDR-FLIP (1/4 size) 0.168 against 0.170 with one
+/// while the legs also carried the emission the lobe sees; since
+/// [`lobe_emission`] estimates that apart, two are no better than one
+/// (0.167 against 0.166) for 20% more gather points (docs/accuracy.md).
+pub const SHARP_LOBE_SAMPLES: usize = 1;
 
 /// Follow the ray `origin + t·dir` through at most `max_bounces` specular
 /// bounces (the first hit counts as bounce 0). Mirrors and dielectrics are
@@ -192,8 +193,8 @@ enum FirstEmission {
 /// gathering with the other terms at full weight (no gather point when there
 /// are none), and [`SHARP_LOBE_SAMPLES`] stratified directions of the lobe
 /// are stored in `fork` as further legs to follow, each with a share of the
-/// lobe and a point of next-event estimation ([`next_event`]); at most one
-/// split per camera sample. Every part is then estimated by every sample:
+/// lobe and of the emission the lobe sees directly ([`lobe_emission`]); at
+/// most one split per camera sample. Every part is then estimated by every sample:
 /// with the choice, a near-mirror coat over a diffuse base (pbrt's
 /// `coateddiffuse` at roughness 0.001) reflected the lights with about one
 /// path of the pixel's eight, at ten times the weight, as speckles.
@@ -267,19 +268,19 @@ fn follow_path(
             };
             let sharp_mf = bsdf.mf.present() && bsdf.mf.alpha_max() <= follow_alpha;
             let sharp = sharp_mf || (bsdf.ks.max_element() > 0.0 && bsdf.exponent >= glossy_follow);
+            let lobe_albedo = match (sharp, sharp_mf) {
+                (false, _) => 0.0,
+                (true, true) => luminance(bsdf.mf.albedo_hint(ns, wo)),
+                (true, false) => luminance(bsdf.ks),
+            };
             let p_g = if !sharp {
                 0.0
             } else {
-                let lobe = if sharp_mf {
-                    luminance(bsdf.mf.albedo_hint(ns, wo))
-                } else {
-                    luminance(bsdf.ks)
-                };
                 let rest = luminance(bsdf.kd) + luminance(bsdf.kt) + if sharp_mf { luminance(bsdf.ks) } else { 0.0 };
                 if rest <= 0.0 {
                     1.0
                 } else {
-                    (lobe / (rest + lobe)).clamp(0.1, 0.9)
+                    (lobe_albedo / (rest + lobe_albedo)).clamp(0.1, 0.9)
                 }
             };
             if let (true, Some(slots)) = (p_g > 0.0, fork.as_deref_mut()) {
@@ -296,7 +297,8 @@ fn follow_path(
                     bsdf: &bsdf,
                     microfacet: sharp_mf,
                 };
-                let direct = lobe_emission(scene, accel, &lobe, rng, boxes, crossed) * throughput;
+                let samples = emission_samples(lobe_albedo * luminance(throughput));
+                let direct = lobe_emission(scene, accel, &lobe, samples, rng, boxes, crossed) * throughput;
                 let k = slots.len() as f32;
                 for (i, slot) in slots.iter_mut().enumerate() {
                     let u = Vec2::new((i as f32 + rng.next_f32()) / k, rng.next_f32());
@@ -420,14 +422,28 @@ struct LobeAt<'a> {
     microfacet: bool,
 }
 
-/// Directions of a split's lobe that [`lobe_emission`] traces for the
-/// emission the lobe sees directly, and its points of next-event
-/// estimation. One closest-hit ray each, against the few hundred shadow
-/// rays of the legs' gather points: Country Kitchen's steel splashback and
-/// hood (a GGX metal of α 0.08) mirror a window crossed by glazing bars, and
-/// with only the two legs' directions every pixel showed the window or a bar
-/// at random.
+/// Most directions of a split's lobe that [`lobe_emission`] traces for the
+/// emission the lobe sees directly, and as many points of next-event
+/// estimation: for a lobe of albedo 1 (see [`emission_samples`]). One
+/// closest-hit ray each, against the few hundred shadow rays of the legs'
+/// gather points: Country Kitchen's steel splashback and hood (a GGX metal
+/// of α 0.08) mirror a window crossed by glazing bars, and with only the two
+/// legs' directions every pixel showed the window or a bar at random.
 pub const LOBE_EMISSION_SAMPLES: usize = 32;
+
+/// Fewest directions (and points) [`lobe_emission`] takes.
+pub const MIN_LOBE_EMISSION_SAMPLES: usize = 2;
+
+/// Directions and points [`lobe_emission`] takes for a lobe of albedo
+/// `albedo` (the luminance of its reflectance at the view direction, times
+/// the path's throughput): in proportion, from [`MIN_LOBE_EMISSION_SAMPLES`]
+/// for a clear coat's few percent to [`LOBE_EMISSION_SAMPLES`] for a white
+/// metal. A weak lobe's emission is a small share of its pixel, and 32 for
+/// every coat doubled the coffee maker's render for 0.002 of HDR-FLIP.
+fn emission_samples(albedo: f32) -> usize {
+    let n = (LOBE_EMISSION_SAMPLES as f32 * albedo.clamp(0.0, 1.0)).ceil() as usize;
+    n.clamp(MIN_LOBE_EMISSION_SAMPLES, LOBE_EMISSION_SAMPLES)
+}
 
 /// Next-event estimation at a surface whose sharp lobe a camera path
 /// follows: one point drawn on the scene's emitters ([`Accel::emitters`];
@@ -498,9 +514,9 @@ fn lobe_hit_weight(
 
 /// The emission a split's sharp lobe sees directly (the first surface
 /// along each direction, or the environment), per unit throughput:
-/// [`LOBE_EMISSION_SAMPLES`] stratified directions drawn from the lobe and
-/// as many stratified points of next-event estimation, combined by the
-/// power heuristic. The legs of the split then count no emission on their
+/// `samples` stratified directions drawn from the lobe and as many
+/// stratified points of next-event estimation, combined by the power
+/// heuristic. The legs of the split then count no emission on their
 /// first segment ([`FirstEmission::Skip`]), only what they see through
 /// mirrors and glass and the light their gather points gather. Rays that
 /// meet one of `boxes` set `*crossed`, as the paths' own do.
@@ -508,17 +524,18 @@ fn lobe_emission(
     scene: &Scene,
     accel: &Accel,
     lobe: &LobeAt,
+    samples: usize,
     rng: &mut Rng,
     boxes: &[Aabb],
     crossed: &mut bool,
 ) -> Vec3 {
-    let n = LOBE_EMISSION_SAMPLES as f32;
+    let n = samples as f32;
     let mut sum = Vec3::ZERO;
-    for i in 0..LOBE_EMISSION_SAMPLES {
+    for i in 0..samples {
         let u = [(i as f32 + rng.next_f32()) / n, rng.next_f32(), rng.next_f32()];
         sum += next_event(scene, accel, lobe, u, n, n);
     }
-    for i in 0..LOBE_EMISSION_SAMPLES {
+    for i in 0..samples {
         let u = Vec2::new((i as f32 + rng.next_f32()) / n, rng.next_f32());
         let Some((wi, weight)) = sample_sharp_lobe(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, u)
             .filter(|(wi, _)| lobe.ns.dot(*wi) > 0.0 && wi.dot(lobe.ng) > 0.0)
