@@ -477,7 +477,7 @@ fn floor_under_sky(m: Material, exact: f64, gathered_tol: f64) {
 /// the exact reflected radiance (a 256 × 256 quadrature over the light of
 /// `f·cos θ·L·cos θy / d²` at each pixel's centre) the image's mean must be
 /// within 2%, every pixel within 10% and the relative RMS error under 4%
-/// (measured: 1.7%). With the two legs' directions alone (the renderer
+/// (measured: 2.4%). With the two legs' directions alone (the renderer
 /// before next-event estimation) it was 16%, with one point of next-event
 /// estimation per leg 7%: a direction either meets the light at full
 /// strength or misses it.

@@ -429,17 +429,19 @@ struct LobeAt<'a> {
 /// gather points: Country Kitchen's steel splashback and hood (a GGX metal
 /// of α 0.08) mirror a window crossed by glazing bars, and with only the two
 /// legs' directions every pixel showed the window or a bar at random.
-pub const LOBE_EMISSION_SAMPLES: usize = 32;
+pub const LOBE_EMISSION_SAMPLES: usize = 16;
 
 /// Fewest directions (and points) [`lobe_emission`] takes.
-pub const MIN_LOBE_EMISSION_SAMPLES: usize = 2;
+pub const MIN_LOBE_EMISSION_SAMPLES: usize = 1;
 
 /// Directions and points [`lobe_emission`] takes for a lobe of albedo
 /// `albedo` (the luminance of its reflectance at the view direction, times
 /// the path's throughput): in proportion, from [`MIN_LOBE_EMISSION_SAMPLES`]
 /// for a clear coat's few percent to [`LOBE_EMISSION_SAMPLES`] for a white
-/// metal. A weak lobe's emission is a small share of its pixel, and 32 for
-/// every coat doubled the coffee maker's render for 0.002 of HDR-FLIP.
+/// metal (Country Kitchen's steel: 9). A weak lobe's emission is a small
+/// share of its pixel, and the rays are closest-hit rays across the scene:
+/// 32 for every coat doubled the coffee maker's render stage for 0.002 of
+/// HDR-FLIP, and even 2 per coat cost it 19% (docs/accuracy.md).
 fn emission_samples(albedo: f32) -> usize {
     let n = (LOBE_EMISSION_SAMPLES as f32 * albedo.clamp(0.0, 1.0)).ceil() as usize;
     n.clamp(MIN_LOBE_EMISSION_SAMPLES, LOBE_EMISSION_SAMPLES)
@@ -555,10 +557,12 @@ fn lobe_emission(
             sum += environment_radiance(scene, wi) * weight;
             continue;
         };
-        let sp = SurfacePoint::from_hit(scene, &hit);
-        if scene.materials[sp.material as usize].specular_kind != Specular::None {
+        // Most directions meet a surface that does not emit: skip it by its material.
+        let m = &scene.materials[scene.mesh.material[hit.prim as usize].0 as usize];
+        if !m.is_emissive() || m.specular_kind != Specular::None {
             continue;
         }
+        let sp = SurfacePoint::from_hit(scene, &hit);
         let e = sp.emitted(scene, -wi);
         if e.max_element() > 0.0 {
             let pdf_lobe = sharp_lobe_eval(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, wi).1;
