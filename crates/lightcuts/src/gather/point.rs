@@ -119,6 +119,17 @@ pub enum PathEnd {
 /// down to single lights, and VPLs reflected in it show as spots.
 pub const GLOSSY_FOLLOW_EXPONENT: f32 = 100.0;
 
+/// Version of the camera paths' sampling: what [`points_for_pixel`] draws
+/// for a pixel and seed (which random numbers choose what, where a path
+/// splits, how the emission a lobe sees is estimated). A Precomputed MDLC
+/// cache's cuts index the gather points its precompute drew, and a render
+/// from it draws them again, so the version is part of the cache's key
+/// (`precomputed::cache_key`): bump it with any change to those points, or
+/// a cache from an older build would be read against other points. 2: the
+/// split's emission sampled apart ([`lobe_emission`]), next-event
+/// estimation at chosen lobes.
+pub const CAMERA_PATHS_VERSION: u32 = 2;
+
 /// Directions a camera sample's first followed (sharp) glossy lobe is
 /// sampled in: each is a further leg of the path and ends in its own gather
 /// point (of the sample's strength, carrying its share of the lobe). Two

@@ -179,6 +179,7 @@ pub fn cache_key(scene: &Scene, params: &PrecomputeParams) -> CacheKey {
         .value("seed", r.seed)
         .value("specular depth", r.specular_depth)
         .f32("glossy follow exponent", r.glossy_follow)
+        .value("camera path sampling", crate::gather::point::CAMERA_PATHS_VERSION)
         .value("light settings", format!("{:?}", params.lights))
         .value("tree settings", format!("{:?}", params.tree))
         .value("ray settings", if params.accel.robust { "robust" } else { "fast" })

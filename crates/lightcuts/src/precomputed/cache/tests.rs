@@ -294,3 +294,41 @@ fn fingerprint_is_stable_and_canonical() {
     );
     assert_ne!(key(0.01, 1).fingerprint(), key(0.01, 2).fingerprint());
 }
+
+/// A cache's key names the camera paths' sampling version: a cache whose
+/// precompute drew its gather points with another version is refused,
+/// naming it, rather than read against the points this build draws.
+#[test]
+fn a_cache_from_other_camera_path_sampling_is_refused() {
+    use crate::gather::point::CAMERA_PATHS_VERSION;
+    let scene = crate::scene::cornell::cornell_box();
+    let params = crate::precomputed::PrecomputeParams::default();
+    let now = crate::precomputed::cache_key(&scene, &params);
+    let at = now
+        .parts
+        .iter()
+        .position(|p| p.name == "camera path sampling")
+        .expect("the key names the camera paths' sampling");
+    assert_eq!(now.parts[at].display, CAMERA_PATHS_VERSION.to_string());
+    let mut old = now.clone();
+    let before = CAMERA_PATHS_VERSION - 1;
+    old.parts[at] = KeyPart {
+        name: "camera path sampling".into(),
+        hash: FingerprintBuilder::new()
+            .str("camera path sampling", &before.to_string())
+            .finish(),
+        display: before.to_string(),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = CacheWriter::new(old, 1, 1, 8).unwrap();
+    w.add_tile(0, &[PixelRecord::Resolved([1.0, 2.0, 3.0])]).unwrap();
+    let path = dir.path().join("c");
+    w.write(&path).unwrap();
+    let msg = open_err(&path, &now);
+    assert!(
+        msg.contains(&format!(
+            "another camera path sampling ({before} vs {CAMERA_PATHS_VERSION}"
+        )),
+        "{msg}"
+    );
+}
