@@ -52,7 +52,7 @@ use crate::cut::refine::{refine, CutContext, CutScratch};
 use crate::cut::CutParams;
 use crate::gather::{GatherPoint, GatherTree};
 use crate::lights::{Light, LightKind};
-use crate::math::{luminance, sample_cosine_hemisphere, Frame, Rng, Vec2, Vec3};
+use crate::math::{luminance, sample_cosine_hemisphere, sample_phong_lobe, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::{Specular, SurfaceBsdf};
 use crate::scene::microfacet::MicrofacetLobe;
 use crate::scene::surface::SurfacePoint;
@@ -361,10 +361,7 @@ fn sample_bsdf(bsdf: &SurfaceBsdf, ns: Vec3, wo: Vec3, refl: Vec3, u: [f32; 3]) 
     } else if u[0] < pd + pt {
         Frame::from_z(-ns).to_world(sample_cosine_hemisphere(uv))
     } else if u[0] < pd + pt + pg {
-        let cos_a = uv.x.powf(1.0 / (bsdf.exponent + 1.0));
-        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-        let phi = 2.0 * PI * uv.y;
-        Frame::from_z(refl).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a))
+        Frame::from_z(refl).to_world(sample_phong_lobe(uv, bsdf.exponent))
     } else {
         bsdf.mf.sample(ns, wo, uv)?.0
     };

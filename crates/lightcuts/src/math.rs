@@ -294,6 +294,15 @@ pub fn sample_cosine_hemisphere(u: Vec2) -> Vec3 {
     Vec3::new(r * phi.cos(), r * phi.sin(), (1.0 - u.x).max(0.0).sqrt())
 }
 
+/// Direction of the normalised Phong lobe `cos^n α` about +z in the local
+/// frame (`exponent` = n); pdf = (n + 1)/(2π) · cos^n α.
+pub fn sample_phong_lobe(u: Vec2, exponent: f32) -> Vec3 {
+    let cos_a = u.x.powf(1.0 / (exponent + 1.0));
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let phi = 2.0 * std::f32::consts::PI * u.y;
+    Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a)
+}
+
 /// Uniform direction on the unit sphere; pdf = 1 / 4π.
 pub fn sample_uniform_sphere(u: Vec2) -> Vec3 {
     let z = 1.0 - 2.0 * u.x;

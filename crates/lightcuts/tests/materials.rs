@@ -33,6 +33,29 @@ fn diffuse(name: &str, kd: f32) -> Material {
     }
 }
 
+/// The floor y = 0, x and z in [-50, 50], of material 0, facing +y.
+fn large_floor() -> TriangleMesh {
+    let v = Vec3::new;
+    let mut mesh = TriangleMesh::default();
+    push_quad(
+        &mut mesh,
+        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
+        Vec3::Y,
+        0,
+    );
+    mesh
+}
+
+/// A constant white sky: an environment light of radiance 1 and no image.
+fn white_sky() -> lightcuts::scene::Environment {
+    lightcuts::scene::Environment {
+        texture: None,
+        mapping: lightcuts::scene::EnvMapping::Equirectangular,
+        env_from_world: glam::Mat3::IDENTITY,
+        scale: Vec3::ONE,
+    }
+}
+
 /// The floor y = 0 (x, z in [-1, 1]) under a point light, with a horizontal
 /// sheet of material `sheet` at y = 0.5 over x in [-1, 0] (the left half).
 fn sheet_scene(sheet: Material, light: SceneLight) -> Scene {
@@ -235,13 +258,7 @@ fn camera_paths_follow_mirrors_and_glass() {
 #[test]
 fn a_constant_environment_lights_the_floor_and_is_seen_by_escaping_rays() {
     let v = Vec3::new;
-    let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
-        Vec3::Y,
-        0,
-    );
+    let mesh = large_floor();
     let mut scene = Scene::new(
         "sky",
         camera(v(0.0, 1.0, -2.0), v(0.0, 0.8, 0.0)),
@@ -250,12 +267,7 @@ fn a_constant_environment_lights_the_floor_and_is_seen_by_escaping_rays() {
         vec![diffuse("floor", 0.5)],
         vec![],
     );
-    scene.environment = Some(lightcuts::scene::Environment {
-        texture: None,
-        mapping: lightcuts::scene::EnvMapping::Equirectangular,
-        env_from_world: glam::Mat3::IDENTITY,
-        scale: Vec3::splat(1.0),
-    });
+    scene.environment = Some(white_sky());
     let s = setup(scene, 0);
     assert!(
         s.lights.directional.len() >= 512,
@@ -340,13 +352,7 @@ fn ggx_lobes_under_a_sky_match_their_albedo() {
 /// of view) under a constant sky of radiance 1.
 fn floor_setup(m: Material) -> common::Setup {
     let v = Vec3::new;
-    let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
-        Vec3::Y,
-        0,
-    );
+    let mesh = large_floor();
     let mut scene = Scene::new(
         "glossy",
         Camera {
@@ -359,12 +365,7 @@ fn floor_setup(m: Material) -> common::Setup {
         vec![m],
         vec![],
     );
-    scene.environment = Some(lightcuts::scene::Environment {
-        texture: None,
-        mapping: lightcuts::scene::EnvMapping::Equirectangular,
-        env_from_world: glam::Mat3::IDENTITY,
-        scale: Vec3::ONE,
-    });
+    scene.environment = Some(white_sky());
     setup(scene, 0)
 }
 
@@ -495,13 +496,7 @@ fn a_glossy_metal_mirrors_an_area_light_smoothly() {
         c + e1 * h + e2 * h,
         c - e1 * h + e2 * h,
     ];
-    let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
-        Vec3::Y,
-        0,
-    );
+    let mut mesh = large_floor();
     push_quad(&mut mesh, quad, -r, 1);
     let metal = Material {
         name: "metal".into(),

@@ -29,8 +29,8 @@
 //! a glossy metal mirrors an area light smoothly instead of in a few of its
 //! samples.
 
-use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Segment};
-use crate::math::{luminance, radical_inverse, Aabb, Frame, Rng, Vec2, Vec3};
+use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Hit, Segment};
+use crate::math::{luminance, radical_inverse, sample_phong_lobe, Aabb, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::Specular;
 use crate::scene::material::SurfaceBsdf;
 use crate::scene::surface::SurfacePoint;
@@ -176,8 +176,9 @@ struct Leg {
     dir: Vec3,
     throughput: Vec3,
     bounces: u32,
-    /// Radiance already gathered for the path (next-event estimation at the
-    /// sharp lobe the leg leaves), added to its end's emission.
+    /// Radiance already gathered for the path (the leg's share of the
+    /// emission the split's lobe sees, [`lobe_emission`]), added to its
+    /// end's emission.
     emitted: Vec3,
     /// How emission met by the leg's first segment counts.
     first: FirstEmission,
@@ -230,25 +231,18 @@ fn follow_path(
     } = leg;
     if throughput.max_element() <= 0.0 {
         // Only next-event estimation's light is left (the lobe's sample fell below the surface).
-        return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
+        return escaped(emitted);
     }
     for bounce in 0..=max_bounces {
         let seen = std::mem::replace(&mut first, FirstEmission::Full);
         let hit = accel.intersect(origin, dir, 0.0, f32::INFINITY);
-        if !boxes.is_empty() && !*crossed {
-            let seg = Segment {
-                origin,
-                dir,
-                tfar: hit.as_ref().map_or(f32::INFINITY, |h| h.t),
-            };
-            *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
-        }
+        watch(boxes, crossed, origin, dir, hit.as_ref());
         let Some(hit) = hit else {
             let mut radiance = emitted;
             if !matches!(seen, FirstEmission::Skip) {
                 radiance += environment_radiance(scene, dir) * throughput;
             }
-            return (radiance.max_element() > 0.0).then_some(PathEnd::Escaped { radiance });
+            return escaped(radiance);
         };
         let sp = SurfacePoint::from_hit(scene, &hit);
         let wo = -dir;
@@ -263,7 +257,7 @@ fn follow_path(
             if e.max_element() > 0.0 {
                 let w = match seen {
                     FirstEmission::Full => 1.0,
-                    FirstEmission::Weighed(pdf) => lobe_hit_weight(accel, &sp, hit.prim, wo, origin, pdf, 1.0),
+                    FirstEmission::Weighed(pdf) => lobe_hit_weight(accel, &sp, hit.prim, wo, origin, pdf),
                     FirstEmission::Skip => 0.0,
                 };
                 emitted += e * throughput * w;
@@ -299,26 +293,16 @@ fn follow_path(
                 // with its share of the lobe), the emission the lobe sees
                 // directly is estimated here (`lobe_emission`), the other
                 // terms gather here at full weight.
-                let from = offset_ray_origin(sp.position, ng);
-                let lobe = LobeAt {
-                    from,
-                    ng,
-                    ns,
-                    wo,
-                    bsdf: &bsdf,
-                    microfacet: sharp_mf,
-                };
+                let lobe = LobeAt::leaving(&sp, ng, ns, wo, &bsdf, sharp_mf);
                 let samples = emission_samples(lobe_albedo * luminance(throughput));
                 let direct = lobe_emission(scene, accel, &lobe, samples, rng, boxes, crossed) * throughput;
                 let k = slots.len() as f32;
                 for (i, slot) in slots.iter_mut().enumerate() {
-                    let u = Vec2::new((i as f32 + rng.next_f32()) / k, rng.next_f32());
-                    let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, u)
-                        .filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0);
+                    let sampled = lobe.sample(Vec2::new((i as f32 + rng.next_f32()) / k, rng.next_f32()));
                     if sampled.is_some() || direct.max_element() > 0.0 {
                         let (wi, weight) = sampled.unwrap_or((ns, Vec3::ZERO));
                         *slot = Some(Leg {
-                            origin: from,
+                            origin: lobe.from,
                             dir: wi,
                             throughput: throughput * weight / k,
                             bounces: max_bounces - bounce,
@@ -329,7 +313,7 @@ fn follow_path(
                 }
                 if p_g >= 1.0 {
                     // Nothing but the lobe: no gather point here.
-                    return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
+                    return escaped(emitted);
                 }
                 if sharp_mf {
                     bsdf.mf = crate::scene::material::MicrofacetLobe::NONE;
@@ -340,29 +324,16 @@ fn follow_path(
                 return Some(PathEnd::Surface { sp, wo, bsdf, emitted });
             }
             if p_g > 0.0 && rng.next_f32() < p_g {
-                let (u1, u2) = (rng.next_f32(), rng.next_f32());
-                let from = offset_ray_origin(sp.position, ng);
-                let lobe = LobeAt {
-                    from,
-                    ng,
-                    ns,
-                    wo,
-                    bsdf: &bsdf,
-                    microfacet: sharp_mf,
-                };
+                let u_lobe = Vec2::new(rng.next_f32(), rng.next_f32());
+                let lobe = LobeAt::leaving(&sp, ng, ns, wo, &bsdf, sharp_mf);
                 let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-                emitted += next_event(scene, accel, &lobe, u, 1.0, 1.0) * (throughput / p_g);
-                let sampled = sample_sharp_lobe(&bsdf, sharp_mf, ns, wo, Vec2::new(u1, u2));
-                let Some((wi, weight)) = sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(ng) > 0.0) else {
-                    return if emitted.max_element() > 0.0 {
-                        Some(PathEnd::Escaped { radiance: emitted })
-                    } else {
-                        None
-                    };
+                emitted += next_event(scene, accel, &lobe, u) * (throughput / p_g);
+                let Some((wi, weight)) = lobe.sample(u_lobe) else {
+                    return escaped(emitted);
                 };
-                first = FirstEmission::Weighed(sharp_lobe_eval(&bsdf, sharp_mf, ns, wo, wi).1);
+                first = FirstEmission::Weighed(lobe.eval(wi).1);
                 throughput *= weight / p_g;
-                origin = from;
+                origin = lobe.from;
                 dir = wi;
             } else {
                 if p_g > 0.0 {
@@ -382,30 +353,15 @@ fn follow_path(
             }
         }
         if throughput.max_element() <= 0.0 {
-            return (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted });
+            return escaped(emitted);
         }
     }
-    (emitted.max_element() > 0.0).then_some(PathEnd::Escaped { radiance: emitted })
+    escaped(emitted)
 }
 
-/// `(f·cos θ, pdf)` of a followed glossy lobe (as [`sample_sharp_lobe`]
-/// draws it) for light direction `wi`: the value of the lobe alone and the
-/// solid-angle density with which the sampler picks `wi`.
-fn sharp_lobe_eval(bsdf: &SurfaceBsdf, microfacet: bool, ns: Vec3, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
-    if microfacet {
-        (bsdf.mf.eval_m(ns, wo, wi), bsdf.mf.pdf(ns, wo, wi))
-    } else {
-        let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-        let (cos_a, cos_i) = (r.dot(wi), ns.dot(wi));
-        if cos_a <= 0.0 || cos_i <= 0.0 {
-            return (Vec3::ZERO, 0.0);
-        }
-        let lobe = cos_a.powf(bsdf.exponent) * (0.5 / std::f32::consts::PI);
-        (
-            bsdf.ks * ((bsdf.exponent + 2.0) * lobe * cos_i),
-            (bsdf.exponent + 1.0) * lobe,
-        )
-    }
+/// A path that ends with no surface to gather at: its emitted light, if any.
+fn escaped(radiance: Vec3) -> Option<PathEnd> {
+    (radiance.max_element() > 0.0).then_some(PathEnd::Escaped { radiance })
 }
 
 /// Power-heuristic weight of a strategy of density `a` against one of density `b`.
@@ -421,9 +377,23 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     }
 }
 
+/// Set `*crossed` when the segment from `origin` along `dir` up to `hit`
+/// (or to infinity) meets one of `boxes` (see [`follow_path`]).
+fn watch(boxes: &[Aabb], crossed: &mut bool, origin: Vec3, dir: Vec3, hit: Option<&Hit>) {
+    if !boxes.is_empty() && !*crossed {
+        let seg = Segment {
+            origin,
+            dir,
+            tfar: hit.map_or(f32::INFINITY, |h| h.t),
+        };
+        *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
+    }
+}
+
 /// A followed sharp lobe where a camera path leaves a surface: the ray
 /// origin `from` (offset from the surface), the normals on the side of
-/// `wo`, the surface's BSDF and whether the lobe is its microfacet lobe.
+/// `wo`, the surface's BSDF and whether the lobe is its microfacet lobe
+/// (else its Phong lobe).
 struct LobeAt<'a> {
     from: Vec3,
     ng: Vec3,
@@ -431,6 +401,59 @@ struct LobeAt<'a> {
     wo: Vec3,
     bsdf: &'a SurfaceBsdf,
     microfacet: bool,
+}
+
+impl<'a> LobeAt<'a> {
+    /// The lobe of `bsdf` at `sp`, with normals `ng`, `ns` turned to `wo`.
+    fn leaving(sp: &SurfacePoint, ng: Vec3, ns: Vec3, wo: Vec3, bsdf: &'a SurfaceBsdf, microfacet: bool) -> Self {
+        LobeAt {
+            from: offset_ray_origin(sp.position, ng),
+            ng,
+            ns,
+            wo,
+            bsdf,
+            microfacet,
+        }
+    }
+
+    /// A direction drawn from the lobe with its weight `f·cos θ / pdf`;
+    /// `None` below the surface (by either normal).
+    fn sample(&self, u: Vec2) -> Option<(Vec3, Vec3)> {
+        let (bsdf, ns, wo) = (self.bsdf, self.ns, self.wo);
+        let sampled = if self.microfacet {
+            // Sample the visible normals: f·cos θ/pdf = F·G/G1.
+            bsdf.mf.sample(ns, wo, u)
+        } else {
+            // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
+            // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
+            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+            let wi = Frame::from_z(r).to_world(sample_phong_lobe(u, bsdf.exponent));
+            let cos_i = ns.dot(wi);
+            (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
+        };
+        sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(self.ng) > 0.0)
+    }
+
+    /// `(f·cos θ, pdf)` of the lobe alone for light direction `wi`: its
+    /// value and the solid-angle density with which [`LobeAt::sample`]
+    /// draws `wi`.
+    fn eval(&self, wi: Vec3) -> (Vec3, f32) {
+        let (bsdf, ns, wo) = (self.bsdf, self.ns, self.wo);
+        if self.microfacet {
+            (bsdf.mf.eval_m(ns, wo, wi), bsdf.mf.pdf(ns, wo, wi))
+        } else {
+            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+            let (cos_a, cos_i) = (r.dot(wi), ns.dot(wi));
+            if cos_a <= 0.0 || cos_i <= 0.0 {
+                return (Vec3::ZERO, 0.0);
+            }
+            let lobe = cos_a.powf(bsdf.exponent) * (0.5 / std::f32::consts::PI);
+            (
+                bsdf.ks * ((bsdf.exponent + 2.0) * lobe * cos_i),
+                (bsdf.exponent + 1.0) * lobe,
+            )
+        }
+    }
 }
 
 /// Most directions of a split's lobe that [`lobe_emission`] traces for the
@@ -461,15 +484,14 @@ fn emission_samples(albedo: f32) -> usize {
 /// Next-event estimation at a surface whose sharp lobe a camera path
 /// follows: one point drawn on the scene's emitters ([`Accel::emitters`];
 /// `u[0]` picks the emitter, `u[1..]` the point), `f·cos θ·L / pdf` of the
-/// lobe towards it, weighted by the power heuristic for `n_light` such
-/// samples against `n_lobe` directions drawn from the lobe (whose hits on an
-/// emitter get the complementary weight, [`lobe_hit_weight`]). The point
-/// must be the first surface seen from `lobe.from`: an emitter behind glass
-/// is reached by the lobe's sampling alone (shadow rays pass through glass,
-/// a camera path refracts). Without it a glossy metal that mirrors a window
-/// showed the window in one pixel in three, at full strength (Country
-/// Kitchen's hood).
-fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3], n_light: f32, n_lobe: f32) -> Vec3 {
+/// lobe towards it, weighted by the power heuristic against as many
+/// directions drawn from the lobe (whose hits on an emitter get the
+/// complementary weight, [`lobe_hit_weight`]). The point must be the first
+/// surface seen from `lobe.from`: an emitter behind glass is reached by the
+/// lobe's sampling alone (shadow rays pass through glass, a camera path
+/// refracts). Without it a glossy metal that mirrors a window showed the
+/// window in one pixel in three, at full strength (Country Kitchen's hood).
+fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3]) -> Vec3 {
     let emitters = accel.emitters();
     if emitters.is_empty() {
         return Vec3::ZERO;
@@ -488,7 +510,7 @@ fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3], n_light:
     if cos_y <= 0.0 || lobe.ns.dot(wi) <= 0.0 || lobe.ng.dot(wi) <= 0.0 {
         return Vec3::ZERO;
     }
-    let (f_cos, pdf_lobe) = sharp_lobe_eval(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, wi);
+    let (f_cos, pdf_lobe) = lobe.eval(wi);
     if f_cos.max_element() <= 0.0 {
         return Vec3::ZERO;
     }
@@ -500,39 +522,31 @@ fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3], n_light:
         Some(h) if h.prim != s.triangle && h.t < d * (1.0 - 1e-3) => return Vec3::ZERO,
         _ => {}
     }
-    f_cos * s.radiance * (power_heuristic(n_light * pdf_light, n_lobe * pdf_lobe) / pdf_light)
+    f_cos * s.radiance * (power_heuristic(pdf_light, pdf_lobe) / pdf_light)
 }
 
 /// The weight of emission met by a direction a sharp lobe sampled with
 /// density `pdf_lobe` from `from`, at `sp` (triangle `prim`, seen from `wo`):
-/// the power heuristic against [`next_event`]'s density for that point,
-/// with `n_light` points of next-event estimation per direction drawn.
-fn lobe_hit_weight(
-    accel: &Accel,
-    sp: &SurfacePoint,
-    prim: u32,
-    wo: Vec3,
-    from: Vec3,
-    pdf_lobe: f32,
-    n_light: f32,
-) -> f32 {
+/// the power heuristic against [`next_event`]'s density for that point.
+fn lobe_hit_weight(accel: &Accel, sp: &SurfacePoint, prim: u32, wo: Vec3, from: Vec3, pdf_lobe: f32) -> f32 {
     let cos_y = sp.ng.dot(wo);
     let pdf_area = accel.emitters().pdf_area(prim, cos_y > 0.0);
     if pdf_area <= 0.0 || cos_y == 0.0 {
         return 1.0;
     }
     let pdf_light = pdf_area * (sp.position - from).length_squared() / cos_y.abs();
-    power_heuristic(pdf_lobe, n_light * pdf_light)
+    power_heuristic(pdf_lobe, pdf_light)
 }
 
 /// The emission a split's sharp lobe sees directly (the first surface
 /// along each direction, or the environment), per unit throughput:
 /// `samples` stratified directions drawn from the lobe and as many
 /// stratified points of next-event estimation, combined by the power
-/// heuristic. The legs of the split then count no emission on their
-/// first segment ([`FirstEmission::Skip`]), only what they see through
-/// mirrors and glass and the light their gather points gather. Rays that
-/// meet one of `boxes` set `*crossed`, as the paths' own do.
+/// heuristic (equal counts, so the single-sample weights). The legs of the
+/// split then count no emission on their first segment
+/// ([`FirstEmission::Skip`]), only what they see through mirrors and glass
+/// and the light their gather points gather. Rays that meet one of `boxes`
+/// set `*crossed`, as the paths' own do.
 fn lobe_emission(
     scene: &Scene,
     accel: &Accel,
@@ -546,24 +560,14 @@ fn lobe_emission(
     let mut sum = Vec3::ZERO;
     for i in 0..samples {
         let u = [(i as f32 + rng.next_f32()) / n, rng.next_f32(), rng.next_f32()];
-        sum += next_event(scene, accel, lobe, u, n, n);
+        sum += next_event(scene, accel, lobe, u);
     }
     for i in 0..samples {
-        let u = Vec2::new((i as f32 + rng.next_f32()) / n, rng.next_f32());
-        let Some((wi, weight)) = sample_sharp_lobe(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, u)
-            .filter(|(wi, _)| lobe.ns.dot(*wi) > 0.0 && wi.dot(lobe.ng) > 0.0)
-        else {
+        let Some((wi, weight)) = lobe.sample(Vec2::new((i as f32 + rng.next_f32()) / n, rng.next_f32())) else {
             continue;
         };
         let hit = accel.intersect(lobe.from, wi, 0.0, f32::INFINITY);
-        if !boxes.is_empty() && !*crossed {
-            let seg = Segment {
-                origin: lobe.from,
-                dir: wi,
-                tfar: hit.as_ref().map_or(f32::INFINITY, |h| h.t),
-            };
-            *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
-        }
+        watch(boxes, crossed, lobe.from, wi, hit.as_ref());
         let Some(hit) = hit else {
             sum += environment_radiance(scene, wi) * weight;
             continue;
@@ -576,31 +580,11 @@ fn lobe_emission(
         let sp = SurfacePoint::from_hit(scene, &hit);
         let e = sp.emitted(scene, -wi);
         if e.max_element() > 0.0 {
-            let pdf_lobe = sharp_lobe_eval(lobe.bsdf, lobe.microfacet, lobe.ns, lobe.wo, wi).1;
-            sum += e * weight * lobe_hit_weight(accel, &sp, hit.prim, -wi, lobe.from, pdf_lobe, 1.0);
+            let pdf_lobe = lobe.eval(wi).1;
+            sum += e * weight * lobe_hit_weight(accel, &sp, hit.prim, -wi, lobe.from, pdf_lobe);
         }
     }
     sum / n
-}
-
-/// A direction sampled from a followed glossy lobe (the GGX lobe when
-/// `microfacet`, else the Phong lobe) at a surface of shading normal `ns`
-/// seen from `wo`, with its weight `f·cos θ / pdf`; `None` below the surface.
-fn sample_sharp_lobe(bsdf: &SurfaceBsdf, microfacet: bool, ns: Vec3, wo: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
-    if microfacet {
-        // Sample the visible normals: f·cos θ/pdf = F·G/G1.
-        bsdf.mf.sample(ns, wo, u)
-    } else {
-        // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
-        // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
-        let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-        let cos_a = u.x.powf(1.0 / (bsdf.exponent + 1.0));
-        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-        let phi = 2.0 * std::f32::consts::PI * u.y;
-        let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
-        let cos_i = ns.dot(wi);
-        (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
-    }
 }
 
 /// How pixels are sampled.

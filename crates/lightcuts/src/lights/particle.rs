@@ -31,8 +31,8 @@ use super::direct::emitter_faces;
 use super::{Light, LightParams};
 use crate::accel::{offset_ray_origin, Accel, Hit};
 use crate::math::{
-    luminance, sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_sphere, sample_uniform_triangle, Frame,
-    Rng, Vec2, Vec3,
+    luminance, sample_cosine_hemisphere, sample_phong_lobe, sample_uniform_cone, sample_uniform_sphere,
+    sample_uniform_triangle, Frame, Rng, Vec2, Vec3,
 };
 use crate::scene::material::{coat_transmission, dielectric_f0, diffuse_fresnel_reflectance, Specular};
 use crate::scene::surface::SurfacePoint;
@@ -322,11 +322,8 @@ pub(crate) fn scatter(scene: &Scene, hit: &Hit, p: &mut Particle, vpls: &mut Vec
         // mirror direction; weight f·cos/pdf = ks·(n+2)/(n+1)·cos θ.
         let p_s = ls / total;
         let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-        let (u1, u2) = (rng.next_f32(), rng.next_f32());
-        let cos_a = u1.powf(1.0 / (bsdf.exponent + 1.0));
-        let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-        let phi = 2.0 * PI * u2;
-        let wi = Frame::from_z(r).to_world(Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a));
+        let u = Vec2::new(rng.next_f32(), rng.next_f32());
+        let wi = Frame::from_z(r).to_world(sample_phong_lobe(u, bsdf.exponent));
         let cos_i = ns.dot(wi);
         if cos_i <= 0.0 || wi.dot(ng) <= 0.0 {
             return false;

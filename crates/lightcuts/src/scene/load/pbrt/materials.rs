@@ -348,10 +348,10 @@ impl Materials {
                 // baked into a copy of its image.
                 match r.texture {
                     Some((slot, tmap)) => {
-                        let f0 = dielectric_f0(eta);
+                        // The image gets 1/(1 − ρ·F_dr); the constant part is the factor at ρ = 0.
                         let fdr = crate::scene::material::diffuse_fresnel_reflectance(1.0 / eta);
                         let coated = images.coated(slot, r.value, fdr);
-                        let outside = (1.0 - f0) * (1.0 - f0) / (eta * eta);
+                        let outside = coated_diffuse_factor(eta, 0.0);
                         let r = Input {
                             value: r.value,
                             texture: Some((coated, tmap)),
