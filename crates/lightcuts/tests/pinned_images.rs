@@ -50,14 +50,20 @@ const PINNED: &[(&str, &str)] = &[
     // hybrid-4x3-incoherent-region c7bac64fbd4ea13e, hybrid-adaptive
     // a9737ec360b8b938, pmdlc-empty bcbd500eca292888, pmdlc-filled
     // be103faf2c4f6bd1, pmdlc-kd 66f408c9067701ce.
+    // Removing the exact bounds of pairs of <= 8 members (issue 10: they
+    // shrank cuts by under 1% and cost more than the rays they saved)
+    // changed every case but brute force; before (d8f2a61): lightcuts 76531011c2c02c06, mdlc
+    // fe16b49adb1fea4a, hybrid-4x3 d0bdd65e7a24dc2f, hybrid-4x3-incoherent-region 0805592c333ee984,
+    // hybrid-adaptive b3f09ad6aa929bee, pmdlc-empty aa018773eb5891a4, pmdlc-filled d35f8966c64c98c1,
+    // pmdlc-kd ad6383223792495d.
     ("brute", "1c1aabc3dba7706a"),
-    ("lightcuts", "76531011c2c02c06"),
-    ("mdlc", "fe16b49adb1fea4a"),
-    ("hybrid-4x3", "d0bdd65e7a24dc2f"),
-    ("hybrid-4x3-incoherent-region", "0805592c333ee984"),
-    ("hybrid-adaptive", "b3f09ad6aa929bee"),
-    ("pmdlc-empty", "aa018773eb5891a4"),
-    ("pmdlc-filled", "d35f8966c64c98c1"),
+    ("lightcuts", "e81f4ea7be07a3fb"),
+    ("mdlc", "e9d385e8832385c2"),
+    ("hybrid-4x3", "816b6df23a403a46"),
+    ("hybrid-4x3-incoherent-region", "bed10594c3cf9618"),
+    ("hybrid-adaptive", "aafbb541a0ba67d6"),
+    ("pmdlc-empty", "a61edd56fcdb4cbd"),
+    ("pmdlc-filled", "eb0e256bb5d5b7dc"),
     // The kd edit of "white", static and socket content alike (since socket
     // content's materials take edits; before, only the static white took it).
     // At 0d32ca6
@@ -66,7 +72,7 @@ const PINNED: &[(&str, &str)] = &[
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "ad6383223792495d"),
+    ("pmdlc-kd", "0dba9a151773ce32"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray
@@ -308,12 +314,15 @@ fn every_method_renders_the_pinned_image() {
 /// The first six cases with the clamp's compensation off: the cut engine's
 /// images alone, so its changes stay checkable apart from the compensation.
 const PINNED_UNCOMPENSATED: &[(&str, &str)] = &[
+    // Before the exact small-pair bounds went (d8f2a61): lightcuts c1624f34184b52cc, mdlc
+    // 23f45d71850556a9, hybrid-4x3 ea4ba28d0999a482, hybrid-4x3-incoherent-region ca60a8e7c8090f99,
+    // hybrid-adaptive a1a8dd34da51ab8c.
     ("brute", "46b56266dee5051c"),
-    ("lightcuts", "c1624f34184b52cc"),
-    ("mdlc", "23f45d71850556a9"),
-    ("hybrid-4x3", "ea4ba28d0999a482"),
-    ("hybrid-4x3-incoherent-region", "ca60a8e7c8090f99"),
-    ("hybrid-adaptive", "a1a8dd34da51ab8c"),
+    ("lightcuts", "0dc376175211e4fc"),
+    ("mdlc", "4e703db7976e961c"),
+    ("hybrid-4x3", "8e80950331edb99a"),
+    ("hybrid-4x3-incoherent-region", "b544a210238714a7"),
+    ("hybrid-adaptive", "f2bcdedc06555a62"),
 ];
 
 #[test]

@@ -360,32 +360,9 @@ struct Entry {
     /// taken off the heap), false while it is still its parent's.
     bounded: bool,
     /// An upper bound of `M·G` over the pair's members, per unit intensity
-    /// and strength (see [`Refiner::push`]); for a small pair, of its summed
-    /// contribution over its scale ([`Refiner::exact_bound`]). Either way
-    /// `bmg ⊙ I_L·S_G` bounds the pair's contribution.
+    /// and strength (see [`Refiner::push`]): `bmg ⊙ I_L·S_G` bounds the
+    /// pair's contribution.
     bmg: Vec3,
-    /// For a small pair of one gather point: where its leaves' terms start
-    /// in [`CutScratch::leaves`] ([`NO_MEMO`]: none).
-    memo: u32,
-}
-
-/// [`Entry::memo`] of a pair with no memoised leaves.
-const NO_MEMO: u32 = u32::MAX;
-
-/// One light of a small pair of one gather point, evaluated once when the
-/// pair is first bounded exactly ([`Refiner::exact_bound`]): the pair's
-/// descendants read their exact bounds (sub-ranges of the same leaves) and
-/// their representatives' `M·G` from here instead of evaluating them again.
-#[derive(Clone, Copy, Debug)]
-struct MemoLeaf {
-    /// `M·G` at the gather point, clamped.
-    mg: Vec3,
-    /// Unclamped.
-    mgu: Vec3,
-    /// The leaf's share of the exact bound's sum, `(M·G · S) ⊙ I`.
-    term: Vec3,
-    /// The light's index (the leaf node's representative).
-    rep: u32,
 }
 
 /// A pair is refined two light levels at once ([`CutParams::wide`]) when
@@ -397,17 +374,6 @@ struct MemoLeaf {
 /// and a slower render; factor 2: 7% more rays, lower errors, the fastest
 /// of 0, 2, 4 and 8 by `ab`.)
 pub const WIDE_FACTOR: f32 = 2.0;
-
-/// Largest pair, in (gather point, light) members, bounded exactly
-/// ([`Refiner::exact_bound`]): one `M·G` evaluation per member, no ray.
-pub const SMALL_PAIR: u32 = 8;
-
-/// True if a pair of a gather node of `gather_count` points and a light node
-/// of `light_count` lights is bounded exactly.
-#[inline(always)]
-fn is_small(gather_count: u32, light_count: u32) -> bool {
-    gather_count * light_count <= SMALL_PAIR
-}
 
 /// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
 #[inline]
@@ -547,7 +513,6 @@ enum Start<'s> {
 pub struct CutScratch {
     entries: Vec<Entry>,
     heap: MaxHeap,
-    leaves: Vec<MemoLeaf>,
 }
 
 impl CutScratch {
@@ -632,16 +597,14 @@ fn refine_impl(
         scratch.entries.clear();
         return res;
     }
-    let CutScratch { entries, heap, leaves } = scratch;
+    let CutScratch { entries, heap } = scratch;
     entries.clear();
     heap.clear();
-    leaves.clear();
     let mut r = Refiner {
         ctx,
         gt,
         entries,
         heap,
-        leaves,
         res,
         live: 0,
         max_cut: params.max_cut,
@@ -657,7 +620,7 @@ fn refine_impl(
                 } else {
                     (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
                 };
-                r.push(s.kind, s.light, 0, s.grep, (mgv, mgv_u, vis), None, NO_MEMO);
+                r.push(s.kind, s.light, 0, s.grep, (mgv, mgv_u, vis), None);
                 r.live += 1;
             }
             &[Vec::new(), Vec::new(), Vec::new()]
@@ -668,7 +631,7 @@ fn refine_impl(
         for &root in kind_roots {
             let grep = gt.sample_member(&gt.nodes[0], draws.next_u());
             let outcome = r.eval(kind, grep, &ctx.node(kind, root.0).light());
-            r.push(kind, root.0, 0, grep, outcome, None, NO_MEMO);
+            r.push(kind, root.0, 0, grep, outcome, None);
             r.live += 1;
         }
     }
@@ -698,7 +661,6 @@ struct Refiner<'r, 'a> {
     gt: &'r GatherTree,
     entries: &'r mut Vec<Entry>,
     heap: &'r mut MaxHeap,
-    leaves: &'r mut Vec<MemoLeaf>,
     res: CutResult,
     live: u32,
     max_cut: u32,
@@ -710,22 +672,9 @@ impl Refiner<'_, '_> {
     /// when `M·G` is not zero).
     #[inline(always)]
     fn eval(&mut self, kind: LightKind, g: u32, light: &Light) -> (Vec3, Vec3, PairVisibility) {
-        let gp = &self.gt.points[g as usize];
-        let mgs = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, self.ctx.clamp2);
-        self.eval_known(kind, g, light, mgs)
-    }
-
-    /// [`Refiner::eval`] with `M·G` (clamped, unclamped) already known.
-    #[inline(always)]
-    fn eval_known(
-        &mut self,
-        kind: LightKind,
-        g: u32,
-        light: &Light,
-        (mg, mgu): (Vec3, Vec3),
-    ) -> (Vec3, Vec3, PairVisibility) {
         let ctx = self.ctx;
         let gp = &self.gt.points[g as usize];
+        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, ctx.clamp2);
         if mg == Vec3::ZERO {
             return (Vec3::ZERO, Vec3::ZERO, PairVisibility::Visible);
         };
@@ -741,23 +690,18 @@ impl Refiner<'_, '_> {
     }
 
     /// The pair's own bound (per unit intensity and strength): of `M·G`
-    /// over its members from the clusters' bound data, or for a small pair
-    /// ([`is_small`]) its exact unoccluded contribution ([`Refiner::exact_bound`]).
-    /// Also returns the pair's [`Entry::memo`] (`memo`: its parent's, if any).
+    /// over its members from the clusters' bound data.
     #[inline(always)]
-    fn own_bound(&mut self, kind: LightKind, light: u32, gather: u32, memo: u32) -> (Vec3, u32) {
+    fn own_bound(&self, kind: LightKind, light: u32, gather: u32) -> Vec3 {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
         let ln = ctx.node(kind, light);
-        if is_small(gn.count, ln.count as u32) {
-            return self.exact_bound(kind, light, gather, memo);
-        }
         let lframe = CosFrame::unpack(&ln.frame);
         let cone = Cone {
             axis: lframe.axis(),
             cos_half: ln.cos_half,
         };
-        let b = bound_pair(
+        bound_pair(
             &gn.bound,
             kind,
             &ln.bounds,
@@ -765,67 +709,7 @@ impl Refiner<'_, '_> {
             &lframe,
             ln.slab,
             ln.clamp2(ctx.clamp2),
-        );
-        (b, NO_MEMO)
-    }
-
-    /// The exact bound of a small pair: its contribution with every shadow
-    /// ray unblocked, `U = Σ_(x, y) S_x·I_y ⊙ M·G(x, y)` over all its (gather
-    /// point, light) members, divided by the pair's scale `I_L ⊙ S_G` (channel
-    /// by channel; 0 where the scale is). Visibility is at most 1, so `U`
-    /// bounds the pair's contribution, and no bound can be smaller without
-    /// knowing visibility. It is a bound of the pair's *sum*, not of `M·G` at
-    /// each member, so a child may not inherit it as a lazy bound; children of
-    /// a small pair are small and are bounded exactly themselves
-    /// ([`Refiner::refine_entry`]).
-    ///
-    /// A pair of one gather point keeps its leaves' evaluations
-    /// ([`MemoLeaf`]; returned as its memo): its descendants are sub-ranges
-    /// of the same leaves (the depth-first layout keeps a subtree's leaves
-    /// together), so their exact bounds are sums of stored terms in the same
-    /// order (the same floats) and their representatives' `M·G` is a lookup.
-    /// `memo`: the pair's own leaves, stored by an ancestor ([`NO_MEMO`]: none).
-    #[inline(never)]
-    fn exact_bound(&mut self, kind: LightKind, light: u32, gather: u32, memo: u32) -> (Vec3, u32) {
-        let ctx = self.ctx;
-        let gn = &self.gt.nodes[gather as usize];
-        let ln = ctx.node(kind, light);
-        let scale = ln.intensity * gn.strength;
-        let exact = |u: Vec3| Vec3::select(scale.cmpgt(Vec3::ZERO), u / scale, Vec3::ZERO);
-        let mut u = Vec3::ZERO;
-        if memo != NO_MEMO {
-            for m in &self.leaves[memo as usize..memo as usize + ln.count as usize] {
-                u += m.term;
-            }
-            return (exact(u), memo);
-        }
-        let nodes = &ctx.nodes[kind as usize][light as usize..(light + 2 * ln.count as u32 - 1) as usize];
-        let points = &self.gt.points[gn.first as usize..(gn.first + gn.count) as usize];
-        if let [gp] = points {
-            let start = self.leaves.len() as u32;
-            for l in nodes.iter().filter(|n| n.is_leaf()) {
-                let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, &l.light(), kind, ctx.clamp2);
-                let term = mg * gp.strength * l.intensity;
-                u += term;
-                self.leaves.push(MemoLeaf {
-                    mg,
-                    mgu,
-                    term,
-                    rep: l.rep,
-                });
-            }
-            return (exact(u), start);
-        }
-        for l in nodes.iter().filter(|n| n.is_leaf()) {
-            let light = l.light();
-            let mut s = Vec3::ZERO;
-            for gp in points {
-                let (mg, _) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, &light, kind, ctx.clamp2);
-                s += mg * gp.strength;
-            }
-            u += s * l.intensity;
-        }
-        (exact(u), NO_MEMO)
+        )
     }
 
     /// The scale of a pair's `M·G`: `I_L ⊙ S_G`.
@@ -856,9 +740,8 @@ impl Refiner<'_, '_> {
         grep: u32,
         outcome: (Vec3, Vec3, PairVisibility),
         parent_bmg: Option<Vec3>,
-        memo: u32,
     ) {
-        self.push_with(kind, light, gather, grep, outcome, parent_bmg, None, memo)
+        self.push_with(kind, light, gather, grep, outcome, parent_bmg, None)
     }
 
     /// [`Refiner::push`] with the pair's own bound already known (`own`,
@@ -875,7 +758,6 @@ impl Refiner<'_, '_> {
         (mgv, mgv_u, vis): (Vec3, Vec3, PairVisibility),
         parent_bmg: Option<Vec3>,
         own: Option<Vec3>,
-        memo: u32,
     ) {
         let ctx = self.ctx;
         let gn = &self.gt.nodes[gather as usize];
@@ -884,14 +766,11 @@ impl Refiner<'_, '_> {
         self.res.radiance += mgv * scale;
         self.res.radiance_unclamped += mgv_u * scale;
         let exact = gn.is_leaf() && ln.is_leaf();
-        let (bmg, bounded, memo) = match (parent_bmg, own) {
-            _ if exact => (Vec3::ZERO, true, NO_MEMO),
-            (_, Some(o)) => (o, true, memo),
-            (Some(p), None) => (p, false, memo),
-            (None, None) => {
-                let (b, m) = self.own_bound(kind, light, gather, memo);
-                (b, true, m)
-            }
+        let (bmg, bounded) = match (parent_bmg, own) {
+            _ if exact => (Vec3::ZERO, true),
+            (_, Some(o)) => (o, true),
+            (Some(p), None) => (p, false),
+            (None, None) => (self.own_bound(kind, light, gather), true),
         };
         if !exact {
             let b = luminance(bmg * scale);
@@ -910,7 +789,6 @@ impl Refiner<'_, '_> {
             refined: false,
             bounded,
             bmg,
-            memo,
         });
     }
 
@@ -927,12 +805,10 @@ impl Refiner<'_, '_> {
             if e.bounded {
                 return Some((b, idx));
             }
-            let (own, memo) = self.own_bound(e.kind, e.light, e.gather, e.memo);
-            let bmg = own.min(e.bmg);
+            let bmg = self.own_bound(e.kind, e.light, e.gather).min(e.bmg);
             let ent = &mut self.entries[idx];
             ent.bmg = bmg;
             ent.bounded = true;
-            ent.memo = memo;
             let b = luminance(bmg * self.scale(e.kind, e.light, e.gather));
             if b.is_nan() || b <= 0.0 {
                 continue;
@@ -962,7 +838,7 @@ impl Refiner<'_, '_> {
     /// binary levels in one step, as in a 4-wide light tree. The child that
     /// holds the parent's representative keeps its `M·G·V`; each other costs
     /// one evaluation. All of them are bounded at once, in one SIMD pass
-    /// ([`bound_pair4`]; small pairs exactly), each bound the minimum of its
+    /// ([`bound_pair4`]), each bound the minimum of its
     /// own and the parent's `parent_bmg` (both hold). Only for pairs the
     /// SIMD pass covers ([`wide_applies`]: omni and oriented lights, diffuse
     /// gather clusters); the others take binary steps (scalar bounds of four
@@ -1013,7 +889,7 @@ impl Refiner<'_, '_> {
         let mut nl = 0;
         for (j, cn) in nodes.iter().enumerate().take(nk) {
             let exact = gn.is_leaf() && cn.is_leaf();
-            if !exact && !is_small(gn.count, cn.count as u32) {
+            if !exact {
                 lanes[nl] = cn;
                 lane_of[j] = nl;
                 nl += 1;
@@ -1025,15 +901,13 @@ impl Refiner<'_, '_> {
             [Vec3::ZERO; 4]
         };
         for j in 0..nk {
-            let (own, memo) = if lane_of[j] != usize::MAX {
-                (wide[lane_of[j]], NO_MEMO)
-            } else if is_small(gn.count, nodes[j].count as u32) {
-                self.exact_bound(kind, kids[j], gather, NO_MEMO)
+            let own = if lane_of[j] != usize::MAX {
+                wide[lane_of[j]]
             } else {
-                (Vec3::ZERO, NO_MEMO) // an exact pair: `push_with` ignores it
+                Vec3::ZERO // an exact pair: `push_with` ignores it
             };
             let (g, outcome) = reps[j];
-            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own.min(parent_bmg)), memo);
+            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own.min(parent_bmg)));
         }
         nk as u32
     }
@@ -1045,13 +919,13 @@ impl Refiner<'_, '_> {
         let gt = self.gt;
         let e = &mut self.entries[idx];
         e.refined = true;
-        let (kind, light, gather, grep, memo) = (e.kind, e.light, e.gather, e.grep, e.memo);
+        let (kind, light, gather, grep) = (e.kind, e.light, e.gather, e.grep);
         let (mgv, mgv_u, vis) = (e.mgv, e.mgv_u, e.vis);
         let ln = ctx.node(kind, light);
         let gn = &gt.nodes[gather as usize];
-        // Children inherit a bound of `M·G` lazily, not a small pair's exact
-        // sum (its children are small: bounded exactly when pushed).
-        let bmg = (!is_small(gn.count, ln.count as u32)).then_some(e.bmg);
+        // Children inherit the parent's bound of `M·G` lazily.
+        let pbmg = e.bmg;
+        let bmg = Some(pbmg);
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
         let refine_gather = !gn.is_leaf()
@@ -1068,11 +942,11 @@ impl Refiner<'_, '_> {
             for child in [gather + 1, gn.right] {
                 let cn = &gt.nodes[child as usize];
                 if cn.contains(grep) {
-                    self.push(kind, light, child, grep, (mgv, mgv_u, vis), bmg, NO_MEMO);
+                    self.push(kind, light, child, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(cn, draws.next_u());
                     let outcome = self.eval(kind, g, &ln.light());
-                    self.push(kind, light, child, g, outcome, bmg, NO_MEMO);
+                    self.push(kind, light, child, g, outcome, bmg);
                 }
             }
         } else {
@@ -1080,34 +954,17 @@ impl Refiner<'_, '_> {
             // The right child is far from its parent in memory: start loading
             // it while the left child's representative is evaluated.
             prefetch(ctx.node(kind, r));
-            if let Some(pbmg) = bmg {
-                if wide && self.wide && self.live + 3 <= self.max_cut && wide_applies(&gn.bound, kind) {
-                    return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
-                }
+            if wide && self.wide && self.live + 3 <= self.max_cut && wide_applies(&gn.bound, kind) {
+                return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
             }
-            // A memoised pair's children: the left child's leaves come first.
-            let memos = if memo == NO_MEMO {
-                [NO_MEMO; 2]
-            } else {
-                [memo, memo + ctx.node(kind, l).count as u32]
-            };
-            for (child, cmemo) in [l, r].into_iter().zip(memos) {
+            for child in [l, r] {
                 let cn = ctx.node(kind, child);
                 if cn.rep == ln.rep {
-                    self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg, cmemo);
+                    self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(gn, draws.next_u());
-                    let outcome = if cmemo == NO_MEMO {
-                        self.eval(kind, g, &cn.light())
-                    } else {
-                        let leaves = &self.leaves[cmemo as usize..cmemo as usize + cn.count as usize];
-                        let m = leaves.iter().find(|m| m.rep == cn.rep).copied();
-                        match m {
-                            Some(m) => self.eval_known(kind, g, &cn.light(), (m.mg, m.mgu)),
-                            None => self.eval(kind, g, &cn.light()),
-                        }
-                    };
-                    self.push(kind, child, gather, g, outcome, bmg, cmemo);
+                    let outcome = self.eval(kind, g, &cn.light());
+                    self.push(kind, child, gather, g, outcome, bmg);
                 }
             }
         }
@@ -1314,57 +1171,6 @@ pub(crate) mod tests {
             }
         }
         assert!(own > 1000 && lazy > 1000, "wide {wide}: own {own}, lazy {lazy}");
-    }
-
-    /// The memo of small one-point pairs: after refining lightcuts cuts,
-    /// every pair that holds a memo points at its own leaves, in its subtree's
-    /// order, each with the `M·G` a fresh evaluation gives (bit for bit) and
-    /// its term of the exact bound, so descendants read the same numbers a
-    /// fresh [`Refiner::exact_bound`] would compute.
-    #[test]
-    fn memoised_leaves_are_the_pairs_own() {
-        let f = fixture();
-        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
-        let sampling = PixelSampling {
-            width: 16,
-            height: 16,
-            spp: 1,
-            seed: 3,
-            specular_depth: 8,
-            glossy_follow: GLOSSY_FOLLOW_EXPONENT,
-        };
-        let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
-        let (mut lights, mut memoised, mut inherited) = (Vec::new(), 0, 0);
-        for y in 0..16 {
-            for x in 0..16 {
-                points_for_pixel(&f.scene, &f.accel, (x, y), &sampling, &mut points);
-                gt.build(&points);
-                let mut rng = Rng::new(3, 0, (y * 16 + x) as u64);
-                refine(&ctx, &gt, &CutParams::default(), &mut scratch, &mut rng);
-                for e in scratch.entries.iter().filter(|e| e.memo != NO_MEMO) {
-                    let gp = &gt.points[0];
-                    assert_eq!(gt.points.len(), 1);
-                    lights.clear();
-                    members(f.trees.get(e.kind), e.light, &mut lights);
-                    let leaves = &scratch.leaves[e.memo as usize..e.memo as usize + lights.len()];
-                    for (m, &l) in leaves.iter().zip(&lights) {
-                        let light = &f.lights.of(e.kind)[l as usize];
-                        let (mg, mgu) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, e.kind, ctx.clamp2);
-                        assert_eq!((m.rep, m.mg, m.mgu), (l, mg, mgu));
-                        assert_eq!(m.term, mg * gp.strength * light.intensity);
-                    }
-                    memoised += 1;
-                    // Read by a descendant: a left child starts where its parent does.
-                    if scratch.entries.iter().filter(|o| o.memo == e.memo).count() > 1 {
-                        inherited += 1;
-                    }
-                }
-            }
-        }
-        assert!(
-            memoised > 500 && inherited > 100,
-            "memoised {memoised}, inherited {inherited}"
-        );
     }
 
     /// A finished cut, binary or wide, covers every (gather point, light)
