@@ -140,7 +140,7 @@ mod tests {
             f32::MIN_POSITIVE,
         ];
         let normals = [1.0, -1.0, 0.0, -0.0, 1e10, -1e10, f32::NAN, 0.5, 8.4e6, -8.4e6];
-        let mut check = |p: Vec3, n: Vec3| {
+        let check = |p: Vec3, n: Vec3| {
             let (a, b) = (offset_ray_origin(p, n), offset_ray_origin_scalar(p, n));
             // Bits, except that a NaN is any NaN (its payload is the CPU's choice).
             let bits = |v: Vec3| v.to_array().map(|x| if x.is_nan() { u32::MAX } else { x.to_bits() });
