@@ -17,8 +17,8 @@
 //! tree), one of which keeps the representative (three new shadow rays at
 //! most); the four are bounded at once in one SSE pass
 //! ([`super::wide_bound`]). Near the threshold steps stay binary, and so do
-//! pairs the SSE pass does not cover (directional lights; glossy,
-//! translucent or microfacet gather clusters).
+//! pairs the SSE pass does not cover (directional lights; glossy or
+//! microfacet gather clusters).
 //!
 //! Gather representatives belong to the *pair*, not to the gather node: a new
 //! pair draws its gather point from its gather node in proportion to strength

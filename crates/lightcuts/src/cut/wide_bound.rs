@@ -8,9 +8,10 @@
 //! structure-of-arrays registers.
 //!
 //! The wide pass covers the common case: omni and oriented lights against a
-//! gather cluster whose members are diffuse only (no glossy, transmissive or
-//! microfacet lobe, [`wide_applies`]); anything else goes through the scalar
-//! bound lane by lane. SSE2 is part of baseline x86-64, so no feature
+//! gather cluster whose members reflect and transmit diffusely only (no
+//! glossy or microfacet lobe, [`wide_applies`]; diffuse transmission, as in
+//! the kitchen's blinds, is a second cosine pass below the surface); anything
+//! else goes through the scalar bound lane by lane. SSE2 is part of baseline x86-64, so no feature
 //! detection is needed; other targets use the scalar bound.
 
 use super::bound::{bound_pair, GatherBound};
@@ -26,7 +27,6 @@ use std::f32::consts::FRAC_1_PI;
 pub fn wide_applies(g: &GatherBound, kind: LightKind) -> bool {
     cfg!(target_arch = "x86_64")
         && kind != LightKind::Directional
-        && !g.kt_max.cmpgt(Vec3::ZERO).any()
         && !g.ks_max.cmpgt(Vec3::ZERO).any()
         && !g.mf.present()
 }
@@ -94,6 +94,11 @@ mod sse {
         #[inline(always)]
         fn max(self, o: F4) -> F4 {
             F4(unsafe { _mm_max_ps(self.0, o.0) })
+        }
+        /// `-x` (the sign bit flipped, as scalar negation).
+        #[inline(always)]
+        fn neg(self) -> F4 {
+            F4(unsafe { _mm_xor_ps(self.0, _mm_set1_ps(-0.0)) })
         }
         #[inline(always)]
         fn abs(self) -> F4 {
@@ -277,6 +282,21 @@ mod sse {
             F4::splat(g.normal_cone.cos_half),
         );
         let t1 = F4::splat(FRAC_1_PI) * cos_n;
+        // Diffuse transmission: the cosine below the surface, over −D.
+        let has_kt = g.kt_max.max_element() > 0.0;
+        let tb = if has_kt {
+            let below = (
+                [dmax[0].neg(), dmax[1].neg(), dmax[2].neg()],
+                [dmin[0].neg(), dmin[1].neg(), dmin[2].neg()],
+            );
+            let cos_b = widen(
+                max_cos_capped(&ncols, below.0, below.1, gslab[1] - ly[0]),
+                F4::splat(g.normal_cone.cos_half),
+            );
+            F4::splat(FRAC_1_PI) * cos_b
+        } else {
+            F4::splat(0.0)
+        };
         // The cosine at the lights, over −D.
         let one = F4::splat(1.0);
         let geo = if kind == LightKind::Oriented {
@@ -296,9 +316,10 @@ mod sse {
         let d2 = (dx * dx + dy * dy + dz * dz).max(c2);
         let t2 = geo / d2;
 
-        let (cos_n, t1, geo, d2, t2) = (
+        let (cos_n, t1, tb, geo, d2, t2) = (
             cos_n.to_array(),
             t1.to_array(),
+            tb.to_array(),
             geo.to_array(),
             d2.to_array(),
             t2.to_array(),
@@ -306,10 +327,12 @@ mod sse {
         let mut out = [Vec3::ZERO; 4];
         for i in 0..count {
             // The scalar bound's tail, as `bound_material_capped` and `bound_pair` end.
-            if cos_n[i] <= 0.0 {
-                continue;
-            }
-            let m = (g.kd_max * t1[i]).max(Vec3::ZERO);
+            let back = if has_kt { g.kt_max * tb[i] } else { Vec3::ZERO };
+            let m = if cos_n[i] <= 0.0 {
+                back
+            } else {
+                (g.kd_max * t1[i]).max(back)
+            };
             if m == Vec3::ZERO || (kind == LightKind::Oriented && geo[i] <= 0.0) {
                 continue;
             }
@@ -330,8 +353,9 @@ mod tests {
         sample_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()))
     }
 
-    /// Random diffuse (or, a third of the time, glossy or translucent: the
-    /// scalar fallback) gather cluster of 1–8 points around `centre`.
+    /// Random diffuse (or, a third of the time, glossy — the scalar
+    /// fallback — or diffusely transmitting) gather cluster of 1–8 points
+    /// around `centre`.
     fn rand_cluster(rng: &mut Rng, centre: Vec3) -> GatherBound {
         let r = [0.0, 0.01, 0.1, 0.5][(rng.next_u32() % 4) as usize];
         let base = rand_dir(rng);
