@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{push_quad, run, setup};
+use common::{push_floor, push_quad, run, setup};
 use lightcuts::math::{luminance, Vec3};
 use lightcuts::render::{Method, RenderParams};
 use lightcuts::scene::material::Specular;
@@ -35,14 +35,8 @@ fn diffuse(name: &str, kd: f32) -> Material {
 
 /// The floor y = 0, x and z in [-50, 50], of material 0, facing +y.
 fn large_floor() -> TriangleMesh {
-    let v = Vec3::new;
     let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-50., 0., -50.), v(50., 0., -50.), v(50., 0., 50.), v(-50., 0., 50.)],
-        Vec3::Y,
-        0,
-    );
+    push_floor(&mut mesh, 50.0, 0);
     mesh
 }
 
@@ -61,12 +55,7 @@ fn white_sky() -> lightcuts::scene::Environment {
 fn sheet_scene(sheet: Material, light: SceneLight) -> Scene {
     let v = Vec3::new;
     let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-1., 0., -1.), v(1., 0., -1.), v(1., 0., 1.), v(-1., 0., 1.)],
-        Vec3::Y,
-        0,
-    );
+    push_floor(&mut mesh, 1.0, 0);
     push_quad(
         &mut mesh,
         [v(-1., 0.5, -1.), v(0., 0.5, -1.), v(0., 0.5, 1.), v(-1., 0.5, 1.)],
@@ -185,12 +174,7 @@ fn a_blind_passes_light_only_as_transmission_vpls_and_cut_methods_agree() {
 fn camera_paths_follow_mirrors_and_glass() {
     let v = Vec3::new;
     let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-4., 0., -4.), v(4., 0., -4.), v(4., 0., 4.), v(-4., 0., 4.)],
-        Vec3::Y,
-        0,
-    );
+    push_floor(&mut mesh, 4.0, 0);
     // A vertical mirror at z = 1 facing -z (towards the camera).
     push_quad(
         &mut mesh,

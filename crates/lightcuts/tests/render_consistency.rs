@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{push_quad, run, setup};
+use common::{push_floor, push_quad, run, setup};
 use lightcuts::accel::thread_pool;
 use lightcuts::gather::point::{points_for_pixel, PixelSampling};
 use lightcuts::math::{luminance, Vec3};
@@ -62,12 +62,7 @@ const KD: f32 = 0.5;
 fn floor_scene(lights: Vec<SceneLight>, emitter: bool) -> Scene {
     let mut mesh = TriangleMesh::default();
     let v = Vec3::new;
-    push_quad(
-        &mut mesh,
-        [v(-1., 0., -1.), v(1., 0., -1.), v(1., 0., 1.), v(-1., 0., 1.)],
-        Vec3::Y,
-        0,
-    );
+    push_floor(&mut mesh, 1.0, 0);
     if emitter {
         let (a, b) = (-0.25, 0.25);
         push_quad(

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{push_quad, run, setup};
+use common::{push_floor, push_quad, run, setup};
 use lightcuts::accel::Accel;
 use lightcuts::math::{luminance, Vec2, Vec3};
 use lightcuts::render::{Method, RenderOutput, RenderParams};
@@ -41,12 +41,7 @@ fn diffuse(name: &str, kd: f32, maps: SurfaceMaps) -> Material {
 fn floor_scene(maps: SurfaceMaps, textures: Vec<Texture>, towards_light: Vec3) -> Scene {
     let v = Vec3::new;
     let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-1., 0., -1.), v(1., 0., -1.), v(1., 0., 1.), v(-1., 0., 1.)],
-        Vec3::Y,
-        0,
-    );
+    push_floor(&mut mesh, 1.0, 0);
     for i in 0..mesh.positions.len() {
         let p = mesh.positions[i];
         mesh.uvs[i] = Vec2::new((p.x + 1.0) / 2.0, (p.z + 1.0) / 2.0);
@@ -182,12 +177,7 @@ fn a_flat_normal_map_changes_nothing_and_a_tilted_one_tilts_along_the_tangent() 
 fn sheet_room(sheet: Option<Material>, textures: Vec<Texture>) -> Scene {
     let v = Vec3::new;
     let mut mesh = TriangleMesh::default();
-    push_quad(
-        &mut mesh,
-        [v(-1., 0., -1.), v(1., 0., -1.), v(1., 0., 1.), v(-1., 0., 1.)],
-        Vec3::Y,
-        0,
-    );
+    push_floor(&mut mesh, 1.0, 0);
     push_quad(
         &mut mesh,
         [v(-1., 2., -1.), v(1., 2., -1.), v(1., 2., 1.), v(-1., 2., 1.)],

@@ -11,8 +11,9 @@
 //! gather cluster whose members reflect and transmit diffusely only (no
 //! glossy or microfacet lobe, [`wide_applies`]; diffuse transmission, as in
 //! the kitchen's blinds, is a second cosine pass below the surface); anything
-//! else goes through the scalar bound lane by lane. SSE2 is part of baseline x86-64, so no feature
-//! detection is needed; other targets use the scalar bound.
+//! else goes through the scalar bound lane by lane. SSE2 is part of baseline
+//! x86-64, so no feature detection is needed; other targets use the scalar
+//! bound.
 
 use super::bound::{bound_pair, GatherBound};
 use super::refine::CutNode;

@@ -41,6 +41,17 @@ pub fn push_quad(mesh: &mut TriangleMesh, q: [Vec3; 4], facing: Vec3, mat: u32) 
     mesh.push_quad_facing(q, facing, MaterialId(mat));
 }
 
+/// Append the floor `y = 0`, `x, z ∈ [-half, half]`, facing +y, of material `mat`.
+pub fn push_floor(mesh: &mut TriangleMesh, half: f32, mat: u32) {
+    let (v, h) = (Vec3::new, half);
+    push_quad(
+        mesh,
+        [v(-h, 0., -h), v(h, 0., -h), v(h, 0., h), v(-h, 0., h)],
+        Vec3::Y,
+        mat,
+    );
+}
+
 /// Mean and 99th percentile of the relative luminance error of `test` against
 /// `reference` over the pixels brighter than 1% of the reference's mean, and
 /// how many pixels that is.
