@@ -21,7 +21,8 @@
 //!
 //! ```text
 //! for each reflecting gather point x (strength S), n = ⌈samples / points⌉ times:
-//!     ω ~ x's BSDF (diffuse, transmission, Phong, GGX lobe: one-sample mixture, pdf p)
+//!     ω ~ x's BSDF (diffuse, transmission, Phong, GGX lobe: one-sample mixture, pdf p;
+//!         at the first level the pixel's paths share one jittered grid: [`CompensationParams::stratify`])
 //!     y = first hit along ω within c, else nothing
 //!     roulette: go on with probability w = weight(d), then count w as 1
 //!     L(y) = y's diffuse terms lit by every light, all oriented ones clamped
@@ -89,6 +90,13 @@ pub struct CompensationParams {
     /// probability `w` and then counted with weight 1 (unbiased; hits the
     /// clamp barely touches are rarely lit). Default true.
     pub roulette: bool,
+    /// Stratify the first bounce of a pixel's paths: the directions of all
+    /// its paths (over all its gather points) come from the cells of one
+    /// jittered grid over the square the BSDF samples are drawn from, each
+    /// path's cell chosen at random (so every path on its own is still
+    /// uniformly distributed and the estimate unbiased), instead of
+    /// independent random numbers. Default true.
+    pub stratify: bool,
     /// Light the hit points with every oriented light clamped, the direct
     /// ones (area-light samples) too. Default true: the VPLs a hit stands for
     /// carry the area light's bounded irradiance, not the `1/d²` singularity
@@ -106,6 +114,7 @@ impl Default for CompensationParams {
             error: 0.1,
             max_cut: 60,
             roulette: true,
+            stratify: true,
             clamp_direct: true,
         }
     }
@@ -128,6 +137,45 @@ pub fn weight(d2: f32, c2: f32) -> f32 {
 pub struct CompensationScratch {
     tree: GatherTree,
     cut: CutScratch,
+    /// The cells of the pixel's paths ([`Strata::draw`]).
+    cells: Vec<u32>,
+}
+
+/// A jittered grid of `nx × ny` cells over the unit square, the smallest
+/// near-square one with at least as many cells as a pixel has paths.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Strata {
+    nx: u32,
+    ny: u32,
+}
+
+impl Strata {
+    /// The grid for `paths` paths, and in `cells` their cells: the first
+    /// `paths` entries of a uniformly random permutation of all cells
+    /// (a partial Fisher–Yates shuffle), so each path's cell is uniform over
+    /// the grid and no two paths share one.
+    fn draw(paths: u32, rng: &mut Rng, cells: &mut Vec<u32>) -> Strata {
+        let nx = (paths as f32).sqrt().ceil().max(1.0) as u32;
+        let ny = paths.div_ceil(nx).max(1);
+        let m = nx * ny;
+        cells.clear();
+        cells.extend(0..m);
+        for i in 0..paths.min(m) {
+            let j = i + ((rng.next_f32() * (m - i) as f32) as u32).min(m - i - 1);
+            cells.swap(i as usize, j as usize);
+        }
+        Strata { nx, ny }
+    }
+
+    /// The point of cell `c` jittered by `(a, b)` in [0, 1)²: uniform over
+    /// the cell, so over the square for a uniformly drawn cell.
+    #[inline]
+    fn point(self, c: u32, a: f32, b: f32) -> (f32, f32) {
+        let (i, j) = (c % self.nx, c / self.nx);
+        let u = ((i as f32 + a) / self.nx as f32).min(1.0 - f32::EPSILON / 2.0);
+        let v = ((j as f32 + b) / self.ny as f32).min(1.0 - f32::EPSILON / 2.0);
+        (u, v)
+    }
 }
 
 /// What the correction added to one pixel.
@@ -214,10 +262,18 @@ impl<'a> Compensator<'a> {
         }
         let n = self.params.samples.div_ceil(count).max(1);
         let mut rng = Rng::new(self.seed, STREAM, pixel);
+        let grid = if self.params.stratify {
+            Some(Strata::draw(n * count, &mut rng, &mut scratch.cells))
+        } else {
+            None
+        };
+        let mut k = 0;
         for gp in points.iter().filter(|p| p.reflects()) {
             let mut sum = Vec3::ZERO;
             for _ in 0..n {
-                sum += self.sample(gp, 1, &mut rng, scratch, &mut out.rays);
+                let cell = grid.map(|g| (g, scratch.cells[k]));
+                k += 1;
+                sum += self.sample(gp, 1, cell, &mut rng, scratch, &mut out.rays);
             }
             out.radiance += sum * (gp.strength / n as f32);
         }
@@ -225,15 +281,20 @@ impl<'a> Compensator<'a> {
     }
 
     /// One correction path from `gp` at recursion level `depth` (1 = a gather point).
+    /// `cell`: the path's cell of the pixel's strata (the first bounce only).
     fn sample(
         &self,
         gp: &GatherPoint,
         depth: u32,
+        cell: Option<(Strata, u32)>,
         rng: &mut Rng,
         scratch: &mut CompensationScratch,
         rays: &mut u32,
     ) -> Vec3 {
-        let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+        let mut u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+        if let Some((g, c)) = cell {
+            (u[1], u[2]) = g.point(c, u[1], u[2]);
+        }
         let Some((wi, f_over_p)) = sample_bsdf(&gp.bsdf, gp.ns, gp.wo, gp.refl, u) else {
             return Vec3::ZERO;
         };
@@ -289,7 +350,7 @@ impl<'a> Compensator<'a> {
         };
         let mut l = self.light_at(&y, scratch, rays);
         if depth < self.params.max_depth {
-            l += self.sample(&y, depth + 1, rng, scratch, rays);
+            l += self.sample(&y, depth + 1, None, rng, scratch, rays);
         }
         f_over_p * w * l
     }
@@ -414,6 +475,54 @@ mod tests {
             let share = 1.0 - mg.x / mgu.x;
             let w = weight(pos.length_squared(), c2);
             assert!((share - w).abs() < 1e-4, "at {pos}: clamp removed {share}, weight {w}");
+        }
+    }
+
+    #[test]
+    fn strata_give_each_path_its_own_uniformly_drawn_cell() {
+        let mut rng = Rng::new(11, 0, 0);
+        let mut cells = Vec::new();
+        for paths in [1u32, 2, 3, 5, 8, 12, 16, 17, 40] {
+            let g = Strata::draw(paths, &mut rng, &mut cells);
+            let m = g.nx * g.ny;
+            assert!(m >= paths && m < paths + g.nx, "{paths} paths: grid {g:?}");
+            let mut seen = vec![false; m as usize];
+            for &c in &cells[..paths as usize] {
+                assert!(
+                    c < m && !seen[c as usize],
+                    "{paths} paths: cell {c} twice or out of the grid"
+                );
+                seen[c as usize] = true;
+                let (u, v) = g.point(c, 0.999_999, 0.0);
+                let (i, j) = (c % g.nx, c / g.nx);
+                assert!(u < 1.0 && v < 1.0);
+                assert!(
+                    (u * g.nx as f32) as u32 == i && (v * g.ny as f32) as u32 == j,
+                    "point outside its cell"
+                );
+            }
+        }
+        // Each path's cell is uniform over the grid (what keeps the estimate
+        // unbiased): 12 paths on a 4 x 3 grid, the first and the last path's
+        // cells counted over many pixels.
+        let trials = 60_000;
+        let mut first = [0u32; 12];
+        let mut last = [0u32; 12];
+        for _ in 0..trials {
+            Strata::draw(11, &mut rng, &mut cells);
+            first[cells[0] as usize] += 1;
+            last[cells[10] as usize] += 1;
+        }
+        let expect = trials as f32 / 12.0;
+        for c in 0..12 {
+            for (name, h) in [("first", &first), ("last", &last)] {
+                let dev = (h[c] as f32 - expect).abs() / expect;
+                assert!(
+                    dev < 0.05,
+                    "{name} path: cell {c} drawn {} times, expected {expect}",
+                    h[c]
+                );
+            }
         }
     }
 

@@ -11,7 +11,7 @@
 //! image mean: the settings are unbiased estimates of the same term, so they
 //! should agree within their noise), and the correction's noise: per-pixel
 //! standard deviation over the seeds, RMS over the pixels, % of the image mean.
-//! `LC_COMP_CONFIGS="name:samples,depth,error,max_cut,roulette,clamp_direct;..."` replaces
+//! `LC_COMP_CONFIGS="name:samples,depth,error,max_cut,roulette,clamp_direct,stratify;..."` replaces
 //! the built-in list; `LC_COMP_SEEDS` (default 4) and `LC_COMP_SCENES`
 //! (`cornell,kitchen`) choose the rest.
 
@@ -56,6 +56,7 @@ fn configs() -> Vec<(String, CompensationParams)> {
                     max_cut: v[3].parse().unwrap(),
                     roulette: v[4] == "1",
                     clamp_direct: v.get(5) == Some(&"1"),
+                    stratify: v.get(6) == Some(&"1"),
                 },
             )
         })
@@ -137,13 +138,14 @@ fn measure(name: &str, scene: &lightcuts::scene::Scene, lights: LightParams, wid
         let kept = n - n / 1000;
         let trimmed = (vars[..kept].iter().sum::<f64>() / kept as f64).sqrt() / img_mean;
         println!(
-            "{name} {cname:>10} (samples {}, depth {}, eps {}, max_cut {}, roulette {}, clamp direct {}): CPU time x{:.3}, rays x{:.3}, correction {:.3}%, noise {:.3}% ({:.3}% without the noisiest 0.1%)",
+            "{name} {cname:>10} (samples {}, depth {}, eps {}, max_cut {}, roulette {}, clamp direct {}, stratify {}): CPU time x{:.3}, rays x{:.3}, correction {:.3}%, noise {:.3}% ({:.3}% without the noisiest 0.1%)",
             c.samples,
             c.max_depth,
             c.error,
             c.max_cut,
             c.roulette,
             c.clamp_direct,
+            c.stratify,
             t_on / t_off,
             rays_on as f64 / rays_off as f64,
             100.0 * mean_corr / n as f64 / img_mean,

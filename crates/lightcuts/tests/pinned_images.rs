@@ -56,12 +56,17 @@ const PINNED: &[(&str, &str)] = &[
     // fe16b49adb1fea4a, hybrid-4x3 d0bdd65e7a24dc2f, hybrid-4x3-incoherent-region 0805592c333ee984,
     // hybrid-adaptive b3f09ad6aa929bee, pmdlc-empty aa018773eb5891a4, pmdlc-filled d35f8966c64c98c1,
     // pmdlc-kd ad6383223792495d.
-    ("brute", "1c1aabc3dba7706a"),
-    ("lightcuts", "e81f4ea7be07a3fb"),
-    ("mdlc", "e9d385e8832385c2"),
-    ("hybrid-4x3", "816b6df23a403a46"),
-    ("hybrid-4x3-incoherent-region", "bed10594c3cf9618"),
-    ("hybrid-adaptive", "aafbb541a0ba67d6"),
+    // Stratifying the first bounce of the compensation's paths over each
+    // pixel (issue 10/14: the same cost, 8-15% less noise) changed the first
+    // six; before (82940ca): brute 1c1aabc3dba7706a, lightcuts e81f4ea7be07a3fb,
+    // mdlc e9d385e8832385c2, hybrid-4x3 816b6df23a403a46,
+    // hybrid-4x3-incoherent-region bed10594c3cf9618, hybrid-adaptive aafbb541a0ba67d6.
+    ("brute", "38fb6e83b3c75f76"),
+    ("lightcuts", "dd79c23cf7f2b952"),
+    ("mdlc", "fa43ee37ecc97084"),
+    ("hybrid-4x3", "28e1abdb879664f7"),
+    ("hybrid-4x3-incoherent-region", "fcef0b01edadb63f"),
+    ("hybrid-adaptive", "17d51ca4f44b7977"),
     ("pmdlc-empty", "a61edd56fcdb4cbd"),
     ("pmdlc-filled", "eb0e256bb5d5b7dc"),
     // The kd edit of "white", static and socket content alike (since socket
