@@ -428,6 +428,19 @@ impl Accel {
         r.0.tfar < 0.0
     }
 
+    /// True if any surface at all, dielectrics included, lies on the segment
+    /// `origin + t·dir`, `t` in `(0, tfar)`: the any-hit form of
+    /// `intersect(origin, dir, 0, tfar).is_some()`, for rays that only ask
+    /// whether a point is the first surface seen (a camera path's next event).
+    #[inline]
+    pub fn blocked(&self, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
+        let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
+        let mut ctx = context(false);
+        // SAFETY: the ray is 16-byte aligned and lives for the call.
+        unsafe { sys::rtcOccluded1(self.scene, &mut ctx, &mut r.0) };
+        r.0.tfar < 0.0
+    }
+
     /// True if anything blocks `seg`.
     #[inline]
     pub fn occluded_segment(&self, seg: &Segment) -> bool {
@@ -622,6 +635,39 @@ mod tests {
             .is_none());
         assert!(a.occluded(Vec3::new(0.5, 0.5, -1.0), Vec3::Z, 1.5));
         assert!(!a.occluded(Vec3::new(0.5, 0.5, -1.0), Vec3::Z, 0.9));
+    }
+
+    #[test]
+    fn blocked_is_a_closest_hit_within_the_segment_glass_included() {
+        let mut s = two_planes();
+        // The far plane (triangles 2 and 3) of glass: shadow rays pass it, `blocked` does not.
+        s.materials.push(Material {
+            specular_kind: crate::scene::material::Specular::Dielectric {
+                eta: 1.5,
+                tint: Vec3::ONE,
+            },
+            ..Material::default()
+        });
+        s.mesh.material[2] = MaterialId(1);
+        s.mesh.material[3] = MaterialId(1);
+        let a = Accel::build(&s).unwrap();
+        assert!(a.has_transparent());
+        let mut rng = crate::math::Rng::new(8, 0, 0);
+        let (mut hits, mut glass) = (0, 0);
+        for _ in 0..20_000 {
+            let o = Vec3::new(
+                rng.next_f32() * 2.0 - 0.5,
+                rng.next_f32() * 2.0 - 0.5,
+                rng.next_f32() * 2.0 - 1.0,
+            );
+            let d = crate::math::sample_uniform_sphere(crate::math::Vec2::new(rng.next_f32(), rng.next_f32()));
+            let t = rng.next_f32() * 3.0;
+            let b = a.blocked(o, d, t);
+            assert_eq!(b, a.intersect(o, d, 0.0, t).is_some(), "{o} {d} {t}");
+            hits += b as u32;
+            glass += (b && !a.occluded(o, d, t)) as u32;
+        }
+        assert!(hits > 1000 && glass > 100, "{hits} blocked, {glass} only by glass");
     }
 
     #[test]

@@ -518,9 +518,10 @@ fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3]) -> Vec3 
     if !(pdf_light > 0.0 && pdf_light.is_finite()) {
         return Vec3::ZERO;
     }
-    match accel.intersect(lobe.from, wi, 0.0, d * (1.0 + 1e-3)) {
-        Some(h) if h.prim != s.triangle && h.t < d * (1.0 - 1e-3) => return Vec3::ZERO,
-        _ => {}
+    // Any surface before the point (glass too) hides it: an any-hit query
+    // up to just short of it, which the emitter's own triangle cannot meet.
+    if accel.blocked(lobe.from, wi, d * (1.0 - 1e-3)) {
+        return Vec3::ZERO;
     }
     f_cos * s.radiance * (power_heuristic(pdf_light, pdf_lobe) / pdf_light)
 }
