@@ -160,7 +160,7 @@ impl Strata {
         let m = nx * ny;
         cells.clear();
         cells.extend(0..m);
-        for i in 0..paths.min(m) {
+        for i in 0..paths {
             let j = i + ((rng.next_f32() * (m - i) as f32) as u32).min(m - i - 1);
             cells.swap(i as usize, j as usize);
         }

@@ -421,11 +421,7 @@ impl Accel {
     /// (dielectrics let shadow rays through).
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
-        let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
-        let mut ctx = context(false);
-        // SAFETY: the ray is 16-byte aligned and lives for the call.
-        unsafe { sys::rtcOccluded1(self.shadow, &mut ctx, &mut r.0) };
-        r.0.tfar < 0.0
+        self.any_hit(self.shadow, origin, dir, tfar)
     }
 
     /// True if any surface at all, dielectrics included, lies on the segment
@@ -434,10 +430,18 @@ impl Accel {
     /// whether a point is the first surface seen (a camera path's next event).
     #[inline]
     pub fn blocked(&self, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
+        self.any_hit(self.scene, origin, dir, tfar)
+    }
+
+    /// One `rtcOccluded1` query of `scene` (this accelerator's `scene` or
+    /// `shadow`) over `t` in `(0, tfar)`.
+    #[inline(always)]
+    fn any_hit(&self, scene: sys::RTCScene, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
         let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
         let mut ctx = context(false);
-        // SAFETY: the ray is 16-byte aligned and lives for the call.
-        unsafe { sys::rtcOccluded1(self.scene, &mut ctx, &mut r.0) };
+        // SAFETY: `scene` is one of this accelerator's committed scenes; the
+        // ray is 16-byte aligned and lives for the call.
+        unsafe { sys::rtcOccluded1(scene, &mut ctx, &mut r.0) };
         r.0.tfar < 0.0
     }
 
