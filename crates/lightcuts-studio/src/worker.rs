@@ -1,12 +1,11 @@
 //! The render thread and the background precomputation.
 //!
 //! One thread owns the [`Session`] and renders one job at a time: the
-//! preview pass (a [`lightcuts::session::PreviewParams`] preview: from the
-//! cache when it was made for the request's view, a strided sample of the
-//! final image, bit for bit; else a reduced hybrid MDLC render),
-//! then, for `quality: "final"`, the final pass (Precomputed MDLC when the
-//! cache was made for the request's view, else hybrid MDLC at the full size
-//! with a note saying why). A new job replaces the pending one and cancels
+//! preview pass, then, for `quality: "final"`, the final pass, each with the
+//! method and settings the library's [`PassPlanner`] gives (from the cache
+//! when it was made for the request's view — a strided sample of the final
+//! image, then the whole — else a reduced hybrid MDLC preview and a hybrid
+//! MDLC final with a note saying why). A new job replaces the pending one and cancels
 //! the running one: the latest request wins, and a cancelled render leaves
 //! the session's prepared stages valid.
 //!
@@ -20,11 +19,10 @@ use crate::encode;
 use crate::request::{CameraSpec, Checked, Names, Quality};
 use crate::{Config, StudioError};
 use lightcuts::control::CancelToken;
-use lightcuts::hybrid::HybridParams;
 use lightcuts::image::Image;
 use lightcuts::method::Method;
 use lightcuts::scene::{Camera, Scene};
-use lightcuts::session::{PreviewParams, RenderRequest, Session, Settings};
+use lightcuts::session::{PassPlan, PassPlanner, RenderRequest, Session, Settings};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::VecDeque;
@@ -42,15 +40,8 @@ pub const RENDER_NICE: i32 = 10;
 /// Shortest interval between two progress events of one stage, milliseconds.
 const PROGRESS_MS: u64 = 50;
 
-/// A render pass.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Pass {
-    /// The quick pass.
-    Preview,
-    /// The final image.
-    Final,
-}
+/// A render pass (the library's plan of an interactive change).
+pub use lightcuts::session::Pass;
 
 /// One finished pass of a job.
 #[derive(Debug)]
@@ -221,6 +212,8 @@ pub struct Shared {
     pool: Arc<rayon::ThreadPool>,
     scene: Arc<Scene>,
     settings: Settings,
+    /// Which method and settings each pass of a change uses.
+    planner: PassPlanner,
     _tempdir: Option<tempfile::TempDir>,
 }
 
@@ -235,8 +228,9 @@ impl Shared {
             indirect: config.indirect,
             ..Default::default()
         };
+        let planner = PassPlanner::default();
         let resolved = session.resolve(&RenderRequest {
-            method: Some(Method::Hybrid(HybridParams::default())),
+            method: Some(planner.fallback),
             settings: settings.clone(),
             ..Default::default()
         })?;
@@ -276,7 +270,7 @@ impl Shared {
             name: scene.name.clone(),
             width,
             height,
-            preview: PreviewParams::default().size(width, height),
+            preview: planner.preview.size(width, height),
             camera: CameraSpec::of(&camera),
             sockets: scene
                 .sockets
@@ -323,6 +317,7 @@ impl Shared {
             pool,
             scene,
             settings,
+            planner,
             _tempdir: tempdir,
         });
         let mut session = session;
@@ -471,31 +466,25 @@ impl Shared {
             }
             self.set_state(job.id, JobState::Running(pass));
             self.emit(json!({"type": "pass", "id": job.id, "pass": pass}));
-            let (method, note) = self.method_for(pass, &job.checked);
-            let strided = pass == Pass::Preview && matches!(method, Method::Pmdlc(_));
-            let mut r = self.render_pass(session, job, pass, method);
-            if strided {
-                if let Err(e) = &r {
-                    if !matches!(e, lightcuts::Error::Cancelled) {
-                        // The cache does not fit after all: the hybrid preview
-                        // (the final pass finds out again and says why).
-                        r = self.render_pass(session, job, pass, Method::Hybrid(HybridParams::default()));
-                    }
-                }
-            }
-            let mut note = note;
-            if pass == Pass::Final {
-                if let Err(e) = &r {
-                    if !matches!(e, lightcuts::Error::Cancelled) && note.is_none() {
-                        // pmdlc failed: the cache does not fit (another scene, size,
-                        // version, or a view it was not made for): hybrid instead.
-                        let msg = format!("the cache could not be used ({e}): rendered with hybrid");
+            let plan = self.plan(pass, &job.checked);
+            let mut note = plan.note.clone();
+            let mut r = self.render_pass(session, job, &plan);
+            if let (Err(e), Method::Pmdlc(_)) = (&r, plan.method) {
+                if !matches!(e, lightcuts::Error::Cancelled) {
+                    // The cache does not fit after all (another scene, size or
+                    // version): the planner's fallback, and no cache from now on.
+                    let instead =
+                        self.planner
+                            .instead(pass, &self.settings, self.info.width, self.info.height, &e.to_string());
+                    if pass == Pass::Final {
                         self.lock().cache.camera = None;
                         session.set_cache(None);
-                        note = Some(msg);
-                        r = self.render_pass(session, job, pass, Method::Hybrid(HybridParams::default()));
+                        note = instead.note.clone();
                     }
+                    r = self.render_pass(session, job, &instead);
                 }
+            }
+            if pass == Pass::Final {
                 if let Some(r) = self.lock().job_mut(job.id) {
                     r.note = note.clone();
                 }
@@ -523,45 +512,29 @@ impl Shared {
         JobState::Done
     }
 
-    /// The method of `pass` for `checked`, and a note when the final pass
-    /// cannot use the cache.
-    fn method_for(&self, pass: Pass, checked: &Checked) -> (Method, Option<String>) {
-        let hybrid = Method::Hybrid(HybridParams::default());
+    /// The library's plan of `pass` for `checked` (method, settings, stride, note).
+    fn plan(&self, pass: Pass, checked: &Checked) -> PassPlan {
         let st = self.lock();
         let view = checked.camera.as_ref().unwrap_or(&self.camera);
-        let fits = st.cache.camera.as_ref().is_some_and(|c| same_view(c, view));
-        if pass == Pass::Preview {
-            // From the cache when the final will be: a sample of the final image.
-            return (if fits { "pmdlc".parse().expect("pmdlc") } else { hybrid }, None);
-        }
-        match &st.cache.camera {
-            Some(_) if fits => ("pmdlc".parse().expect("pmdlc"), None),
-            Some(_) => (
-                hybrid,
-                Some(
-                    "the cache was made for another view: rendered with hybrid (precompute this view to use it)".into(),
-                ),
-            ),
-            None => (hybrid, Some("no cache for this view: rendered with hybrid".into())),
-        }
+        self.planner.plan(
+            pass,
+            st.cache.camera.as_ref(),
+            view,
+            &self.settings,
+            self.info.width,
+            self.info.height,
+        )
     }
 
-    fn request(&self, checked: &Checked, pass: Pass, method: Method) -> RenderRequest {
-        let mut settings = self.settings.clone();
-        if pass == Pass::Preview && !matches!(method, Method::Pmdlc(_)) {
-            settings = PreviewParams::default().settings(&settings, self.info.width, self.info.height);
-        }
-        RenderRequest {
-            method: Some(method),
-            settings,
-            sockets: checked.sockets.clone(),
-            kd: checked.kd.clone(),
-            camera: checked.camera,
-        }
-    }
-
-    fn render_pass(&self, session: &mut Session, job: &Job, pass: Pass, method: Method) -> lightcuts::Result<Rendered> {
-        let req = self.request(&job.checked, pass, method);
+    fn render_pass(&self, session: &mut Session, job: &Job, plan: &PassPlan) -> lightcuts::Result<Rendered> {
+        let pass = plan.pass;
+        let req = RenderRequest {
+            method: Some(plan.method),
+            settings: plan.settings.clone(),
+            sockets: job.checked.sockets.clone(),
+            kd: job.checked.kd.clone(),
+            camera: job.checked.camera,
+        };
         let throttle = Throttle::default();
         let progress = |stage: &str, done: u64, total: u64| {
             if throttle.due(done >= total) {
@@ -571,9 +544,7 @@ impl Shared {
                 }));
             }
         };
-        let r = if pass == Pass::Preview && matches!(method, Method::Pmdlc(_)) {
-            let (w, h) = (self.info.width, self.info.height);
-            let stride = PreviewParams::default().stride(w, h);
+        let r = if let Some(stride) = plan.stride {
             self.pool
                 .install(|| session.render_pmdlc_strided(&req, stride, &progress, &job.cancel))?
         } else {
@@ -695,15 +666,6 @@ impl Throttle {
             false
         }
     }
-}
-
-/// Two cameras give the same view (within float noise from the page's JSON).
-fn same_view(a: &Camera, b: &Camera) -> bool {
-    let close = |x: lightcuts::math::Vec3, y: lightcuts::math::Vec3| (x - y).length() <= 1e-5 * (1.0 + x.length());
-    close(a.position, b.position)
-        && close(a.look_at, b.look_at)
-        && close(a.up.normalize_or_zero(), b.up.normalize_or_zero())
-        && (a.fov_y_deg - b.fov_y_deg).abs() < 1e-4
 }
 
 /// The box `[x0, y0, x1, y1]` in pixels (top-left origin) that the axis-aligned

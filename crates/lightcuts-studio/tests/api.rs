@@ -213,6 +213,34 @@ async fn precompute_then_pmdlc_and_another_view_falls_back() {
     assert!(rec["note"].as_str().unwrap().contains("another view"), "{rec}");
 }
 
+/// A cache file that is not a cache (here: truncated garbage) is found at
+/// start, fails when the first render opens it, and that render and the
+/// next ones render with the planner's fallback instead, the first saying why.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cache_that_cannot_be_used_falls_back_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("precomputed.lcpc"), b"not a cache").unwrap();
+    let s = common::start_with(32, 32, Some(dir.path().to_path_buf())).await;
+    let (_, scene) = s.get_json("/api/scene").await;
+    assert_eq!(scene["cache"]["loaded"], true, "{scene}");
+    let id = s.render(r#"{"sockets":{"short":"lamp"}}"#).await;
+    let rec = s.wait(id).await;
+    assert_eq!(rec["state"], "done", "{rec}");
+    assert_eq!(rec["preview"]["method"], "hybrid", "{rec}");
+    assert_eq!(rec["final"]["method"], "hybrid", "{rec}");
+    let note = rec["note"].as_str().unwrap();
+    assert!(
+        note.contains("could not be used") && note.contains("rendered with hybrid"),
+        "{note}"
+    );
+    let (_, scene) = s.get_json("/api/scene").await;
+    assert_eq!(scene["cache"]["loaded"], false, "{scene}");
+    let id = s.render(r#"{"sockets":{"short":"empty"}}"#).await;
+    let rec = s.wait(id).await;
+    assert_eq!(rec["final"]["method"], "hybrid", "{rec}");
+    assert!(rec["note"].as_str().unwrap().contains("no cache"), "{rec}");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_get_json_errors() {
     let s = common::start(16, 16).await;

@@ -23,8 +23,14 @@ impl Drop for Server {
 
 /// Start a studio on the built-in Cornell box with sockets at `w × h`, few VPLs.
 pub async fn start(w: u32, h: u32) -> Server {
+    start_with(w, h, None).await
+}
+
+/// [`start`] with the cache folder `cache_dir` (None: a temporary one).
+pub async fn start_with(w: u32, h: u32, cache_dir: Option<std::path::PathBuf>) -> Server {
     let mut config = Config::new("builtin:cornell-sockets");
     config.size = Some((w, h));
+    config.cache_dir = cache_dir;
     config.indirect = Some(300);
     config.threads = Some(2);
     let studio = Studio::load(config).expect("studio loads");

@@ -38,11 +38,13 @@
 //! [`CancelToken`]; a cancelled render returns [`Error::Cancelled`] and no
 //! image.
 
+mod plan;
 mod preview;
 mod report;
 mod settings;
 
 pub use crate::scene::load::LoadOptions;
+pub use plan::{same_view, Pass, PassPlan, PassPlanner};
 pub use preview::PreviewParams;
 pub use report::{peak_rss_bytes, socket_choice, CutSize, LightCounts, Report, Times};
 pub use settings::{Resolved, Settings, MAX_SIDE};
