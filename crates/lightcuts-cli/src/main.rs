@@ -392,6 +392,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
     let request = args.request(&session)?;
     check_memory(args, &session, &request, threads)?;
     session.set_cache(args.cache.as_deref().map(cache_file));
+    // One render: nothing to keep for a next one.
+    session.keep_gather_points(false);
     let bars = StageBars::new(args.quiet);
     let progress = |stage: &str, done: u64, total: u64| bars.report(stage, done, total);
     let res = session.render(&request, &progress, &CancelToken::new());

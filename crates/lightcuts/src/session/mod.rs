@@ -193,6 +193,9 @@ pub struct Session {
     lights: Option<BuiltLights>,
     cache_path: Option<PathBuf>,
     cache: Option<OpenedCache>,
+    /// Keep the cache's unconditional gather points between pmdlc renders
+    /// ([`Session::keep_gather_points`]).
+    keep_points: bool,
 }
 
 /// The scene named `spec`: a scene file (TOML, pbrt-v4, glTF, OBJ, PLY) or a
@@ -233,6 +236,20 @@ impl Session {
             lights: None,
             cache_path: None,
             cache: None,
+            keep_points: true,
+        }
+    }
+
+    /// Keep (`true`, the default) or do not keep, between Precomputed MDLC
+    /// renders, the gather points of the pixels whose camera paths never
+    /// enter a socket box (the same for every filling, so a later render
+    /// skips finding them; about 150 bytes per gather point, ~300 MiB at
+    /// 683×384 with 8 per pixel). A session that renders once (the command
+    /// line) saves their memory and the time to store them.
+    pub fn keep_gather_points(&mut self, keep: bool) {
+        self.keep_points = keep;
+        if let Some(c) = &mut self.cache {
+            c.cache.keep_points(keep);
         }
     }
 
@@ -551,7 +568,8 @@ impl Session {
                 let mut opened_now = 0.0;
                 if self.cache.as_ref().is_none_or(|c| c.key != key) {
                     self.cache = None;
-                    let cache = OpenCache::open(scene, &path, &pp)?;
+                    let mut cache = OpenCache::open(scene, &path, &pp)?;
+                    cache.keep_points(self.keep_points);
                     opened_now = cache.trees_seconds;
                     self.cache = Some(OpenedCache { key, cache });
                     ran.push(Stage::OpenCache);
