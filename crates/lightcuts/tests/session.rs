@@ -29,10 +29,13 @@ fn render(s: &mut Session, r: &RenderRequest) -> RenderResult {
     s.render(r, &|_, _, _| {}, &CancelToken::new()).unwrap()
 }
 
-/// The request's image from a session that never rendered anything else.
+/// The request's image from a session that never rendered anything else
+/// and keeps no gather points (as the command line: so the long-lived
+/// sessions compared with it show that keeping them changes nothing).
 fn fresh(r: &RenderRequest, cache: Option<&std::path::Path>) -> RenderResult {
     let mut s = Session::new(cornell_box_with_sockets());
     s.set_cache(cache.map(Into::into));
+    s.keep_gather_points(false);
     render(&mut s, r)
 }
 
