@@ -26,10 +26,14 @@
 //!     y = first hit along ω within c, else nothing
 //!     roulette: go on with probability w = weight(d), then count w as 1
 //!     L(y) = y's diffuse terms lit by every light, all oriented ones clamped
-//!            (VPLs and area-light samples): brute force for brute force,
-//!            a cut (ε = error, at most max_cut nodes) otherwise
+//!            (VPLs and area-light samples): brute force for brute force
 //!          + the same correction at y (one sample), up to max_depth levels
 //!     add S · f cos θ / p · w · L(y) / n
+//! otherwise (`joint`, the default) the hits y of all the pixel's paths, at
+//! every level, each with its path's weight W = S/n · Π f cos θ / p · w in its
+//! BSDF, form one gather tree, and one multidimensional cut of it against
+//! the light trees (ε = error of the sum, at most max_cut pairs per hit)
+//! gives Σ W · L_direct(y) (`joint` off: one cut per hit, at most max_cut nodes)
 //! ```
 //!
 //! Kollig & Keller estimate `L(y)` with the clamped estimator and recurse into
@@ -64,6 +68,8 @@ use std::f32::consts::PI;
 
 /// Random-number stream of the correction (`Rng::new(seed, stream, pixel)`).
 pub const STREAM: u64 = crate::streams::CLAMP_COMPENSATION;
+/// Stream of the gather representatives of the joint cut ([`CompensationParams::joint`]).
+pub const LIGHTS_STREAM: u64 = crate::streams::COMPENSATION_LIGHTS;
 
 /// Settings of the clamp compensation (`RenderParams::clamp_compensation`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -82,10 +88,24 @@ pub struct CompensationParams {
     /// the correction is a few percent of the image, so a loose cut's error
     /// is a small share of it. Default 0.1.
     pub error: f32,
-    /// Largest cut that lights a hit point (not brute force). Default 60
-    /// (smaller cuts are cheaper but keep the tree's top clusters, whose fixed
-    /// representatives bias the term: 30 puts back ~19% less in the kitchen).
+    /// Largest cut that lights the hits (not brute force): with
+    /// [`CompensationParams::joint`], the joint cut of a pixel's hits has at
+    /// most `max_cut` pairs per hit; without it, each hit's own cut at most
+    /// `max_cut` nodes. Default 30 (for the joint cut: kitchen correction
+    /// noise 2.66% against 2.77% for per-hit cuts of 60, with 44% fewer
+    /// instructions; per-hit cuts need about 60: their fixed representatives
+    /// bias a smaller cut, 30 put back ~19% less in the kitchen).
     pub max_cut: u32,
+    /// Light all of a pixel's hits (every path, every level) with one
+    /// multidimensional cut over a gather tree of them, each hit weighted by
+    /// its path (`f cos θ / p · w` along the path, in its BSDF; its
+    /// luminance as the hit's strength), instead of a cut per hit (not
+    /// brute force). The correction is their sum, which is what the one cut
+    /// bounds; its threshold is `error` of that sum. Default true (the
+    /// hits of a pixel lie within the clamp distance of its gather points,
+    /// so one cut serves them all, as MDLC's serves a pixel's gather points).
+    #[serde(default = "yes")]
+    pub joint: bool,
     /// Russian roulette by the weight: a hit at weight `w` is lit with
     /// probability `w` and then counted with weight 1 (unbiased; hits the
     /// clamp barely touches are rarely lit). Default true.
@@ -112,12 +132,17 @@ impl Default for CompensationParams {
             samples: 12,
             max_depth: 2,
             error: 0.1,
-            max_cut: 60,
+            max_cut: 30,
+            joint: true,
             roulette: true,
             stratify: true,
             clamp_direct: true,
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The share of a VPL's unclamped contribution that the clamp removes at
@@ -137,6 +162,9 @@ pub fn weight(d2: f32, c2: f32) -> f32 {
 pub struct CompensationScratch {
     tree: GatherTree,
     cut: CutScratch,
+    /// The pixel's lit hits, each with its path's weight in its BSDF and
+    /// strength, lit together by one cut ([`CompensationParams::joint`]).
+    hits: Vec<GatherPoint>,
     /// The cells of the pixel's paths ([`Strata::draw`]).
     cells: Vec<u32>,
 }
@@ -267,21 +295,45 @@ impl<'a> Compensator<'a> {
         } else {
             None
         };
+        let joint = self.params.joint && !self.brute;
+        scratch.hits.clear();
         let mut k = 0;
         for gp in points.iter().filter(|p| p.reflects()) {
             let mut sum = Vec3::ZERO;
+            let share = Vec3::splat(gp.strength / n as f32);
             for _ in 0..n {
                 let cell = grid.map(|g| (g, scratch.cells[k]));
                 k += 1;
-                sum += self.sample(gp, 1, cell, &mut rng, scratch, &mut out.rays);
+                sum += self.sample(gp, 1, cell, &mut rng, scratch, &mut out.rays, share);
             }
             out.radiance += sum * (gp.strength / n as f32);
+        }
+        if joint && !scratch.hits.is_empty() {
+            let CompensationScratch { tree, cut, hits, .. } = scratch;
+            tree.build(hits);
+            let params = CutParams {
+                max_cut: self.cut.max_cut.saturating_mul(hits.len() as u32),
+                ..self.cut
+            };
+            let c = refine(
+                self.lookup.as_ref().unwrap_or(self.ctx),
+                tree,
+                &params,
+                cut,
+                &mut Rng::new(self.seed, LIGHTS_STREAM, pixel),
+            );
+            out.rays += c.shadow_rays;
+            out.radiance += c.radiance;
         }
         out
     }
 
     /// One correction path from `gp` at recursion level `depth` (1 = a gather point).
     /// `cell`: the path's cell of the pixel's strata (the first bounce only).
+    /// `upstream`: the path's weight before this bounce (from the pixel):
+    /// with [`CompensationParams::joint`] the hits go into `scratch.hits`
+    /// with it and this returns only what is lit here (nothing).
+    #[allow(clippy::too_many_arguments)]
     fn sample(
         &self,
         gp: &GatherPoint,
@@ -290,6 +342,7 @@ impl<'a> Compensator<'a> {
         rng: &mut Rng,
         scratch: &mut CompensationScratch,
         rays: &mut u32,
+        upstream: Vec3,
     ) -> Vec3 {
         let mut u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
         if let Some((g, c)) = cell {
@@ -348,9 +401,21 @@ impl<'a> Compensator<'a> {
             strength: 1.0,
             emitted: Vec3::ZERO,
         };
-        let mut l = self.light_at(&y, scratch, rays);
+        let here = upstream * f_over_p * w;
+        let mut l = if self.params.joint && !self.brute {
+            let lum = luminance(here);
+            if lum > 0.0 {
+                let mut hit = y;
+                hit.bsdf.scale(here / lum);
+                hit.strength = lum;
+                scratch.hits.push(hit);
+            }
+            Vec3::ZERO
+        } else {
+            self.light_at(&y, scratch, rays)
+        };
         if depth < self.params.max_depth {
-            l += self.sample(&y, depth + 1, None, rng, scratch, rays);
+            l += self.sample(&y, depth + 1, None, rng, scratch, rays, here);
         }
         f_over_p * w * l
     }

@@ -287,3 +287,96 @@ fn hits_on_rough_metal_add_nothing() {
         "compensated {with} overshoots unclamped {u}"
     );
 }
+
+/// The joint cut of a pixel's hits (`CompensationParams::joint`, the
+/// default) estimates the same term as a cut per hit and as brute force:
+/// with exact cuts (ε → 0, no cap) the three are the same sum over the same
+/// paths, pixel by pixel (the paths' random numbers do not depend on how
+/// their hits are lit); at the defaults the joint cut's image mean is within
+/// a small fraction of the correction of the per-hit cuts'. Lightcuts and
+/// MDLC.
+#[test]
+fn the_joint_cut_of_a_pixels_hits_is_the_per_hit_sum() {
+    let s = wide_clamp();
+    let exact = |joint: bool| CompensationParams {
+        joint,
+        error: 1e-7,
+        max_cut: 1 << 24,
+        ..CompensationParams::default()
+    };
+    let off = run(&s, &params(Method::Mdlc, false));
+    let brute = run(
+        &s,
+        &RenderParams {
+            method: Method::Brute,
+            ..params(Method::Mdlc, true)
+        },
+    );
+    let brute_off = run(
+        &s,
+        &RenderParams {
+            method: Method::Brute,
+            ..params(Method::Mdlc, false)
+        },
+    );
+    for method in [Method::Lightcuts, Method::Mdlc] {
+        let with = |c: CompensationParams| {
+            run(
+                &s,
+                &RenderParams {
+                    clamp_compensation: c,
+                    ..params(method, true)
+                },
+            )
+        };
+        let (joint, per_hit) = (with(exact(true)), with(exact(false)));
+        let base = if method == Method::Mdlc {
+            &off
+        } else {
+            &run(&s, &params(method, false))
+        };
+        let mut worst = 0.0f64;
+        for (i, ((j, h), b)) in joint
+            .image
+            .pixels
+            .iter()
+            .zip(&per_hit.image.pixels)
+            .zip(&base.image.pixels)
+            .enumerate()
+        {
+            // The corrections of one pixel (compensated minus uncompensated).
+            let (cj, ch) = (*j - *b, *h - *b);
+            let d = (luminance(cj) - luminance(ch)).abs() as f64;
+            let scale = luminance(ch).abs().max(1e-3 * luminance(*b)) as f64 + 1e-9;
+            worst = worst.max(d / scale);
+            assert!(
+                d <= 2e-3 * scale + 1e-7,
+                "{method}: pixel {i}: joint correction {cj} against per hit {ch}"
+            );
+        }
+        // Brute force's correction (same paths, every light) agrees in the mean.
+        let (cb, cj) = (mean(&brute) - mean(&brute_off), mean(&joint) - mean(base));
+        println!(
+            "{method}: worst per-pixel difference {worst:.2e}; mean correction joint {cj:.5}, brute force {cb:.5}"
+        );
+        assert!(
+            (cj - cb).abs() < 0.05 * cb.abs(),
+            "{method}: joint {cj} against brute force {cb}"
+        );
+        // At the defaults: the same term within its noise.
+        let (d, ph) = (
+            run(&s, &params(method, true)),
+            with(CompensationParams {
+                joint: false,
+                max_cut: 60,
+                ..CompensationParams::default()
+            }),
+        );
+        let (cd, cp) = (mean(&d) - mean(base), mean(&ph) - mean(base));
+        println!("{method}: defaults: joint {cd:.5}, per hit (60) {cp:.5}");
+        assert!(
+            (cd - cp).abs() < 0.1 * cp.abs(),
+            "{method}: joint {cd} against per hit {cp}"
+        );
+    }
+}

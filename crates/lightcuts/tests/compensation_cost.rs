@@ -11,7 +11,7 @@
 //! image mean: the settings are unbiased estimates of the same term, so they
 //! should agree within their noise), and the correction's noise: per-pixel
 //! standard deviation over the seeds, RMS over the pixels, % of the image mean.
-//! `LC_COMP_CONFIGS="name:samples,depth,error,max_cut,roulette,clamp_direct,stratify;..."` replaces
+//! `LC_COMP_CONFIGS="name:samples,depth,error,max_cut,roulette,clamp_direct,stratify[,joint];..."` replaces
 //! the built-in list; `LC_COMP_SEEDS` (default 4) and `LC_COMP_SCENES`
 //! (`cornell,kitchen`) choose the rest.
 
@@ -57,6 +57,7 @@ fn configs() -> Vec<(String, CompensationParams)> {
                     roulette: v[4] == "1",
                     clamp_direct: v.get(5) == Some(&"1"),
                     stratify: v.get(6) == Some(&"1"),
+                    joint: v.get(7).is_none_or(|s| *s == "1"),
                 },
             )
         })

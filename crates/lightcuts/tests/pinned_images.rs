@@ -61,12 +61,17 @@ const PINNED: &[(&str, &str)] = &[
     // six; before (82940ca): brute 1c1aabc3dba7706a, lightcuts e81f4ea7be07a3fb,
     // mdlc e9d385e8832385c2, hybrid-4x3 816b6df23a403a46,
     // hybrid-4x3-incoherent-region bed10594c3cf9618, hybrid-adaptive aafbb541a0ba67d6.
+    // Lighting a pixel's compensation hits with one joint cut (issue 10:
+    // `CompensationParams::joint`, 44% fewer instructions in the correction)
+    // changed the five compensated cuts' cases; before (4b51219): lightcuts
+    // dd79c23cf7f2b952, mdlc fa43ee37ecc97084, hybrid-4x3 28e1abdb879664f7,
+    // hybrid-4x3-incoherent-region fcef0b01edadb63f, hybrid-adaptive 17d51ca4f44b7977.
     ("brute", "38fb6e83b3c75f76"),
-    ("lightcuts", "dd79c23cf7f2b952"),
-    ("mdlc", "fa43ee37ecc97084"),
-    ("hybrid-4x3", "28e1abdb879664f7"),
-    ("hybrid-4x3-incoherent-region", "fcef0b01edadb63f"),
-    ("hybrid-adaptive", "17d51ca4f44b7977"),
+    ("lightcuts", "959329d38e25a90a"),
+    ("mdlc", "886eb647aba99e84"),
+    ("hybrid-4x3", "99f0f34ad1fc3cde"),
+    ("hybrid-4x3-incoherent-region", "9eb16c837b424371"),
+    ("hybrid-adaptive", "27539ce67237df38"),
     ("pmdlc-empty", "a61edd56fcdb4cbd"),
     ("pmdlc-filled", "eb0e256bb5d5b7dc"),
     // The kd edit of "white", static and socket content alike (since socket
