@@ -69,7 +69,7 @@ use std::f32::consts::PI;
 /// Random-number stream of the correction (`Rng::new(seed, stream, pixel)`).
 pub const STREAM: u64 = crate::streams::CLAMP_COMPENSATION;
 /// Stream of the gather representatives of the joint cut ([`CompensationParams::joint`]).
-pub const LIGHTS_STREAM: u64 = crate::streams::COMPENSATION_LIGHTS;
+pub const JOINT_STREAM: u64 = crate::streams::COMPENSATION_JOINT_CUT;
 
 /// Settings of the clamp compensation (`RenderParams::clamp_compensation`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -104,7 +104,6 @@ pub struct CompensationParams {
     /// bounds; its threshold is `error` of that sum. Default true (the
     /// hits of a pixel lie within the clamp distance of its gather points,
     /// so one cut serves them all, as MDLC's serves a pixel's gather points).
-    #[serde(default = "yes")]
     pub joint: bool,
     /// Russian roulette by the weight: a hit at weight `w` is lit with
     /// probability `w` and then counted with weight 1 (unbiased; hits the
@@ -139,10 +138,6 @@ impl Default for CompensationParams {
             clamp_direct: true,
         }
     }
-}
-
-fn yes() -> bool {
-    true
 }
 
 /// The share of a VPL's unclamped contribution that the clamp removes at
@@ -225,6 +220,8 @@ pub struct Compensator<'a> {
     params: CompensationParams,
     cut: CutParams,
     brute: bool,
+    /// Light the pixel's hits with one joint cut: `params.joint`, not brute force.
+    joint: bool,
     seed: u64,
     clamp: f32,
 }
@@ -275,6 +272,7 @@ impl<'a> Compensator<'a> {
                 ..CutParams::default()
             },
             brute,
+            joint: params.joint && !brute,
             seed,
             clamp,
         })
@@ -295,7 +293,6 @@ impl<'a> Compensator<'a> {
         } else {
             None
         };
-        let joint = self.params.joint && !self.brute;
         scratch.hits.clear();
         let mut k = 0;
         for gp in points.iter().filter(|p| p.reflects()) {
@@ -306,9 +303,9 @@ impl<'a> Compensator<'a> {
                 k += 1;
                 sum += self.sample(gp, 1, cell, &mut rng, scratch, &mut out.rays, share);
             }
-            out.radiance += sum * (gp.strength / n as f32);
+            out.radiance += sum * share;
         }
-        if joint && !scratch.hits.is_empty() {
+        if self.joint && !scratch.hits.is_empty() {
             let CompensationScratch { tree, cut, hits, .. } = scratch;
             tree.build(hits);
             let params = CutParams {
@@ -320,7 +317,7 @@ impl<'a> Compensator<'a> {
                 tree,
                 &params,
                 cut,
-                &mut Rng::new(self.seed, LIGHTS_STREAM, pixel),
+                &mut Rng::new(self.seed, JOINT_STREAM, pixel),
             );
             out.rays += c.shadow_rays;
             out.radiance += c.radiance;
@@ -402,7 +399,7 @@ impl<'a> Compensator<'a> {
             emitted: Vec3::ZERO,
         };
         let here = upstream * f_over_p * w;
-        let mut l = if self.params.joint && !self.brute {
+        let mut l = if self.joint {
             let lum = luminance(here);
             if lum > 0.0 {
                 let mut hit = y;

@@ -15,7 +15,7 @@
 //! | [`ENVIRONMENT`] | 5 | environment-map importance sampling |
 //! | [`PMDLC`] | 9 | Precomputed MDLC's render-time refinement of a pixel |
 //! | [`CLAMP_COMPENSATION`] | 12 | the VPL clamp's bias compensation of a pixel (`compensation`), index = pixel |
-//! | [`COMPENSATION_LIGHTS`] | 13 | gather representatives of the compensation's joint cut of a pixel's hits (`compensation`), index = pixel |
+//! | [`COMPENSATION_JOINT_CUT`] | 13 | gather representatives of the compensation's joint cut of a pixel's hits (`compensation`), index = pixel |
 //! | [`REGIONAL_SEED`] | 11 | xor-ed into the seed of the regional pass's samples (hybrid, pmdlc seeding) |
 //! | [`LIGHT_TREE_BASE`] | `0x4C54_5245 << 32` + light kind | representative choice of the light trees (`light_tree::build`) |
 
@@ -34,7 +34,7 @@ pub const PMDLC: u64 = 9;
 /// The VPL clamp's bias compensation (`compensation`); the index is the pixel.
 pub const CLAMP_COMPENSATION: u64 = 12;
 /// Gather representatives of the compensation's joint cut; the index is the pixel.
-pub const COMPENSATION_LIGHTS: u64 = 13;
+pub const COMPENSATION_JOINT_CUT: u64 = 13;
 /// Xor-ed into the seed of the regional pass's samples (not a stream of its own).
 pub const REGIONAL_SEED: u64 = 11;
 /// The light trees' representative choice: this plus the light kind's index.
@@ -59,7 +59,7 @@ mod tests {
             ENVIRONMENT,
             PMDLC,
             CLAMP_COMPENSATION,
-            COMPENSATION_LIGHTS,
+            COMPENSATION_JOINT_CUT,
         ];
         all.extend((0..3).map(|k| LIGHT_TREE_BASE + k));
         let n = all.len();

@@ -100,9 +100,9 @@ impl PassPlanner {
                 width,
                 height,
                 "the cache was made for another view",
-                "precompute this view to use it",
+                Some("precompute this view to use it"),
             ),
-            None => self.fallback_plan(pass, settings, width, height, "no cache for this view", ""),
+            None => self.fallback_plan(pass, settings, width, height, "no cache for this view", None),
         }
     }
 
@@ -111,7 +111,7 @@ impl PassPlanner {
     /// scene, size or version): the fallback method, saying so.
     pub fn instead(&self, pass: Pass, settings: &Settings, width: u32, height: u32, error: &str) -> PassPlan {
         let why = format!("the cache could not be used ({error})");
-        self.fallback_plan(pass, settings, width, height, &why, "")
+        self.fallback_plan(pass, settings, width, height, &why, None)
     }
 
     fn fallback_plan(
@@ -121,16 +121,12 @@ impl PassPlanner {
         width: u32,
         height: u32,
         why: &str,
-        hint: &str,
+        hint: Option<&str>,
     ) -> PassPlan {
         let (settings, note) = match pass {
             Pass::Preview => (self.preview.settings(settings, width, height), None),
             Pass::Final => {
-                let hint = if hint.is_empty() {
-                    String::new()
-                } else {
-                    format!(" ({hint})")
-                };
+                let hint = hint.map(|h| format!(" ({h})")).unwrap_or_default();
                 let note = format!("{why}: rendered with {}{hint}", self.fallback.name());
                 (settings.clone(), Some(note))
             }
