@@ -614,14 +614,25 @@ fn refine_impl(
     let roots = match start {
         Start::Roots(roots) => roots,
         Start::Seeds(seeds) => {
-            for s in seeds {
-                let (mgv, mgv_u, vis) = if s.visible {
-                    (s.mgv, s.mgv_u, PairVisibility::Visible)
-                } else {
-                    (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
-                };
-                r.push(s.kind, s.light, 0, s.grep, (mgv, mgv_u, vis), None);
-                r.live += 1;
+            // The seeds all pair the gather root with a light node: runs of
+            // up to four of one kind are bounded in one SIMD pass (the same
+            // values as one scalar bound each, `wide_bound`'s test).
+            let groot = &gt.nodes[0].bound;
+            for run in seeds.chunk_by(|a, b| a.kind == b.kind) {
+                let kind = run[0].kind;
+                for group in run.chunks(4) {
+                    let nodes = std::array::from_fn(|j| ctx.node(kind, group[j.min(group.len() - 1)].light));
+                    let bounds = bound_pair4(groot, kind, nodes, group.len(), ctx.clamp2);
+                    for (s, own) in group.iter().zip(bounds) {
+                        let (mgv, mgv_u, vis) = if s.visible {
+                            (s.mgv, s.mgv_u, PairVisibility::Visible)
+                        } else {
+                            (Vec3::ZERO, Vec3::ZERO, PairVisibility::Occluded)
+                        };
+                        r.push_with(kind, s.light, 0, s.grep, (mgv, mgv_u, vis), None, Some(own));
+                        r.live += 1;
+                    }
+                }
             }
             &[Vec::new(), Vec::new(), Vec::new()]
         }
