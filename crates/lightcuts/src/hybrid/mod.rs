@@ -229,15 +229,26 @@ pub(crate) fn render_with(
     let full = params.sampling();
     let comp = crate::compensation::Compensator::new(scene, &ctx, params.clamp_compensation, params.seed, false);
     // The clamp's compensation, from the pixel's gather points in camera order
-    // (regenerated: the same correction as MDLC's for the pixel).
-    let correct =
-        |points: &mut Vec<GatherPoint>, cs: &mut CompensationScratch, (x, y): (u32, u32), r: PixelResult| match &comp {
-            Some(c) => {
-                points_for_pixel(scene, accel, (x, y), &full, points);
-                r.with_correction(c.pixel(points, y as u64 * w as u64 + x as u64, cs))
-            }
-            None => r,
-        };
+    // (the same correction as MDLC's for the pixel): the points the block
+    // gathered, or for the pixel the regional pass rendered (whose points the
+    // block did not gather), regenerated into `regen`.
+    let correct = |points: Option<&[GatherPoint]>,
+                   regen: &mut Vec<GatherPoint>,
+                   cs: &mut CompensationScratch,
+                   (x, y): (u32, u32),
+                   r: PixelResult| match &comp {
+        Some(c) => {
+            let points = match points {
+                Some(p) => p,
+                None => {
+                    points_for_pixel(scene, accel, (x, y), &full, regen);
+                    regen.as_slice()
+                }
+            };
+            r.with_correction(c.pixel(points, y as u64 * w as u64 + x as u64, cs))
+        }
+        None => r,
+    };
     let coherent = hybrid.coherence == Coherence::Coherent;
     let pixel_count = ctl.stage("pixels", w as u64 * h as u64);
     let t_pixels = Instant::now();
@@ -257,17 +268,19 @@ pub(crate) fn render_with(
             let mut clock = Instant::now();
             let n = ((x1 - x0) * (y1 - y0)) as usize;
             s.trees.resize_with(n, GatherTree::default);
+            s.pixel_points.resize_with(n, Vec::new);
             s.draws.clear();
             s.emitted.clear();
             for (k, (x, y)) in (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).enumerate() {
+                let points = &mut s.pixel_points[k];
                 if done == Some(k) {
                     // Rendered by the regional pass: nothing to gather again.
-                    s.points.clear();
+                    points.clear();
                 } else {
-                    points_for_pixel(scene, accel, (x, y), &full, &mut s.points);
+                    points_for_pixel(scene, accel, (x, y), &full, points);
                 }
-                s.trees[k].build(&s.points);
-                s.emitted.push(emitted(&s.points));
+                s.trees[k].build(points);
+                s.emitted.push(emitted(points));
                 let pixel = y as u64 * w as u64 + x as u64;
                 s.draws.push(GoldenSequence::new(&mut Rng::new(
                     params.seed,
@@ -354,7 +367,7 @@ pub(crate) fn render_with(
             for &k in &s.order_px {
                 let (x, y) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
                 if let Some((_, _, out)) = rendered.filter(|_| done == Some(k)) {
-                    px.push((x, y, correct(&mut s.points, &mut s.compensation, (x, y), out)));
+                    px.push((x, y, correct(None, &mut s.points, &mut s.compensation, (x, y), out)));
                     continue;
                 }
                 s.pixel_seeds.clear();
@@ -375,7 +388,11 @@ pub(crate) fn render_with(
                 );
                 let r = PixelResult::of_cut(&res, cut_params.max_cut)
                     .with_emission(s.emitted[k], s.trees[k].points.len() as u32);
-                px.push((x, y, correct(&mut s.points, &mut s.compensation, (x, y), r)));
+                px.push((
+                    x,
+                    y,
+                    correct(Some(&s.pixel_points[k]), &mut s.points, &mut s.compensation, (x, y), r),
+                ));
             }
             times.refine += lap(&mut clock);
             pixel_count.add(n as u64);
@@ -428,6 +445,9 @@ pub(crate) fn render_with(
 struct BlockScratch {
     compensation: CompensationScratch,
     order_px: Vec<usize>,
+    /// Each pixel's gather points, in camera order.
+    pixel_points: Vec<Vec<GatherPoint>>,
+    /// Gather points regenerated for the regional pass's own pixel.
     points: Vec<GatherPoint>,
     trees: Vec<GatherTree>,
     draws: Vec<GoldenSequence>,
