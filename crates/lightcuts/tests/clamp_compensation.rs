@@ -380,3 +380,49 @@ fn the_joint_cut_of_a_pixels_hits_is_the_per_hit_sum() {
         );
     }
 }
+
+/// Hybrid MDLC adds the same correction as MDLC, pixel by pixel: the
+/// correction depends only on a pixel's gather points (in camera order) and
+/// its random numbers, so with and without compensation the two methods'
+/// images differ by the same amount at every pixel (up to the float rounding
+/// of adding it to different cut values). Covers the pixels the hybrid's
+/// regional pass renders itself (one per region of a 3×2 grid: their points
+/// are regenerated) and all the others (their points kept from the gather
+/// stage); a correction computed from the points in another order, or from
+/// another pixel's, fails it.
+#[test]
+fn the_hybrids_correction_is_mdlcs_pixel_by_pixel() {
+    use lightcuts::hybrid::{Footprint, Regions};
+    let s = wide_clamp();
+    let hybrid = Method::Hybrid(HybridParams {
+        regions: Regions::Grid(3, 2),
+        footprint: Footprint::Pixel,
+        ..HybridParams::default()
+    });
+    let delta = |m: Method| -> Vec<Vec3> {
+        let with = render(&s, &params(m, true));
+        let without = render(&s, &params(m, false));
+        with.image
+            .pixels
+            .iter()
+            .zip(&without.image.pixels)
+            .map(|(&a, &b)| a - b)
+            .collect()
+    };
+    let (dm, dh) = (delta(Method::Mdlc), delta(hybrid));
+    let scale = dm.iter().map(|d| d.abs().max_element()).fold(0.0f32, f32::max);
+    assert!(scale > 0.0, "the clamp removed nothing: the test would prove nothing");
+    let changed = dm.iter().filter(|d| d.abs().max_element() > 1e-3 * scale).count();
+    assert!(
+        changed > dm.len() / 4,
+        "only {changed} of {} pixels corrected",
+        dm.len()
+    );
+    for (i, (a, b)) in dm.iter().zip(&dh).enumerate() {
+        let diff = (*a - *b).abs().max_element();
+        assert!(
+            diff <= 1e-4 * scale,
+            "pixel {i}: MDLC's correction {a}, the hybrid's {b}"
+        );
+    }
+}
