@@ -53,7 +53,7 @@
 //! `precomputed` leaves its images uncompensated).
 
 use crate::accel::offset_ray_origin;
-use crate::cut::refine::{refine, CutContext, CutScratch};
+use crate::cut::refine::{refine, CutContext, CutNode, CutScratch};
 use crate::cut::CutParams;
 use crate::gather::{GatherPoint, GatherTree};
 use crate::lights::{Light, LightKind};
@@ -63,6 +63,7 @@ use crate::scene::microfacet::MicrofacetLobe;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::Scene;
 use crate::shade::{eval_mg, shadow_segment};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
@@ -245,10 +246,18 @@ impl<'a> Compensator<'a> {
         }
         let direct = ctx.lights.of(LightKind::Oriented).iter().any(|l| !l.is_vpl);
         let lookup = (params.clamp_direct && direct && !brute).then(|| {
-            let mut nodes = ctx.nodes.clone();
-            for n in &mut nodes[LightKind::Oriented as usize] {
-                n.is_vpl = true;
-                n.clamped = true;
+            let mut nodes: [Vec<CutNode>; 3] = Default::default();
+            for kind in LightKind::ALL {
+                let all = kind == LightKind::Oriented;
+                nodes[kind as usize] = ctx.nodes[kind as usize]
+                    .par_iter()
+                    .with_min_len(4096)
+                    .map(|n| CutNode {
+                        is_vpl: n.is_vpl || all,
+                        clamped: n.clamped || all,
+                        ..*n
+                    })
+                    .collect();
             }
             CutContext {
                 accel: ctx.accel,

@@ -48,6 +48,7 @@ use crate::light_tree::{LightTree, LightTrees, NodeId};
 use crate::lights::{Light, LightKind, LightSet};
 use crate::math::{luminance, slab_along, slab_union, Aabb, Cone, Rng, Vec3};
 use crate::shade::{eval_mg, shadow_segment};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 
@@ -243,10 +244,13 @@ impl<'a> CutContext<'a> {
                     )
                 };
             }
+            // One node per light and inner node (42 k for the built-in box's
+            // 21 k lights): built in parallel, as a render starts with this.
             tree.nodes
-                .iter()
+                .par_iter()
                 .zip(&all_vpl)
                 .zip(&slab)
+                .with_min_len(4096)
                 .map(|((n, &v), &slab)| {
                     let l = &ls[n.representative.0 as usize];
                     CutNode {
