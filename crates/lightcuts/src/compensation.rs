@@ -246,10 +246,11 @@ impl<'a> Compensator<'a> {
         }
         let direct = ctx.lights.of(LightKind::Oriented).iter().any(|l| !l.is_vpl);
         let lookup = (params.clamp_direct && direct && !brute).then(|| {
-            let mut nodes: [Vec<CutNode>; 3] = Default::default();
-            for kind in LightKind::ALL {
+            // Every oriented node clamped as a VPL; mapped in parallel (a
+            // render starts with this, 42 k nodes for 21 k lights).
+            let nodes = LightKind::ALL.map(|kind| {
                 let all = kind == LightKind::Oriented;
-                nodes[kind as usize] = ctx.nodes[kind as usize]
+                ctx.nodes[kind as usize]
                     .par_iter()
                     .with_min_len(4096)
                     .map(|n| CutNode {
@@ -257,8 +258,8 @@ impl<'a> Compensator<'a> {
                         clamped: n.clamped || all,
                         ..*n
                     })
-                    .collect();
-            }
+                    .collect()
+            });
             CutContext {
                 accel: ctx.accel,
                 lights: ctx.lights,

@@ -229,22 +229,18 @@ pub(crate) fn render_with(
     let full = params.sampling();
     let comp = crate::compensation::Compensator::new(scene, &ctx, params.clamp_compensation, params.seed, false);
     // The clamp's compensation, from the pixel's gather points in camera order
-    // (the same correction as MDLC's for the pixel): the points the block
-    // gathered, or for the pixel the regional pass rendered (whose points the
-    // block did not gather), regenerated into `regen`.
-    let correct = |points: Option<&[GatherPoint]>,
-                   regen: &mut Vec<GatherPoint>,
+    // (the same correction as MDLC's for the pixel): those the block gathered,
+    // or, for the pixel the regional pass rendered (`gathered` false: the
+    // block skipped it), gathered here.
+    let correct = |points: &mut Vec<GatherPoint>,
+                   gathered: bool,
                    cs: &mut CompensationScratch,
                    (x, y): (u32, u32),
                    r: PixelResult| match &comp {
         Some(c) => {
-            let points = match points {
-                Some(p) => p,
-                None => {
-                    points_for_pixel(scene, accel, (x, y), &full, regen);
-                    regen.as_slice()
-                }
-            };
+            if !gathered {
+                points_for_pixel(scene, accel, (x, y), &full, points);
+            }
             r.with_correction(c.pixel(points, y as u64 * w as u64 + x as u64, cs))
         }
         None => r,
@@ -367,7 +363,11 @@ pub(crate) fn render_with(
             for &k in &s.order_px {
                 let (x, y) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
                 if let Some((_, _, out)) = rendered.filter(|_| done == Some(k)) {
-                    px.push((x, y, correct(None, &mut s.points, &mut s.compensation, (x, y), out)));
+                    px.push((
+                        x,
+                        y,
+                        correct(&mut s.pixel_points[k], false, &mut s.compensation, (x, y), out),
+                    ));
                     continue;
                 }
                 s.pixel_seeds.clear();
@@ -391,7 +391,7 @@ pub(crate) fn render_with(
                 px.push((
                     x,
                     y,
-                    correct(Some(&s.pixel_points[k]), &mut s.points, &mut s.compensation, (x, y), r),
+                    correct(&mut s.pixel_points[k], true, &mut s.compensation, (x, y), r),
                 ));
             }
             times.refine += lap(&mut clock);
@@ -447,8 +447,6 @@ struct BlockScratch {
     order_px: Vec<usize>,
     /// Each pixel's gather points, in camera order.
     pixel_points: Vec<Vec<GatherPoint>>,
-    /// Gather points regenerated for the regional pass's own pixel.
-    points: Vec<GatherPoint>,
     trees: Vec<GatherTree>,
     draws: Vec<GoldenSequence>,
     emitted: Vec<Vec3>,
