@@ -66,14 +66,19 @@ const PINNED: &[(&str, &str)] = &[
     // changed the five compensated cuts' cases; before (4b51219): lightcuts
     // dd79c23cf7f2b952, mdlc fa43ee37ecc97084, hybrid-4x3 28e1abdb879664f7,
     // hybrid-4x3-incoherent-region fcef0b01edadb63f, hybrid-adaptive 17d51ca4f44b7977.
+    // Keeping the saved particles' empty continuations as static lights and
+    // subtracting those a filling changes (issue 10/12: Precomputed MDLC's
+    // dynamic lights 1,586 -> 92 + 48 on the kitchen) changed the three
+    // pmdlc cases; before (f976be2): pmdlc-empty a61edd56fcdb4cbd,
+    // pmdlc-filled eb0e256bb5d5b7dc, pmdlc-kd 0dba9a151773ce32.
     ("brute", "38fb6e83b3c75f76"),
     ("lightcuts", "959329d38e25a90a"),
     ("mdlc", "886eb647aba99e84"),
     ("hybrid-4x3", "99f0f34ad1fc3cde"),
     ("hybrid-4x3-incoherent-region", "9eb16c837b424371"),
     ("hybrid-adaptive", "27539ce67237df38"),
-    ("pmdlc-empty", "a61edd56fcdb4cbd"),
-    ("pmdlc-filled", "eb0e256bb5d5b7dc"),
+    ("pmdlc-empty", "2f06d617427f85a1"),
+    ("pmdlc-filled", "c4071ba6a540f948"),
     // The kd edit of "white", static and socket content alike (since socket
     // content's materials take edits; before, only the static white took it).
     // At 0d32ca6
@@ -82,7 +87,7 @@ const PINNED: &[(&str, &str)] = &[
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "0dba9a151773ce32"),
+    ("pmdlc-kd", "2874720079f1b3ee"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray

@@ -317,9 +317,17 @@ impl<'a> CutContext<'a> {
         self.trees.get(kind)
     }
 
-    #[inline]
-    fn tree(&self, kind: LightKind) -> &LightTree {
-        self.trees.get(kind)
+    /// Make every light below node `from[k]` of each kind's tree count
+    /// negatively (nodes `from[k]..` of kind `k`, a subtree of their own):
+    /// their estimates are subtracted from a cut's total, and their bounds
+    /// (of the magnitude, `|I|`) still decide the refinement. Precomputed
+    /// MDLC takes the lights a filling removes from the static set off this way.
+    pub fn subtract_from(&mut self, from: [usize; 3]) {
+        for (nodes, from) in self.nodes.iter_mut().zip(from) {
+            for n in nodes.iter_mut().skip(from) {
+                n.intensity = -n.intensity;
+            }
+        }
     }
 
     /// Trace a shadow segment: true if it is blocked.
@@ -524,7 +532,7 @@ impl CutScratch {
     /// the order they were made).
     pub fn live_pairs<'s>(&'s self, ctx: &'s CutContext, gt: &'s GatherTree) -> impl Iterator<Item = CutPair> + 's {
         self.entries.iter().filter(|e| !e.refined).map(move |e| {
-            let scale = ctx.tree(e.kind).node(NodeId(e.light)).intensity * gt.nodes[e.gather as usize].strength;
+            let scale = ctx.node(e.kind, e.light).intensity * gt.nodes[e.gather as usize].strength;
             CutPair {
                 kind: e.kind,
                 light: e.light,
@@ -788,7 +796,7 @@ impl Refiner<'_, '_> {
             (None, None) => (self.own_bound(kind, light, gather), true),
         };
         if !exact {
-            let b = luminance(bmg * scale);
+            let b = luminance(bmg * scale.abs());
             if b > 0.0 {
                 self.heap.push(key(b, self.entries.len()));
             }
@@ -824,7 +832,7 @@ impl Refiner<'_, '_> {
             let ent = &mut self.entries[idx];
             ent.bmg = bmg;
             ent.bounded = true;
-            let b = luminance(bmg * self.scale(e.kind, e.light, e.gather));
+            let b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
             if b.is_nan() || b <= 0.0 {
                 continue;
             }

@@ -180,17 +180,28 @@ pub fn cache_key(scene: &Scene, params: &PrecomputeParams) -> CacheKey {
         .value("specular depth", r.specular_depth)
         .f32("glossy follow exponent", r.glossy_follow)
         .value("camera path sampling", crate::gather::point::CAMERA_PATHS_VERSION)
+        .value("static lights", STATIC_LIGHTS_VERSION)
         .value("light settings", format!("{:?}", params.lights))
         .value("tree settings", format!("{:?}", params.tree))
         .value("ray settings", if params.accel.robust { "robust" } else { "fast" })
 }
 
-/// The cache's blob of static VPLs, saved particles and path count.
+/// The cache's blob of static VPLs (the saved particles' empty
+/// continuations last), saved particles, continuation lengths and path count.
 #[derive(Serialize, Deserialize)]
 struct StaticBlob {
     vpls: Vec<Light>,
     saved: Vec<SavedParticle>,
+    continued: Vec<u32>,
     paths: u64,
+}
+
+impl StaticBlob {
+    /// The static lights it holds, for `scene`'s static part.
+    fn lights(self, scene: &Scene, params: &LightParams) -> std::result::Result<lights::StaticLights, String> {
+        lights::StaticLights::from_parts(scene, params, self.vpls, self.saved, self.continued, self.paths)
+            .map_err(|e| format!("corrupt static-lights section: {e}"))
+    }
 }
 
 /// A hash (FNV-1a, 64 bits) of a pixel's gather points, every field by its
@@ -219,6 +230,10 @@ fn points_hash(points: &[crate::gather::GatherPoint]) -> u64 {
 }
 
 const STATIC_BLOB: &str = "static-lights";
+/// What the static lights hold, as part of the cache's key: since version 2
+/// the saved particles' empty continuations ([`lights::StaticLights::continued`]),
+/// which a binary that does not subtract them must not read as plain static lights.
+const STATIC_LIGHTS_VERSION: u32 = 2;
 const MATERIALS_BLOB: &str = "static-materials";
 /// The key part of the static materials: the one part a render may find
 /// changed (a material edit, re-shaded; see [`render()`]).
@@ -242,6 +257,7 @@ fn encode_static(st: &lights::StaticLights) -> Result<Vec<u8>> {
     serde_json::to_vec(&StaticBlob {
         vpls: st.vpls().to_vec(),
         saved: st.saved.clone(),
+        continued: st.continued.clone(),
         paths: st.paths,
     })
     .map_err(|e| Error::InvalidParam(format!("cache: cannot encode the static lights: {e}")))

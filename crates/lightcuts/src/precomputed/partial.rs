@@ -79,14 +79,9 @@ pub fn prepare(scene: &Scene, params: &PrecomputeParams) -> Result<Vec<u8>> {
 }
 
 fn static_lights(scene: &Scene, params: &PrecomputeParams, shared: &[u8]) -> Result<StaticLights> {
-    let blob = decode_static(shared).map_err(Error::InvalidParam)?;
-    Ok(StaticLights::from_parts(
-        scene,
-        &params.lights,
-        blob.vpls,
-        blob.saved,
-        blob.paths,
-    ))
+    decode_static(shared)
+        .and_then(|blob| blob.lights(scene, &params.lights))
+        .map_err(Error::InvalidParam)
 }
 
 /// Stage (c) over ranges of tiles: the static scene, its accelerator, the

@@ -268,17 +268,30 @@ pub fn continue_particles(
     saved: &[SavedParticle],
     paths: u64,
 ) -> Vec<Light> {
-    let results: Vec<Vec<Light>> = saved
+    continue_each(scene, accel, params, saved, paths)
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// [`continue_particles`] particle by particle: each saved particle's VPLs
+/// (intensities divided by `paths`), in the order of `saved`.
+pub fn continue_each(
+    scene: &Scene,
+    accel: &Accel,
+    params: &LightParams,
+    saved: &[SavedParticle],
+    paths: u64,
+) -> Vec<Vec<Light>> {
+    saved
         .par_iter()
         .map(|s| {
             let mut vpls = Vec::new();
             run(scene, accel, params, &[], s.to_particle(), Mode::Plain, &mut vpls);
+            divide(&mut vpls, paths);
             vpls
         })
-        .collect();
-    let mut out: Vec<Light> = results.into_iter().flatten().collect();
-    divide(&mut out, paths);
-    out
+        .collect()
 }
 
 /// The reference: paths `0..paths` traced through `scene` from scratch, each
@@ -523,6 +536,52 @@ mod tests {
         let accel_s = Accel::build(&s).unwrap();
         let empty_ref = trace_fixed(&s, &accel_s, &p, st.paths);
         assert_ne!(sorted(&empty_ref), sorted(&reference));
+    }
+
+    #[test]
+    fn static_lights_less_the_removed_plus_the_dynamic_are_the_from_scratch_trace() {
+        // Empty continuations kept as static lights, those a filling changes
+        // taken away again: the filled set is still exactly the filled scene's trace.
+        let (_d, s) = load_scene();
+        let p = params();
+        let accel_s = Accel::build(&s).unwrap();
+        let st = super::super::lights::StaticLights::trace(&s, &accel_s, &p).unwrap();
+        let kept: u32 = st.continued.iter().sum();
+        assert_eq!(st.continued.len(), st.saved.len());
+        assert!(kept > 0, "no empty continuation was kept");
+        assert!(st.continued.contains(&0), "every empty continuation was kept");
+        let vpls = |set: &crate::lights::LightSet| -> Vec<Light> {
+            [&set.omni[..], &set.oriented, &set.directional]
+                .concat()
+                .into_iter()
+                .filter(|l| l.is_vpl)
+                .collect()
+        };
+        let (mut removed, mut unchanged) = (0, 0);
+        for variant in ["", "block", "glossy", "mirror"] {
+            let choice: Vec<(String, String)> = if variant.is_empty() {
+                Vec::new()
+            } else {
+                vec![("s".into(), variant.into())]
+            };
+            let filled = s.with_variants(&choice).unwrap();
+            let accel_f = Accel::build(&filled).unwrap();
+            let dl = st.dynamic(&filled, &accel_f, &p);
+            let set = dl.filled(&st);
+            assert_eq!(set.vpl_count, vpls(&set).len(), "{variant}");
+            let reference = trace_fixed(&filled, &accel_f, &p, st.paths);
+            assert_eq!(sorted(&vpls(&set)), sorted(&reference), "{variant}");
+            assert_eq!(dl.removed.len(), dl.removed_at.len());
+            for (l, &i) in dl.removed.oriented.iter().zip(&dl.removed_at) {
+                assert_eq!(key(l), key(&st.set.oriented[i]));
+            }
+            if variant.is_empty() {
+                assert!(dl.removed.is_empty(), "the empty filling changes no path");
+            }
+            removed += dl.removed.len();
+            unchanged += dl.unchanged;
+        }
+        assert!(removed > 0 && unchanged > 0, "removed {removed}, unchanged {unchanged}");
     }
 
     #[test]

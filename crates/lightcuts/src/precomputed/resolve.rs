@@ -71,6 +71,11 @@ pub struct PmdlcStats {
     pub dynamic_lights: usize,
     /// Dynamic VPLs among them.
     pub dynamic_vpls: usize,
+    /// Static VPLs taken away: the empty continuations of the saved
+    /// particles whose path the content changed.
+    pub removed_vpls: usize,
+    /// Saved particles whose path the content did not change (their VPLs stay static).
+    pub unchanged_particles: usize,
     /// Size of the cache file, bytes.
     pub cache_bytes: u64,
     /// Static materials changed since the precomputation (a material edit).
@@ -132,8 +137,7 @@ pub fn filled_lights(scene: &Scene, accel: &Accel, params: &PrecomputeParams) ->
     let static_accel = Accel::build_with(&static_scene, &params.accel)?;
     let st = StaticLights::trace(&static_scene, &static_accel, &params.lights)?;
     drop(static_accel);
-    let dynamic = st.dynamic(scene, accel, &params.lights);
-    Ok(LightSet::concat(&st.set, &dynamic))
+    Ok(st.dynamic(scene, accel, &params.lights).filled(&st))
 }
 
 #[derive(Default)]
@@ -191,7 +195,7 @@ pub struct PmdlcOutput {
     pub output: RenderOutput,
     /// The stages.
     pub stats: PmdlcStats,
-    /// The lights shaded: the static set, then the dynamic one.
+    /// The filled scene's lights ([`super::lights::DynamicLights::filled`]).
     pub lights: LightSet,
 }
 
@@ -349,8 +353,9 @@ impl OpenCache {
         let blob = reader
             .blob(STATIC_BLOB)?
             .ok_or_else(|| corrupt("the cache has no static-lights section; re-run precompute".into()))?;
-        let blob = decode_static(&blob).map_err(corrupt)?;
-        let st = StaticLights::from_parts(scene, &params.lights, blob.vpls, blob.saved, blob.paths);
+        let st = decode_static(&blob)
+            .and_then(|b| b.lights(scene, &params.lights))
+            .map_err(corrupt)?;
         let load_seconds = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let static_trees = LightTrees::build(&st.set, &params.tree);
@@ -456,13 +461,24 @@ impl OpenCache {
         ctl.report("dynamic lights", 1, 1);
         ctl.check()?;
         let t = Instant::now();
-        let dynamic_trees = LightTrees::build(&dynamic, &params.tree);
-        let (trees, roots) = LightTrees::concat(static_trees, &dynamic_trees);
-        let lights = LightSet::concat(&st.set, &dynamic);
+        let dynamic_trees = LightTrees::build(&dynamic.set, &params.tree);
+        let removed_trees = LightTrees::build(&dynamic.removed, &params.tree);
+        let (added, added_roots) = LightTrees::concat(static_trees, &dynamic_trees);
+        let (trees, all_roots) = LightTrees::concat(&added, &removed_trees);
+        let added_len = LightKind::ALL.map(|k| added.get(k).nodes.len());
+        // The static roots, the dynamic ones, then the removed lights' (their nodes follow `added`'s).
+        let roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
+            let mut r = added_roots[k].clone();
+            r.extend(all_roots[k].iter().copied().filter(|n| n.0 as usize >= added_len[k]));
+            r
+        });
+        let lights = LightSet::concat(&LightSet::concat(&st.set, &dynamic.set), &dynamic.removed);
         stats.trees_seconds = t.elapsed().as_secs_f64();
         stats.static_lights = st.set.len();
-        stats.dynamic_lights = dynamic.len();
-        stats.dynamic_vpls = dynamic.vpl_count;
+        stats.dynamic_lights = dynamic.set.len();
+        stats.dynamic_vpls = dynamic.set.vpl_count;
+        stats.removed_vpls = dynamic.removed.len();
+        stats.unchanged_particles = dynamic.unchanged;
         let static_len = LightKind::ALL.map(|k| static_trees.get(k).nodes.len());
         let dyn_roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
             roots[k]
@@ -473,6 +489,9 @@ impl OpenCache {
         });
         let mut ctx = CutContext::new(accel, &lights, &trees);
         ctx.roots = roots;
+        // The removed lights count negatively: their contribution is taken
+        // off what the cached cuts, which include them, estimate.
+        ctx.subtract_from(added_len);
         let ctx = ctx;
         // The gather points of the unconditional pixels kept from earlier
         // renders: for the scene's static materials, and for the cache's
@@ -498,7 +517,11 @@ impl OpenCache {
             },
         )?;
         drop(ctx);
-        Ok(PmdlcOutput { output, stats, lights })
+        Ok(PmdlcOutput {
+            output,
+            stats,
+            lights: dynamic.filled(st),
+        })
     }
 }
 
