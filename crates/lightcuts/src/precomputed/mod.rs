@@ -6,10 +6,10 @@
 //!
 //! | stage | what | where |
 //! |---|---|---|
-//! | (a) | particle trace over the static scene; particles entering a socket are saved | [`particles::trace_static`] |
-//! | (b) | static lights and their tree | [`lights::StaticLights`] |
+//! | (a) | particle trace over the static scene; particles entering a socket are saved, and continued through the empty sockets | [`particles::trace_static`], [`lights::StaticLights::trace`] |
+//! | (b) | static lights (with the empty continuations most fillings keep) and their tree | [`lights::StaticLights`] |
 //! | (c) | per pixel: the cut over the static tree, visibility marked visible / occluded / unknown | [`precompute()`] |
-//! | (d) | saved particles continued through the filled scene, socket emitters' lights → dynamic tree | [`lights::StaticLights::dynamic`] |
+//! | (d) | saved particles continued through the filled scene, socket emitters' lights → dynamic tree; the empty continuations the content changed → a tree of lights subtracted | [`lights::StaticLights::dynamic`] |
 //! | (e) | unknown visibilities resolved in the filled scene | [`render()`] |
 //! | (f) | cached cuts refined against the dynamic tree, the cached value the base of the threshold | [`render()`] |
 //! | (g) | pixels that see socket content cut from scratch over both trees | [`render()`] |
@@ -37,14 +37,18 @@
 //! Either way the pixel's cut is then extended with the dynamic lights by
 //! refinement from their roots on top of the resolved static value
 //! ([`crate::cut::refine::refine_from`]): adding lights or refining only makes a
-//! cut more accurate, which is why a cached cut can be extended. A pixel any
+//! cut more accurate, which is why a cached cut can be extended. The same
+//! refinement takes away the static lights the filling removes (the empty
+//! continuations of the particle paths its content changed, see
+//! [`lights`]): they have a tree of their own whose pairs count negatively,
+//! each bounded by the magnitude of its contribution. A pixel any
 //! of whose camera paths (through mirrors and glass too) meets a socket box
-//! is not cached at all (`Recompute`) and is cut from scratch over the static
-//! and dynamic trees side by side ([`crate::light_tree::LightTrees::concat`]).
+//! is not cached at all (`Recompute`) and is cut from scratch over the static,
+//! dynamic and removed trees side by side ([`crate::light_tree::LightTrees::concat`]).
 //!
 //! The image matches a from-scratch MDLC render of the filled scene with the
-//! same lights ([`lights::StaticLights`]' set followed by the dynamic set) to
-//! within the error threshold; the tests check it against MDLC and brute
+//! same lights ([`lights::DynamicLights::filled`]: the static set less the
+//! removed lights, then the dynamic set) to within the error threshold; the tests check it against MDLC and brute
 //! force. The same seed gives the same image at any thread count.
 
 pub mod cache;

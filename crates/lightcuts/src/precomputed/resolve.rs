@@ -1,5 +1,6 @@
 //! Stages (d)–(g) of Precomputed MDLC (algorithms.md §5): with the sockets
-//! filled, the dynamic lights and their tree, then per pixel of the cache:
+//! filled, the dynamic lights and their tree (and the tree of the static
+//! lights the filling takes away, counted negatively), then per pixel of the cache:
 //! unknown visibilities resolved, the cached cut refined against the dynamic
 //! tree with the resolved static value as the base of the threshold, and
 //! pixels that see socket content (or whose cached cut content shadows by
