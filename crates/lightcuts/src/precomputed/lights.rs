@@ -21,11 +21,11 @@
 //! set less the empty continuations of the particles whose path the content
 //! changed, followed by the dynamic set; a from-scratch MDLC render of the
 //! filled scene with that set is what Precomputed MDLC must match. Precomputed
-//! MDLC itself keeps every empty continuation in its cached cuts and
-//! subtracts the changed ones with a tree of their own ([`DynamicLights::removed`]):
-//! on the Country Kitchen 23 of 715 saved particles change path for the
-//! teapot and the coffee maker, so the render refines 76 + 69 lights against
-//! their trees instead of 1,586. Adding light inside a
+//! MDLC itself keeps the empty continuations that most of the sockets'
+//! variants leave alone in its cached cuts and subtracts the ones a filling
+//! changes with a tree of their own ([`DynamicLights::removed`]): on the
+//! Country Kitchen, for the teapot and the coffee maker, the render refines
+//! 92 added and 48 subtracted lights against their trees instead of 1,586. Adding light inside a
 //! socket leaves the static set unchanged (a from-scratch `LightSet::generate`
 //! of the filled scene would re-split the area-light samples and the
 //! particle paths over all emitters: the same light, different samples).
@@ -51,10 +51,10 @@ pub struct StaticLights {
     pub set: LightSet,
     /// Particles saved where they entered a socket.
     pub saved: Vec<SavedParticle>,
-    /// Per saved particle, the number of VPLs of its empty continuation:
-    /// they are the last VPLs of `set.oriented`, in the order of `saved`.
-    /// Empty for a cache made before empty continuations were kept (every
-    /// saved particle's VPLs are then dynamic).
+    /// Per saved particle, the number of VPLs of its empty continuation kept
+    /// as static lights (0 where most variants change the path): they are
+    /// the last VPLs of `set.oriented`, in the order of `saved`. Empty: no
+    /// continuation kept, every saved particle's VPLs are dynamic.
     pub continued: Vec<u32>,
     /// Particle paths of the static trace.
     pub paths: u64,
