@@ -458,7 +458,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             );
         }
         eprintln!(
-            "lightcuts: pmdlc stages: load {:.2} s, dynamic lights {:.2} s ({} lights, {} VPLs), trees {:.2} s, \
+            "lightcuts: pmdlc stages: load {:.2} s, dynamic lights {:.2} s ({} lights, {} VPLs; {} static VPLs \
+             subtracted, {} saved paths unchanged), trees {:.2} s, \
              gather points {:.2} s, cut reconstruction {:.2} s, visibility resolution {:.2} s ({} unknown pairs, \
              {} blocked), dynamic refinement {:.2} s, socket pixels {:.2} s ({} socket + {} recut pixels; {} conditional \
              cuts kept); cache {:.1} MiB",
@@ -466,6 +467,8 @@ fn render(args: &RenderArgs, threads: usize, start: Instant) -> Result<()> {
             p.dynamic_lights_seconds,
             p.dynamic_lights,
             p.dynamic_vpls,
+            p.removed_vpls,
+            p.unchanged_particles,
             p.trees_seconds,
             p.gather_points,
             p.cut_reconstruction,
