@@ -102,32 +102,32 @@ impl LightTrees {
         }
     }
 
-    /// The trees of `first` and `second` side by side, over the light set
-    /// `first`'s lights followed by `second`'s (`LightSet::concat`): per kind,
-    /// `first`'s nodes keep their indices and `second`'s follow, their child and
-    /// representative indices shifted. Returns the trees and, per kind (in
-    /// [`LightKind::ALL`] order), the roots of the pair (`first`'s at 0, then
-    /// `second`'s); a cut starts from all of them. Precomputed MDLC uses this to
-    /// extend cached cuts of the static tree with a dynamic tree.
-    pub fn concat(first: &LightTrees, second: &LightTrees) -> (LightTrees, [Vec<NodeId>; 3]) {
+    /// The trees of `parts` side by side, over the light set of their lights
+    /// one part after another (`LightSet::concat`): per kind, each part's
+    /// nodes follow the previous parts', their child and representative
+    /// indices shifted (the first part's keep theirs). Returns the trees and,
+    /// per kind (in [`LightKind::ALL`] order), the parts' roots in order (the
+    /// first part's at 0); a cut starts from all of them. Precomputed MDLC
+    /// uses this to extend cached cuts of the static tree with the dynamic
+    /// tree and the tree of the lights a filling removes.
+    pub fn concat(parts: &[&LightTrees]) -> (LightTrees, [Vec<NodeId>; 3]) {
         let mut roots: [Vec<NodeId>; 3] = Default::default();
         let mut out = LightTrees::default();
         for (k, kind) in LightKind::ALL.into_iter().enumerate() {
-            let (a, b) = (first.get(kind), second.get(kind));
-            let node_offset = a.nodes.len() as u32;
-            let light_offset = a.nodes.iter().filter(|n| n.is_leaf()).count() as u32;
-            let mut nodes = Vec::with_capacity(a.nodes.len() + b.nodes.len());
-            nodes.extend_from_slice(&a.nodes);
-            nodes.extend(b.nodes.iter().map(|n| LightNode {
-                representative: LightId(n.representative.0 + light_offset),
-                right: if n.is_leaf() { u32::MAX } else { n.right + node_offset },
-                ..*n
-            }));
-            if !a.nodes.is_empty() {
-                roots[k].push(NodeId(0));
-            }
-            if !b.nodes.is_empty() {
-                roots[k].push(NodeId(node_offset));
+            let mut nodes = Vec::with_capacity(parts.iter().map(|p| p.get(kind).nodes.len()).sum());
+            let mut light_offset = 0;
+            for part in parts {
+                let t = part.get(kind);
+                let node_offset = nodes.len() as u32;
+                if !t.nodes.is_empty() {
+                    roots[k].push(NodeId(node_offset));
+                }
+                nodes.extend(t.nodes.iter().map(|n| LightNode {
+                    representative: LightId(n.representative.0 + light_offset),
+                    right: if n.is_leaf() { u32::MAX } else { n.right + node_offset },
+                    ..*n
+                }));
+                light_offset += t.nodes.iter().filter(|n| n.is_leaf()).count() as u32;
             }
             let t = LightTree { nodes };
             match kind {

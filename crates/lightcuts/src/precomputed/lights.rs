@@ -169,10 +169,7 @@ impl StaticLights {
         let mut unchanged = 0;
         let mut at = self.set.oriented.len() - self.continued.iter().map(|&c| c as usize).sum::<usize>();
         for (i, new) in each.into_iter().enumerate() {
-            let Some(&n) = self.continued.get(i) else {
-                vpls.extend(new);
-                continue;
-            };
+            let n = self.continued.get(i).copied().unwrap_or(0);
             let old = &self.set.oriented[at..at + n as usize];
             if same_lights(old, &new) {
                 unchanged += 1;
@@ -269,17 +266,25 @@ pub struct DynamicLights {
 impl DynamicLights {
     /// The filled scene's lights: `st`'s set less `removed`, then `set`.
     pub fn filled(&self, st: &StaticLights) -> LightSet {
-        let mut kept = st.set.clone();
-        let mut drop = vec![false; kept.oriented.len()];
+        let mut drop = vec![false; st.set.oriented.len()];
         for &i in &self.removed_at {
             drop[i] = true;
         }
-        let mut i = 0;
-        kept.oriented.retain(|_| {
-            i += 1;
-            !drop[i - 1]
-        });
-        kept.vpl_count -= self.removed_at.len();
+        let kept = LightSet {
+            omni: st.set.omni.clone(),
+            oriented: st
+                .set
+                .oriented
+                .iter()
+                .zip(&drop)
+                .filter(|(_, &d)| !d)
+                .map(|(l, _)| *l)
+                .collect(),
+            directional: st.set.directional.clone(),
+            vpl_count: st.set.vpl_count - self.removed_at.len(),
+            particle_paths: st.set.particle_paths,
+            clamp_distance: st.set.clamp_distance,
+        };
         LightSet::concat(&kept, &self.set)
     }
 }

@@ -464,15 +464,9 @@ impl OpenCache {
         let t = Instant::now();
         let dynamic_trees = LightTrees::build(&dynamic.set, &params.tree);
         let removed_trees = LightTrees::build(&dynamic.removed, &params.tree);
-        let (added, added_roots) = LightTrees::concat(static_trees, &dynamic_trees);
-        let (trees, all_roots) = LightTrees::concat(&added, &removed_trees);
-        let added_len = LightKind::ALL.map(|k| added.get(k).nodes.len());
-        // The static roots, the dynamic ones, then the removed lights' (their nodes follow `added`'s).
-        let roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
-            let mut r = added_roots[k].clone();
-            r.extend(all_roots[k].iter().copied().filter(|n| n.0 as usize >= added_len[k]));
-            r
-        });
+        let (trees, roots) = LightTrees::concat(&[static_trees, &dynamic_trees, &removed_trees]);
+        // The removed lights' nodes follow the static and dynamic ones.
+        let removed_from = LightKind::ALL.map(|k| static_trees.get(k).nodes.len() + dynamic_trees.get(k).nodes.len());
         let lights = LightSet::concat(&LightSet::concat(&st.set, &dynamic.set), &dynamic.removed);
         stats.trees_seconds = t.elapsed().as_secs_f64();
         stats.static_lights = st.set.len();
@@ -492,7 +486,7 @@ impl OpenCache {
         ctx.roots = roots;
         // The removed lights count negatively: their contribution is taken
         // off what the cached cuts, which include them, estimate.
-        ctx.subtract_from(added_len);
+        ctx.subtract_from(removed_from);
         let ctx = ctx;
         // The gather points of the unconditional pixels kept from earlier
         // renders: for the scene's static materials, and for the cache's
