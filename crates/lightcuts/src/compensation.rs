@@ -269,6 +269,8 @@ impl<'a> Compensator<'a> {
                 record: None,
                 roots: ctx.roots.clone(),
                 unknown_boxes: ctx.unknown_boxes.clone(),
+                members_from: ctx.members_from,
+                member_leaves: ctx.member_leaves.clone(),
             }
         });
         Some(Compensator {

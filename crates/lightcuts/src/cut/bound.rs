@@ -163,6 +163,94 @@ pub fn bound_pair(
     }
 }
 
+/// The bounding sphere of a gather cluster's box (centre, radius) for
+/// [`point_bounds`]: the radius is the box's half-diagonal with a
+/// margin for the float error of the centre.
+#[inline]
+pub fn gather_sphere(g: &GatherBound) -> (Vec3, f32) {
+    let c = g.bounds.center();
+    let r = 0.5 * g.bounds.extent().length();
+    (c, r * (1.0 + 1e-5) + 1e-6 * c.abs().max_element())
+}
+
+/// `cos(max(0, θ − δ))` from `cos θ = c` and the cosine `cd` and sine `sd`
+/// of `δ` (`sd < 0`: δ beyond π, and the result is 1), plus an absolute
+/// margin of 1e-4 for the float error of the cosines, clamped to [0, 1].
+#[inline(always)]
+pub fn cos_less(c: f32, cd: f32, sd: f32) -> f32 {
+    if c >= cd || sd < 0.0 {
+        return 1.0;
+    }
+    let s = ((1.0 - c) * (1.0 + c)).max(0.0).sqrt();
+    (c * cd + s * sd + 1e-4).clamp(0.0, 1.0)
+}
+
+/// Bound factors of `M·G` (per unit intensity) of one point light of `kind`
+/// (omni or oriented, at `p` with unit normal `normal`; `clamp2` its
+/// squared clamp distance, 0 if it is not a VPL) over gather cluster `g`,
+/// whose members reflect and transmit diffusely only (no glossy or
+/// microfacet lobe: [`crate::cut::wide_bound::wide_applies`]), from the
+/// cluster's bounding sphere `(c, r)` ([`gather_sphere`]) instead of its
+/// box: `(front, back)` with `M·G ≤ max(kd_max · front, kt_max · back) / π`
+/// channel by channel, or `None` when the light lies in the sphere (bound
+/// it with [`bound_pair`]). Cheaper than [`bound_pair`] for a light that is
+/// a point; what bounding a small light cluster member by member
+/// (`cut::refine`) sums, four lights at a time
+/// ([`crate::cut::wide_bound::point_bounds4`], the same arithmetic).
+///
+/// Seen from the light, at distance `d` from the centre, the sphere spans a
+/// cone of half-angle `α` (`sin α = r/d`) about the direction `u` to the
+/// centre, and every direction between a member and the light lies in it.
+/// So the light's cosine is at most the cosine of its normal's angle to
+/// `−u` less `α`; a gather normal's cosine, at most that of the normal
+/// cone's axis' angle to `u` less `α` and the cone's half-angle `β`
+/// ([`cos_less`] with `δ = α + β`; below the surface, to `−u`); the distance
+/// at least `d − r` (raised to the clamp distance for a VPL; a spot factor
+/// is at most 1).
+#[inline]
+pub fn point_bounds(
+    g: &GatherBound,
+    (c, r): (Vec3, f32),
+    kind: LightKind,
+    p: Vec3,
+    normal: Vec3,
+    clamp2: f32,
+) -> Option<(f32, f32)> {
+    let v = p - c;
+    let d = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
+    let dmin = (d - r) * (1.0 - 1e-5);
+    if dmin.is_nan() || dmin <= 0.0 {
+        return None;
+    }
+    let u = Vec3::new(v.x / d, v.y / d, v.z / d);
+    let sa = (r / d).min(1.0);
+    let ca = ((1.0 - sa) * (1.0 + sa)).max(0.0).sqrt();
+    let cos_l = if kind == LightKind::Oriented {
+        let ct = 0.0 - (normal.x * u.x + normal.y * u.y + normal.z * u.z);
+        cos_less(ct, ca, sa)
+    } else {
+        1.0
+    };
+    let a = g.normal_cone.axis;
+    let cb = g.normal_cone.cos_half;
+    let sb = ((1.0 - cb) * (1.0 + cb)).max(0.0).sqrt();
+    let (cd, sd) = (cb * ca - sb * sa, sb * ca + cb * sa);
+    let cg = a.x * u.x + a.y * u.y + a.z * u.z;
+    let gfac = cos_l / (dmin * dmin).max(clamp2);
+    Some((cos_less(cg, cd, sd) * gfac, cos_less(0.0 - cg, cd, sd) * gfac))
+}
+
+/// The `M·G` bound of [`point_bounds`]' factors for cluster `g`.
+#[inline(always)]
+pub fn point_bound_value(g: &GatherBound, (front, back): (f32, f32)) -> Vec3 {
+    let m = g.kd_max * (FRAC_1_PI * front);
+    if g.kt_max.max_element() > 0.0 {
+        m.max(g.kt_max * (FRAC_1_PI * back))
+    } else {
+        m
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +294,8 @@ mod tests {
     fn check(kind: LightKind, mat: Mat, cases: usize, seed: u64, max_gather: u32) {
         let mut rng = Rng::new(seed, kind as u64, mat as u64);
         let mut worst = 0.0f32;
+        let (mut sphere_cases, mut sphere_worst) = (0u64, 0.0f32);
+        let (sphere_cases, sphere_worst) = (&mut sphere_cases, &mut sphere_worst);
         for case in 0..cases {
             // Only clusters of VPLs (oriented) are clamped.
             let clamp2 = if kind == LightKind::Oriented && rng.next_f32() < 0.3 {
@@ -280,6 +370,28 @@ mod tests {
                 [s[0].min(t), s[1].max(t)]
             });
             let bound = bound_pair(&gb, kind, &lb, &cone, &CosFrame::new(cone.axis), lslab, clamp2);
+            // Point lights against a diffuse cluster: the sphere bound, light by light.
+            if kind != LightKind::Directional && matches!(mat, Mat::Diffuse | Mat::Translucent) {
+                let sphere = gather_sphere(&gb);
+                for l in &lights {
+                    let c = if l.is_vpl { clamp2 } else { 0.0 };
+                    let Some(f) = point_bounds(&gb, sphere, kind, l.position, l.normal, c) else {
+                        continue;
+                    };
+                    let sb = point_bound_value(&gb, f);
+                    *sphere_cases += 1;
+                    for &(p, n, wo, b) in &gps {
+                        let exact = eval_mg(p, n, wo, &b, l, kind, clamp2).0;
+                        assert!(
+                            exact.cmple(sb * (1.0 + 1e-4) + Vec3::splat(1e-7)).all(),
+                            "case {case} {kind:?} {mat:?}: exact {exact} > sphere bound {sb}\n gather {p} n {n} {b:?}\n light {l:?}\n gb {gb:?}"
+                        );
+                        if sb.max_element() > 0.0 {
+                            *sphere_worst = sphere_worst.max(exact.max_element() / sb.max_element());
+                        }
+                    }
+                }
+            }
             for &(p, n, wo, b) in &gps {
                 for l in &lights {
                     let exact = eval_mg(p, n, wo, &b, l, kind, clamp2).0;
@@ -309,6 +421,12 @@ mod tests {
             worst > 0.5,
             "{kind:?} {mat:?}: bound never within 2x of exact (worst ratio {worst})"
         );
+        if kind != LightKind::Directional && matches!(mat, Mat::Diffuse | Mat::Translucent) {
+            assert!(
+                *sphere_cases > cases as u64 / 2 && *sphere_worst > 0.5,
+                "{kind:?} {mat:?}: {sphere_cases} sphere cases, worst ratio {sphere_worst}"
+            );
+        }
     }
 
     #[test]

@@ -20,6 +20,18 @@
 //! pairs the SSE pass does not cover (directional lights; glossy or
 //! microfacet gather clusters).
 //!
+//! Member bounds (`CutParams::members`, for the trees of
+//! [`CutContext::bound_members_from`]; Precomputed MDLC's dynamic
+//! refinement): a pair whose cluster bound is above the threshold is bounded
+//! again by the sum of its lights' own bounds against the gather root
+//! ([`super::bound::point_bounds`], made once per cut for every light of
+//! those trees, four at a time, and summed over a subtree by prefix sums).
+//! For a few lights spread over a room a cluster's box spans metres and its
+//! bound is many times this sum. Such a bound is a weighted mean of its
+//! members', not a maximum, so the light-side children of such a pair do
+//! not inherit it as a bound of `M·G` (as lazy bounds do) but are bounded
+//! member by member themselves.
+//!
 //! Gather representatives belong to the *pair*, not to the gather node: a new
 //! pair draws its gather point from its gather node in proportion to strength
 //! (the child that holds the parent's point keeps it). With one representative
@@ -39,7 +51,9 @@
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
+use super::bound::{gather_sphere, point_bound_value};
 use super::wide_bound::{bound_pair4, wide_applies};
+use super::wide_bound::{point_bounds4, PointLanes};
 pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
@@ -66,6 +80,12 @@ pub struct CutParams {
     /// tree). Default true.
     #[serde(default = "yes")]
     pub wide: bool,
+    /// Bound small clusters of the nodes from [`CutContext::members_from`]
+    /// on member by member ([`CutContext::bound_members_from`]) where their
+    /// cluster bound is above the threshold. Default false (and nothing to
+    /// do while the context names no such nodes).
+    #[serde(default)]
+    pub members: bool,
 }
 
 fn yes() -> bool {
@@ -78,6 +98,7 @@ impl Default for CutParams {
             error: 0.02,
             max_cut: 1000,
             wide: true,
+            members: false,
         }
     }
 }
@@ -181,6 +202,96 @@ pub struct CutContext<'a> {
     /// visibility; its estimate counts it as visible. Empty: every unoccluded
     /// ray is visible.
     pub unknown_boxes: Vec<Aabb>,
+    /// Per light kind, the first node of the trees whose small clusters are
+    /// bounded member by member ([`CutContext::bound_members_from`]);
+    /// `u32::MAX` (the default): none.
+    pub members_from: [u32; 3],
+    /// The leaves of those nodes in structure-of-arrays form, per kind.
+    pub member_leaves: [MemberLeaves; 3],
+}
+
+/// The lights (leaves) of a tree's nodes from [`CutContext::members_from`]
+/// on, in leaf order (depth-first, so a subtree's leaves are contiguous), in
+/// structure-of-arrays form for [`point_bounds4`]: what bounding a cluster
+/// member by member reads.
+#[derive(Clone, Debug, Default)]
+pub struct MemberLeaves {
+    /// Per node from `members_from` on: its first leaf (in leaf order).
+    first: Vec<u32>,
+    /// Per leaf: its node.
+    node: Vec<u32>,
+    /// Positions by axis, padded by 3.
+    p: [Vec<f32>; 3],
+    /// Normals by axis, padded by 3.
+    n: [Vec<f32>; 3],
+    /// Squared clamp distances (0: not a VPL), padded by 3.
+    clamp2: Vec<f32>,
+    /// `|I|` per leaf.
+    intensity: Vec<Vec3>,
+}
+
+/// `|I_l| ⊙ bound(G₀, l)` of every member leaf ([`MemberLeaves`]) against
+/// the gather root `G₀`, made by the refinement `stamp` names.
+#[derive(Clone, Debug, Default)]
+struct MemberValues {
+    stamp: u64,
+    /// Prefix sums (f64) of the values in leaf order, per channel: the
+    /// sum over leaves `a..b` is `prefix[b] − prefix[a]`.
+    /// The fourth value counts the lights without a bound (inside the
+    /// gather root's sphere, not clamped): a range holding one is unbounded.
+    prefix: Vec<[f64; 4]>,
+}
+
+/// The bound of `M·G` per unit intensity that light node `child` inherits
+/// from its ancestor `parent`'s `bmg`. A cluster bound (`summed` false)
+/// bounds `M·G` over every member, so it holds for the child as it is. A
+/// member-by-member bound is an intensity-weighted mean of the members'
+/// bounds, which a subset can exceed; what holds for the child is the
+/// parent's whole bound `bmg ⊙ |I_parent|` (its members are among the
+/// parent's), per unit of the child's intensity (a channel the child has no
+/// intensity in contributes nothing).
+#[inline(always)]
+fn inherited(bmg: Vec3, summed: bool, parent: &CutNode, child: &CutNode) -> Vec3 {
+    if !summed {
+        return bmg;
+    }
+    let (p, c) = (parent.intensity.abs(), child.intensity.abs());
+    let per = |b: f32, p: f32, c: f32| if c > 0.0 { b * p / c * (1.0 + 1e-6) } else { 0.0 };
+    Vec3::new(per(bmg.x, p.x, c.x), per(bmg.y, p.y, c.y), per(bmg.z, p.z, c.z))
+}
+
+impl MemberLeaves {
+    fn new(nodes: &[CutNode], from: usize, clamp2: f32) -> Self {
+        let mut m = MemberLeaves::default();
+        for (i, c) in nodes.iter().enumerate().skip(from) {
+            m.first.push(m.node.len() as u32);
+            if c.is_leaf() {
+                m.node.push(i as u32);
+                for k in 0..3 {
+                    m.p[k].push(c.position[k]);
+                    m.n[k].push(c.normal[k]);
+                }
+                m.clamp2.push(c.clamp2(clamp2));
+                m.intensity.push(c.intensity.abs());
+            }
+        }
+        for _ in 0..3 {
+            for k in 0..3 {
+                m.p[k].push(0.0);
+                m.n[k].push(0.0);
+            }
+            m.clamp2.push(0.0);
+        }
+        m
+    }
+
+    fn lanes(&self) -> PointLanes<'_> {
+        PointLanes {
+            p: [&self.p[0], &self.p[1], &self.p[2]],
+            n: [&self.n[0], &self.n[1], &self.n[2]],
+            clamp2: &self.clamp2,
+        }
+    }
 }
 
 /// What a pair's representative shadow ray found.
@@ -282,6 +393,8 @@ impl<'a> CutContext<'a> {
             record: None,
             roots,
             unknown_boxes: Vec::new(),
+            members_from: [u32::MAX; 3],
+            member_leaves: Default::default(),
         }
     }
 
@@ -330,6 +443,28 @@ impl<'a> CutContext<'a> {
         }
     }
 
+    /// Let refinements with [`CutParams::members`] bound the pairs of the
+    /// clusters of the nodes from `from` on (per kind; e.g. the nodes of
+    /// concatenated trees after the first) member by member: a pair whose
+    /// light node has at most [`MEMBER_BOUND_MAX`] lights and whose cluster
+    /// bound is still above the threshold is bounded again by
+    /// `Σ_l |I_l| ⊙ bound(G₀, l)`, the sum of its lights' own bounds, each a
+    /// point against the gather root's bounding sphere
+    /// ([`crate::cut::bound::point_bounds`]), and keeps the smaller of the
+    /// two. For sparse trees — Precomputed MDLC's few dynamic and removed
+    /// lights, spread over the whole scene — a cluster's box spans lights
+    /// metres apart and its bound is many times its members' sum (on the
+    /// kitchen, a pixel whose 347 dynamic and removed lights' bounds sum to
+    /// 1.3× the threshold took a cut of 50 of their pairs); for the dense
+    /// static trees the two are close and the sum costs more than it saves.
+    pub fn bound_members_from(&mut self, from: [usize; 3]) {
+        self.members_from = from.map(|f| f.min(u32::MAX as usize) as u32);
+        self.member_leaves = std::array::from_fn(|k| {
+            let from = from[k].min(self.nodes[k].len());
+            MemberLeaves::new(&self.nodes[k], from, self.clamp2)
+        });
+    }
+
     /// Trace a shadow segment: true if it is blocked.
     #[inline]
     pub fn occluded(&self, seg: &Segment) -> bool {
@@ -371,6 +506,8 @@ struct Entry {
     /// True when `bmg` is this pair's own bound (made when it was first
     /// taken off the heap), false while it is still its parent's.
     bounded: bool,
+    /// True once the pair was bounded member by member (or needs not be).
+    summed: bool,
     /// An upper bound of `M·G` over the pair's members, per unit intensity
     /// and strength (see [`Refiner::push`]): `bmg ⊙ I_L·S_G` bounds the
     /// pair's contribution.
@@ -386,6 +523,13 @@ struct Entry {
 /// and a slower render; factor 2: 7% more rays, lower errors, the fastest
 /// of 0, 2, 4 and 8 by `ab`.)
 pub const WIDE_FACTOR: f32 = 2.0;
+
+/// The largest light cluster bounded member by member
+/// ([`CutContext::bound_members_from`]): every cluster whose light count
+/// [`CutNode::count`] knows (it saturates at 255). On the kitchen's dynamic
+/// refinement (teapot + the original microwave) 32 gave 13.3 M shadow rays
+/// and no gain, 254 11.3 M and 16% off the stage.
+pub const MEMBER_BOUND_MAX: u32 = 254;
 
 /// A heap key: the bound's bits (non-negative floats order as their bits) above the entry index.
 #[inline]
@@ -525,6 +669,11 @@ enum Start<'s> {
 pub struct CutScratch {
     entries: Vec<Entry>,
     heap: MaxHeap,
+    /// Per kind, the member lights' `|I_l| ⊙ bound(G₀, l)` against the
+    /// gather root, once the current refinement needed them.
+    members: [MemberValues; 3],
+    /// Counts refinements (what a member value's stamp names).
+    generation: u64,
 }
 
 impl CutScratch {
@@ -609,7 +758,13 @@ fn refine_impl(
         scratch.entries.clear();
         return res;
     }
-    let CutScratch { entries, heap } = scratch;
+    scratch.generation += 1;
+    let CutScratch {
+        entries,
+        heap,
+        members,
+        generation,
+    } = scratch;
     entries.clear();
     heap.clear();
     let mut r = Refiner {
@@ -617,10 +772,13 @@ fn refine_impl(
         gt,
         entries,
         heap,
+        members,
+        generation: *generation,
         res,
         live: 0,
         max_cut: params.max_cut,
         wide: params.wide,
+        members_on: params.members,
     };
 
     let roots = match start {
@@ -659,8 +817,11 @@ fn refine_impl(
         }
     }
 
-    while let Some((b, idx)) = r.take_bounded() {
+    loop {
         let t = params.error * luminance(r.res.radiance);
+        let Some((b, idx)) = r.take_bounded(t) else {
+            break;
+        };
         if b <= t || r.live >= params.max_cut {
             break;
         }
@@ -684,10 +845,13 @@ struct Refiner<'r, 'a> {
     gt: &'r GatherTree,
     entries: &'r mut Vec<Entry>,
     heap: &'r mut MaxHeap,
+    members: &'r mut [MemberValues; 3],
+    generation: u64,
     res: CutResult,
     live: u32,
     max_cut: u32,
     wide: bool,
+    members_on: bool,
 }
 
 impl Refiner<'_, '_> {
@@ -811,6 +975,7 @@ impl Refiner<'_, '_> {
             vis,
             refined: false,
             bounded,
+            summed: false,
             bmg,
         });
     }
@@ -820,19 +985,29 @@ impl Refiner<'_, '_> {
     /// still the largest): its bound and index, or `None` when the heap is
     /// empty.
     #[inline(always)]
-    fn take_bounded(&mut self) -> Option<(f32, usize)> {
+    fn take_bounded(&mut self, t: f32) -> Option<(f32, usize)> {
         loop {
             let k = self.heap.pop()?;
-            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            let (mut b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
             let e = self.entries[idx];
-            if e.bounded {
+            let members = !e.summed && b > t && self.members_apply(e.kind, e.light);
+            if e.bounded && !members {
                 return Some((b, idx));
             }
-            let bmg = self.own_bound(e.kind, e.light, e.gather).min(e.bmg);
+            let mut bmg = e.bmg;
+            if !e.bounded {
+                bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
+                b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
+            }
+            // Still above the threshold: bound a small cluster member by member.
+            if b > t && !e.summed && self.members_apply(e.kind, e.light) {
+                bmg = self.member_bound(e.kind, e.light).min(bmg);
+                b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
+                self.entries[idx].summed = true;
+            }
             let ent = &mut self.entries[idx];
             ent.bmg = bmg;
             ent.bounded = true;
-            let b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
             if b.is_nan() || b <= 0.0 {
                 continue;
             }
@@ -842,6 +1017,92 @@ impl Refiner<'_, '_> {
                 _ => return Some((b, idx)),
             }
         }
+    }
+
+    /// True if light node `light` of `kind` is bounded member by member
+    /// ([`CutContext::bound_members_from`], [`CutParams::members`]): a
+    /// cluster of the member range of at most [`MEMBER_BOUND_MAX`] lights,
+    /// with a gather root that reflects and transmits diffusely only
+    /// ([`point_bounds4`] needs that).
+    #[inline(always)]
+    fn members_apply(&self, kind: LightKind, light: u32) -> bool {
+        self.members_on
+            && light >= self.ctx.members_from[kind as usize]
+            && wide_applies(&self.gt.nodes[0].bound, kind)
+            && {
+                let ln = self.ctx.node(kind, light);
+                !ln.is_leaf() && (ln.count as u32) <= MEMBER_BOUND_MAX
+            }
+    }
+
+    /// The bound of a pair of light node `light` member by member, per unit
+    /// intensity and strength, for any gather node `G`: `Σ_l |I_l| ⊙
+    /// bound(G₀, l) ⊘ |I_L|` over the lights `l` below `light` (its
+    /// subtree's leaves), `G₀` the gather root. A true bound: the pair's
+    /// contribution is at most `Σ_l |I_l| ⊙ Σ_{g ∈ G} S_g M·G(g, l)`, and each
+    /// light's inner sum is at most `S_G · bound(G₀, l)` since `G ⊆ G₀`;
+    /// `|I_L| = Σ_l |I_l|` channel by channel (the lights of one tree have
+    /// one sign). A channel without intensity has no contribution and
+    /// bounds to zero.
+    fn member_bound(&mut self, kind: LightKind, light: u32) -> Vec3 {
+        let sum = self.member_sum(kind, light);
+        let total = self.ctx.node(kind, light).intensity.abs();
+        // Rounding of the two sums (fewer than 255 terms each): a margin of 1e-4.
+        let per = |s: f32, t: f32| if t > 0.0 { s / t * (1.0 + 1e-4) } else { 0.0 };
+        Vec3::new(per(sum.x, total.x), per(sum.y, total.y), per(sum.z, total.z))
+    }
+
+    /// `Σ_l |I_l| ⊙ bound(G₀, l)` over the lights `l` below `light` (fewer
+    /// than 255), with `G₀` the gather tree's root: a bound over the root
+    /// bounds every gather node too (its members are among the root's). The
+    /// values of every member leaf are made once per refinement, four lights
+    /// at a time ([`point_bounds4`]; a light inside the root's sphere is
+    /// bounded by cosines of 1 and its clamp distance, or not at all), with
+    /// their prefix sums in leaf order; a node's sum is that of its
+    /// contiguous range of leaves, a difference of two prefix sums.
+    fn member_sum(&mut self, kind: LightKind, light: u32) -> Vec3 {
+        let ctx = self.ctx;
+        let leaves = &ctx.member_leaves[kind as usize];
+        let n = leaves.node.len();
+        let mv = &mut self.members[kind as usize];
+        if mv.stamp != self.generation || mv.prefix.len() != n + 1 {
+            mv.stamp = self.generation;
+            mv.prefix.clear();
+            mv.prefix.push([0.0; 4]);
+            let g = &self.gt.nodes[0].bound;
+            let sphere = gather_sphere(g);
+            let lanes = leaves.lanes();
+            // Channels, and (fourth) the count of lights with no bound.
+            let mut acc = [0.0f64; 4];
+            for j in (0..n).step_by(4) {
+                let (front, back, ok) = point_bounds4(g, sphere, kind, lanes, j);
+                for k in 0..4.min(n - j) {
+                    let v = if ok[k] {
+                        point_bound_value(g, (front[k], back[k])) * leaves.intensity[j + k]
+                    } else if leaves.clamp2[j + k] > 0.0 {
+                        let f = 1.0 / leaves.clamp2[j + k];
+                        point_bound_value(g, (f, f)) * leaves.intensity[j + k]
+                    } else {
+                        acc[3] += 1.0;
+                        Vec3::ZERO
+                    };
+                    for c in 0..3 {
+                        acc[c] += v[c] as f64;
+                    }
+                    mv.prefix.push(acc);
+                }
+            }
+        }
+        let first = leaves.first[(light - ctx.members_from[kind as usize]) as usize] as usize;
+        let (a, b) = (
+            mv.prefix[first],
+            mv.prefix[first + ctx.node(kind, light).count as usize],
+        );
+        if b[3] > a[3] {
+            return Vec3::INFINITY;
+        }
+        // In f64 the prefix sums' rounding is far below the f32 margin of `member_bound`.
+        Vec3::new((b[0] - a[0]) as f32, (b[1] - a[1]) as f32, (b[2] - a[2]) as f32)
     }
 
     /// Start loading the node data of the pair now on top of the heap (most
@@ -876,7 +1137,7 @@ impl Refiner<'_, '_> {
         gather: u32,
         grep: u32,
         parent: (Vec3, Vec3, PairVisibility),
-        parent_bmg: Vec3,
+        (parent_bmg, summed): (Vec3, bool),
         draws: &mut GoldenSequence,
     ) -> u32 {
         let ctx = self.ctx;
@@ -930,7 +1191,16 @@ impl Refiner<'_, '_> {
                 Vec3::ZERO // an exact pair: `push_with` ignores it
             };
             let (g, outcome) = reps[j];
-            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own.min(parent_bmg)));
+            let mut own = own.min(inherited(parent_bmg, summed, ln, nodes[j]));
+            if summed {
+                own = own.min(self.member_bound(kind, kids[j]));
+            }
+            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own));
+            if summed {
+                if let Some(e) = self.entries.last_mut() {
+                    e.summed = true;
+                }
+            }
         }
         nk as u32
     }
@@ -947,7 +1217,7 @@ impl Refiner<'_, '_> {
         let ln = ctx.node(kind, light);
         let gn = &gt.nodes[gather as usize];
         // Children inherit the parent's bound of `M·G` lazily.
-        let pbmg = e.bmg;
+        let (pbmg, summed) = (e.bmg, e.summed);
         let bmg = Some(pbmg);
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
@@ -978,15 +1248,24 @@ impl Refiner<'_, '_> {
             // it while the left child's representative is evaluated.
             prefetch(ctx.node(kind, r));
             if wide && self.wide && self.live + 3 <= self.max_cut && wide_applies(&gn.bound, kind) {
-                return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
+                return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), (pbmg, summed), draws);
             }
             for child in [l, r] {
                 let cn = ctx.node(kind, child);
-                if cn.rep == ln.rep {
-                    self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg);
+                let (g, outcome) = if cn.rep == ln.rep {
+                    (grep, (mgv, mgv_u, vis))
                 } else {
                     let g = gt.sample_member(gn, draws.next_u());
-                    let outcome = self.eval(kind, g, &cn.light());
+                    (g, self.eval(kind, g, &cn.light()))
+                };
+                if summed {
+                    // The children of a pair bounded member by member are too.
+                    let own = self.member_bound(kind, child).min(inherited(pbmg, true, ln, cn));
+                    self.push_with(kind, child, gather, g, outcome, None, Some(own));
+                    if let Some(e) = self.entries.last_mut() {
+                        e.summed = true;
+                    }
+                } else {
                     self.push(kind, child, gather, g, outcome, bmg);
                 }
             }
@@ -1136,13 +1415,32 @@ pub(crate) mod tests {
     #[test]
     fn every_pair_bound_covers_its_members() {
         for wide in [false, true] {
-            pair_bounds_cover_members(wide);
+            pair_bounds_cover_members(wide, false);
         }
     }
 
-    fn pair_bounds_cover_members(wide: bool) {
+    /// The same with every cluster of the trees bounded member by member
+    /// where it can be ([`CutContext::bound_members_from`]): those bounds,
+    /// taken against the gather root for every gather node, cover their
+    /// pairs' members too, and they shrink the cuts.
+    #[test]
+    fn member_bounds_cover_their_members() {
+        let (plain, _) = pair_bounds_cover_members(true, false);
+        let (members, summed) = pair_bounds_cover_members(true, true);
+        assert!(summed > 1000, "{summed} pairs bounded member by member");
+        assert!(
+            members < plain,
+            "cuts of {members} pairs with member bounds, {plain} without"
+        );
+    }
+
+    /// Returns the cuts' total size and how many pairs were bounded member by member.
+    fn pair_bounds_cover_members(wide: bool, by_member: bool) -> (u64, u64) {
         let f = fixture();
-        let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        let mut ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
+        if by_member {
+            ctx.bound_members_from([0; 3]);
+        }
         let sampling = PixelSampling {
             width: 24,
             height: 24,
@@ -1155,16 +1453,19 @@ pub(crate) mod tests {
             error: 0.02,
             max_cut: 300,
             wide,
+            members: by_member,
         };
         let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
         let (mut lazy, mut own, mut lights) = (0, 0, Vec::new());
+        let (mut total, mut summed) = (0u64, 0u64);
         for y in 0..24 {
             for x in 0..24 {
                 points_for_pixel(&f.scene, &f.accel, (x, y), &sampling, &mut points);
                 gt.build(&points);
                 let mut rng = Rng::new(7, 0, (y * 24 + x) as u64);
-                refine(&ctx, &gt, &params, &mut scratch, &mut rng);
+                total += refine(&ctx, &gt, &params, &mut scratch, &mut rng).cut_size as u64;
                 for e in &scratch.entries {
+                    summed += e.summed as u64;
                     let gn = &gt.nodes[e.gather as usize];
                     let ln = ctx.node(e.kind, e.light);
                     if gn.is_leaf() && ln.is_leaf() {
@@ -1194,6 +1495,7 @@ pub(crate) mod tests {
             }
         }
         assert!(own > 1000 && lazy > 1000, "wide {wide}: own {own}, lazy {lazy}");
+        (total, summed)
     }
 
     /// A finished cut, binary or wide, covers every (gather point, light)
@@ -1227,6 +1529,7 @@ pub(crate) mod tests {
                 error,
                 max_cut: 200,
                 wide,
+                members: false,
             };
             for y in 0..12 {
                 for x in 0..12 {

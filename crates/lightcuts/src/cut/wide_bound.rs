@@ -60,6 +60,52 @@ pub fn bound_pair4(g: &GatherBound, kind: LightKind, nodes: [&CutNode; 4], count
     out
 }
 
+/// Point lights in structure-of-arrays form, four lanes from `at` on:
+/// positions, unit normals and squared clamp distances (0 for a light that
+/// is not a VPL), each array padded so that four values can be read.
+#[derive(Clone, Copy)]
+pub struct PointLanes<'a> {
+    /// Positions, by axis.
+    pub p: [&'a [f32]; 3],
+    /// Unit normals, by axis (unused for omni lights).
+    pub n: [&'a [f32]; 3],
+    /// Squared clamp distances.
+    pub clamp2: &'a [f32],
+}
+
+/// [`crate::cut::bound::point_bounds`] of the four point lights of `kind`
+/// (omni or oriented) at `lanes[at..at + 4]` against `g` (which must be a
+/// [`wide_applies`] cluster) with bounding sphere `sphere`: per lane the
+/// reflection and transmission factors, and whether the light lies outside
+/// the sphere (else the factors are meaningless). Lane by lane the same
+/// arithmetic as the scalar function (tested equal below).
+#[inline]
+pub fn point_bounds4(
+    g: &GatherBound,
+    sphere: (Vec3, f32),
+    kind: LightKind,
+    lanes: PointLanes,
+    at: usize,
+) -> ([f32; 4], [f32; 4], [bool; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        sse::points4(g, sphere, kind == LightKind::Oriented, lanes, at)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let (mut front, mut back, mut ok) = ([0.0; 4], [0.0; 4], [false; 4]);
+        for k in 0..4 {
+            let v = |a: [&[f32]; 3]| Vec3::new(a[0][at + k], a[1][at + k], a[2][at + k]);
+            if let Some((f, b)) =
+                crate::cut::bound::point_bounds(g, sphere, kind, v(lanes.p), v(lanes.n), lanes.clamp2[at + k])
+            {
+                (front[k], back[k], ok[k]) = (f, b, true);
+            }
+        }
+        (front, back, ok)
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod sse {
     use super::*;
@@ -239,6 +285,65 @@ mod sse {
         let x = x.gt(one).select(one, x);
         let r = c.ge(cb).select(one, x);
         cb.ge(one).or(c.ge(one)).select(c.max(zero), r)
+    }
+
+    /// `1 − 1e-5` and the cosines' margin of [`crate::cut::bound::point_bounds`].
+    const DMIN_SCALE: f32 = 1.0 - 1e-5;
+
+    /// `cos(max(0, θ − δ))` from `cos θ = c` and `δ`'s cosine and sine
+    /// (`sd ≥ 0`: δ in [0, π]; else 1), plus 1e-4, clamped to [0, 1]: as
+    /// `crate::cut::bound::cos_less`.
+    #[inline(always)]
+    fn cos_less(c: F4, cd: F4, sd: F4) -> F4 {
+        let (zero, one) = (F4::splat(0.0), F4::splat(1.0));
+        let s = ((one - c) * (one + c)).max(zero).sqrt();
+        let x = c * cd + s * sd + F4::splat(1e-4);
+        let x = x.lt(zero).select(zero, x);
+        let x = x.gt(one).select(one, x);
+        c.ge(cd).or(sd.lt(zero)).select(one, x)
+    }
+
+    /// [`super::point_bounds4`].
+    #[inline(always)]
+    pub(super) fn points4(
+        g: &GatherBound,
+        (c, r): (Vec3, f32),
+        oriented: bool,
+        l: super::PointLanes,
+        at: usize,
+    ) -> ([f32; 4], [f32; 4], [bool; 4]) {
+        let (zero, one) = (F4::splat(0.0), F4::splat(1.0));
+        let load = |a: &[f32]| {
+            let a = &a[at..at + 4];
+            F4::new([a[0], a[1], a[2], a[3]])
+        };
+        let v = [
+            load(l.p[0]) - F4::splat(c.x),
+            load(l.p[1]) - F4::splat(c.y),
+            load(l.p[2]) - F4::splat(c.z),
+        ];
+        let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let dmin = (d - F4::splat(r)) * F4::splat(DMIN_SCALE);
+        let u = [v[0] / d, v[1] / d, v[2] / d];
+        let sa = (F4::splat(r) / d).min(one);
+        let ca = ((one - sa) * (one + sa)).max(zero).sqrt();
+        let cos_l = if oriented {
+            let ct = zero - (load(l.n[0]) * u[0] + load(l.n[1]) * u[1] + load(l.n[2]) * u[2]);
+            cos_less(ct, ca, sa)
+        } else {
+            one
+        };
+        let a = g.normal_cone.axis;
+        let cb = F4::splat(g.normal_cone.cos_half);
+        let sb = ((one - cb) * (one + cb)).max(zero).sqrt();
+        let cd = cb * ca - sb * sa;
+        let sd = sb * ca + cb * sa;
+        let cg = F4::splat(a.x) * u[0] + F4::splat(a.y) * u[1] + F4::splat(a.z) * u[2];
+        let gfac = cos_l / (dmin * dmin).max(load(l.clamp2));
+        let front = cos_less(cg, cd, sd) * gfac;
+        let back = cos_less(zero - cg, cd, sd) * gfac;
+        let ok = dmin.gt(zero).to_array();
+        (front.to_array(), back.to_array(), ok.map(|m| m.to_bits() != 0))
     }
 
     /// [`bound_pair4`] for [`wide_applies`] pairs.
@@ -438,5 +543,62 @@ mod tests {
             }
         }
         assert!(wide > 20_000 && nonzero > 20_000, "wide {wide}, nonzero {nonzero}");
+    }
+
+    /// Every lane of [`point_bounds4`] equals the scalar
+    /// [`crate::cut::bound::point_bounds`] of its light (which `cut::bound`'s
+    /// tests check against the exact `M·G`): the Cornell box's lights, as
+    /// oriented (clamped or not) and as omni lights, against random diffuse
+    /// gather clusters in and around the box, lights inside a cluster's
+    /// sphere included.
+    #[test]
+    fn point_bounds4_equals_scalar_point_bounds() {
+        let crate::cut::refine::tests::Fixture { lights, .. } = crate::cut::refine::tests::fixture_with(2000);
+        let ls = lights.of(LightKind::Oriented);
+        let scene_box: Aabb = ls.iter().fold(Aabb::EMPTY, |b, l| b.union(Aabb::point(l.position)));
+        let mut rng = Rng::new(12, 0, 0);
+        let (mut outside, mut inside) = (0, 0);
+        for case in 0..20_000 {
+            let e = scene_box.extent();
+            let c = scene_box.min + Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * e * 1.2 - e * 0.1;
+            let g = rand_cluster(&mut rng, c);
+            if !wide_applies(&g, LightKind::Oriented) {
+                continue;
+            }
+            let sphere = crate::cut::bound::gather_sphere(&g);
+            let pick: [usize; 4] = std::array::from_fn(|_| (rng.next_u32() as usize) % ls.len());
+            let clamp2 = [0.0, 0.0025, 0.05][(rng.next_u32() % 3) as usize];
+            // Now and then a light inside the cluster's sphere.
+            let pos = |k: usize| {
+                if case % 5 == 0 && k == 0 {
+                    sphere.0
+                } else {
+                    ls[pick[k]].position
+                }
+            };
+            let soa = |f: &dyn Fn(usize) -> f32| -> Vec<f32> { (0..4).map(f).collect() };
+            let p: Vec<Vec<f32>> = (0..3).map(|a| soa(&|k| pos(k)[a])).collect();
+            let n: Vec<Vec<f32>> = (0..3).map(|a| soa(&|k| ls[pick[k]].normal[a])).collect();
+            let c2 = vec![clamp2; 4];
+            let lanes = PointLanes {
+                p: [&p[0], &p[1], &p[2]],
+                n: [&n[0], &n[1], &n[2]],
+                clamp2: &c2,
+            };
+            for kind in [LightKind::Oriented, LightKind::Omni] {
+                let (front, back, ok) = point_bounds4(&g, sphere, kind, lanes, 0);
+                for k in 0..4 {
+                    let want = crate::cut::bound::point_bounds(&g, sphere, kind, pos(k), ls[pick[k]].normal, clamp2);
+                    let got = ok[k].then_some((front[k], back[k]));
+                    assert_eq!(got, want, "{kind:?} case {case} lane {k}");
+                    if want.is_some() {
+                        outside += 1;
+                    } else {
+                        inside += 1;
+                    }
+                }
+            }
+        }
+        assert!(outside > 20_000 && inside > 1000, "outside {outside}, inside {inside}");
     }
 }

@@ -487,6 +487,9 @@ impl OpenCache {
         // The removed lights count negatively: their contribution is taken
         // off what the cached cuts, which include them, estimate.
         ctx.subtract_from(removed_from);
+        // They are also few and spread over the scene: the dynamic
+        // refinement bounds their small clusters member by member.
+        ctx.bound_members_from(static_len);
         let ctx = ctx;
         // The gather points of the unconditional pixels kept from earlier
         // renders: for the scene's static materials, and for the cache's
@@ -539,6 +542,13 @@ fn render_pixels(
 ) -> Result<(RenderOutput, PmdlcStats)> {
     let r = &params.render;
     let cut_params = r.cut_params();
+    // The dynamic refinement bounds the sparse trees' clusters member by
+    // member (the socket pixels' cuts, over the static tree too, were not
+    // measured faster with it: 1.84 → 1.99 s on the kitchen).
+    let dyn_params = crate::cut::CutParams {
+        members: true,
+        ..cut_params
+    };
     let sampling = r.sampling();
     // Hybrid seeding of the pixels cut from scratch: regional cuts over both trees.
     let t_regional = Instant::now();
@@ -687,7 +697,7 @@ fn render_pixels(
                     let mut clock = Instant::now();
                     let res = match base {
                         Some(b) => {
-                            let res = refine_from(ctx, &s.tree, &cut_params, &mut s.cut, &mut rng, b, dyn_roots);
+                            let res = refine_from(ctx, &s.tree, &dyn_params, &mut s.cut, &mut rng, b, dyn_roots);
                             c.t_dyn += lap(&mut clock);
                             res
                         }
