@@ -455,8 +455,10 @@ impl<'a> CutContext<'a> {
     /// lights, spread over the whole scene — a cluster's box spans lights
     /// metres apart and its bound is many times its members' sum (on the
     /// kitchen, a pixel whose 347 dynamic and removed lights' bounds sum to
-    /// 1.3× the threshold took a cut of 50 of their pairs); for the dense
-    /// static trees the two are close and the sum costs more than it saves.
+    /// 1.3× the threshold took a cut of 50 of their pairs). A cut that uses
+    /// them first bounds every light of these trees against its gather root,
+    /// so they suit small trees only: for a static tree of 20,000 lights
+    /// that alone would cost more than a whole cut.
     pub fn bound_members_from(&mut self, from: [usize; 3]) {
         self.members_from = from.map(|f| f.min(u32::MAX as usize) as u32);
         self.member_leaves = std::array::from_fn(|k| {

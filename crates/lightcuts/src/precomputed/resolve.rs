@@ -543,8 +543,9 @@ fn render_pixels(
     let r = &params.render;
     let cut_params = r.cut_params();
     // The dynamic refinement bounds the sparse trees' clusters member by
-    // member (the socket pixels' cuts, over the static tree too, were not
-    // measured faster with it: 1.84 → 1.99 s on the kitchen).
+    // member (the socket pixels' cuts, over the static tree too, were
+    // measured slower with it: 2.02 → 2.31 s on the kitchen, shadow rays
+    // the same within 0.2%).
     let dyn_params = crate::cut::CutParams {
         members: true,
         ..cut_params
