@@ -75,15 +75,18 @@ const PINNED: &[(&str, &str)] = &[
     // (issue 10/12: `CutContext::bound_members_from`, kitchen shadow rays
     // 17.7 M -> 12.5 M) changed the three pmdlc cases; before (c817fad):
     // pmdlc-empty 2f06d617427f85a1, pmdlc-filled c4071ba6a540f948, pmdlc-kd
-    // 2874720079f1b3ee.
+    // 2874720079f1b3ee. (The first committed version, db9b7d8, whose
+    // children inherited a rescaled member bound, gave 7c3ef6a2e31e27da,
+    // 2dd9748462c4c75c, 61112dd1d1bce37a; children now inherit only the
+    // cluster bound, and only trees of <= 1,024 lights take member bounds.)
     ("brute", "38fb6e83b3c75f76"),
     ("lightcuts", "959329d38e25a90a"),
     ("mdlc", "886eb647aba99e84"),
     ("hybrid-4x3", "99f0f34ad1fc3cde"),
     ("hybrid-4x3-incoherent-region", "9eb16c837b424371"),
     ("hybrid-adaptive", "27539ce67237df38"),
-    ("pmdlc-empty", "7c3ef6a2e31e27da"),
-    ("pmdlc-filled", "2dd9748462c4c75c"),
+    ("pmdlc-empty", "1f3c0c0901f8a2fb"),
+    ("pmdlc-filled", "20eb888c83a8b5fc"),
     // The kd edit of "white", static and socket content alike (since socket
     // content's materials take edits; before, only the static white took it).
     // At 0d32ca6
@@ -92,7 +95,7 @@ const PINNED: &[(&str, &str)] = &[
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "61112dd1d1bce37a"),
+    ("pmdlc-kd", "bf3853fdc6e73669"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray

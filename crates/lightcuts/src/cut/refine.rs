@@ -24,13 +24,15 @@
 //! [`CutContext::bound_members_from`]; Precomputed MDLC's dynamic
 //! refinement): a pair whose cluster bound is above the threshold is bounded
 //! again by the sum of its lights' own bounds against the gather root
-//! ([`super::bound::point_bounds`], made once per cut for every light of
-//! those trees, four at a time, and summed over a subtree by prefix sums).
-//! For a few lights spread over a room a cluster's box spans metres and its
-//! bound is many times this sum. Such a bound is a weighted mean of its
-//! members', not a maximum, so the light-side children of such a pair do
-//! not inherit it as a bound of `M·G` (as lazy bounds do) but are bounded
-//! member by member themselves.
+//! ([`super::bound::point_bounds`], made per cut in chunks of lights as
+//! pairs first need them, four at a time). For a few lights spread over a
+//! room a cluster's box spans metres and its bound is many times this sum.
+//! Such a bound is a weighted mean of its members', not a maximum, so the
+//! children of such a pair do not inherit it (a subset's mean can be
+//! larger): they inherit only the pair's cluster bound (`Entry::imax`), and
+//! are bounded member by member again when they come off the heap. Only
+//! trees of at most [`MEMBER_TREE_MAX`] lights, and clusters wide as seen
+//! from the gather root, are bounded so.
 //!
 //! Gather representatives belong to the *pair*, not to the gather node: a new
 //! pair draws its gather point from its gather node in proportion to strength
@@ -220,6 +222,9 @@ pub struct MemberLeaves {
     first: Vec<u32>,
     /// Per leaf: its node.
     node: Vec<u32>,
+    /// Per node from `members_from` on: in a tree (one of the context's
+    /// roots) of at most [`MEMBER_TREE_MAX`] lights.
+    eligible: Vec<bool>,
     /// Positions by axis, padded by 3.
     p: [Vec<f32>; 3],
     /// Normals by axis, padded by 3.
@@ -230,41 +235,37 @@ pub struct MemberLeaves {
     intensity: Vec<Vec3>,
 }
 
-/// `|I_l| ⊙ bound(G₀, l)` of every member leaf ([`MemberLeaves`]) against
-/// the gather root `G₀`, made by the refinement `stamp` names.
+/// `|I_l| ⊙ bound(G₀, l)` of the member leaves ([`MemberLeaves`]) against
+/// the gather root `G₀`, made chunk by chunk as the current refinement
+/// needs them.
 #[derive(Clone, Debug, Default)]
 struct MemberValues {
-    stamp: u64,
-    /// Prefix sums (f64) of the values in leaf order, per channel: the
-    /// sum over leaves `a..b` is `prefix[b] − prefix[a]`.
-    /// The fourth value counts the lights without a bound (inside the
-    /// gather root's sphere, not clamped): a range holding one is unbounded.
-    prefix: Vec<[f64; 4]>,
+    /// Per chunk of [`MEMBER_CHUNK`] leaves, the refinement that made its values.
+    stamps: Vec<u64>,
+    /// The values in leaf order (infinite for a light with no bound).
+    vals: Vec<Vec3>,
 }
 
-/// The bound of `M·G` per unit intensity that light node `child` inherits
-/// from its ancestor `parent`'s `bmg`. A cluster bound (`summed` false)
-/// bounds `M·G` over every member, so it holds for the child as it is. A
-/// member-by-member bound is an intensity-weighted mean of the members'
-/// bounds, which a subset can exceed; what holds for the child is the
-/// parent's whole bound `bmg ⊙ |I_parent|` (its members are among the
-/// parent's), per unit of the child's intensity (a channel the child has no
-/// intensity in contributes nothing).
-#[inline(always)]
-fn inherited(bmg: Vec3, summed: bool, parent: &CutNode, child: &CutNode) -> Vec3 {
-    if !summed {
-        return bmg;
-    }
-    let (p, c) = (parent.intensity.abs(), child.intensity.abs());
-    let per = |b: f32, p: f32, c: f32| if c > 0.0 { b * p / c * (1.0 + 1e-6) } else { 0.0 };
-    Vec3::new(per(bmg.x, p.x, c.x), per(bmg.y, p.y, c.y), per(bmg.z, p.z, c.z))
-}
+/// Member bounds apply to the trees of at most this many lights: a cut
+/// bounds every light of the clusters it sums once (a few nanoseconds each),
+/// which pays for a sparse tree of a few hundred lights and not for a dense
+/// one (the kitchen's lamp: 2,401 lights of its own, whose member bounds made
+/// the dynamic refinement 1.35× slower).
+pub const MEMBER_TREE_MAX: usize = 1024;
+
+/// A light cluster is bounded member by member only if its box's diagonal
+/// is more than this times its distance from the gather root's box.
+const MEMBER_SPREAD: f32 = 0.5;
+
+/// Leaves whose member values are made together (when a pair first needs one of them).
+const MEMBER_CHUNK: usize = 16;
 
 impl MemberLeaves {
     fn new(nodes: &[CutNode], from: usize, clamp2: f32) -> Self {
         let mut m = MemberLeaves::default();
         for (i, c) in nodes.iter().enumerate().skip(from) {
             m.first.push(m.node.len() as u32);
+            m.eligible.push(false);
             if c.is_leaf() {
                 m.node.push(i as u32);
                 for k in 0..3 {
@@ -455,15 +456,28 @@ impl<'a> CutContext<'a> {
     /// lights, spread over the whole scene — a cluster's box spans lights
     /// metres apart and its bound is many times its members' sum (on the
     /// kitchen, a pixel whose 347 dynamic and removed lights' bounds sum to
-    /// 1.3× the threshold took a cut of 50 of their pairs). A cut that uses
-    /// them first bounds every light of these trees against its gather root,
-    /// so they suit small trees only: for a static tree of 20,000 lights
-    /// that alone would cost more than a whole cut.
+    /// 1.3× the threshold took a cut of 50 of their pairs). Each light's
+    /// bound costs a few nanoseconds, once per cut, so they suit small trees
+    /// only: of the trees that start at `from` (the context's roots), those
+    /// of at most [`MEMBER_TREE_MAX`] lights.
     pub fn bound_members_from(&mut self, from: [usize; 3]) {
         self.members_from = from.map(|f| f.min(u32::MAX as usize) as u32);
         self.member_leaves = std::array::from_fn(|k| {
             let from = from[k].min(self.nodes[k].len());
-            MemberLeaves::new(&self.nodes[k], from, self.clamp2)
+            let mut m = MemberLeaves::new(&self.nodes[k], from, self.clamp2);
+            // Only the trees (from their roots) of at most MEMBER_TREE_MAX lights.
+            let tree = &self.trees.get(LightKind::ALL[k]).nodes;
+            for &root in &self.roots[k] {
+                let r = root.0 as usize;
+                if r < from || r >= tree.len() || tree[r].count as usize > MEMBER_TREE_MAX {
+                    continue;
+                }
+                let end = (r + 2 * tree[r].count as usize - 1).min(tree.len());
+                for e in &mut m.eligible[r - from..end - from] {
+                    *e = true;
+                }
+            }
+            m
         });
     }
 
@@ -508,8 +522,11 @@ struct Entry {
     /// True when `bmg` is this pair's own bound (made when it was first
     /// taken off the heap), false while it is still its parent's.
     bounded: bool,
-    /// True once the pair was bounded member by member (or needs not be).
+    /// True once the pair was bounded member by member.
     summed: bool,
+    /// The part of `bmg` that bounds `M·G` over every member (the lazy and
+    /// cluster bounds, not the member-by-member one): what children inherit.
+    imax: Vec3,
     /// An upper bound of `M·G` over the pair's members, per unit intensity
     /// and strength (see [`Refiner::push`]): `bmg ⊙ I_L·S_G` bounds the
     /// pair's contribution.
@@ -978,6 +995,7 @@ impl Refiner<'_, '_> {
             refined: false,
             bounded,
             summed: false,
+            imax: bmg,
             bmg,
         });
     }
@@ -996,9 +1014,10 @@ impl Refiner<'_, '_> {
             if e.bounded && !members {
                 return Some((b, idx));
             }
-            let mut bmg = e.bmg;
+            let (mut bmg, mut imax) = (e.bmg, e.imax);
             if !e.bounded {
                 bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
+                imax = bmg;
                 b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
             }
             // Still above the threshold: bound a small cluster member by member.
@@ -1009,6 +1028,7 @@ impl Refiner<'_, '_> {
             }
             let ent = &mut self.entries[idx];
             ent.bmg = bmg;
+            ent.imax = imax;
             ent.bounded = true;
             if b.is_nan() || b <= 0.0 {
                 continue;
@@ -1030,10 +1050,17 @@ impl Refiner<'_, '_> {
     fn members_apply(&self, kind: LightKind, light: u32) -> bool {
         self.members_on
             && light >= self.ctx.members_from[kind as usize]
+            && self.ctx.member_leaves[kind as usize].eligible[(light - self.ctx.members_from[kind as usize]) as usize]
             && wide_applies(&self.gt.nodes[0].bound, kind)
             && {
                 let ln = self.ctx.node(kind, light);
-                !ln.is_leaf() && (ln.count as u32) <= MEMBER_BOUND_MAX
+                !ln.is_leaf() && (ln.count as u32) <= MEMBER_BOUND_MAX && {
+                    // Only a cluster that looks wide from the gather root:
+                    // for a compact one the cluster bound is near its members'.
+                    let d2 = ln.bounds.distance_squared_box(&self.gt.nodes[0].bound.bounds);
+                    let e = ln.bounds.extent().length_squared();
+                    e > MEMBER_SPREAD * MEMBER_SPREAD * d2
+                }
             }
     }
 
@@ -1057,54 +1084,50 @@ impl Refiner<'_, '_> {
     /// `Σ_l |I_l| ⊙ bound(G₀, l)` over the lights `l` below `light` (fewer
     /// than 255), with `G₀` the gather tree's root: a bound over the root
     /// bounds every gather node too (its members are among the root's). The
-    /// values of every member leaf are made once per refinement, four lights
-    /// at a time ([`point_bounds4`]; a light inside the root's sphere is
-    /// bounded by cosines of 1 and its clamp distance, or not at all), with
-    /// their prefix sums in leaf order; a node's sum is that of its
-    /// contiguous range of leaves, a difference of two prefix sums.
+    /// values of the leaves are made once per refinement, in chunks of
+    /// [`MEMBER_CHUNK`] as pairs first need them, four lights at a time
+    /// ([`point_bounds4`]; a light inside the root's sphere is bounded by
+    /// cosines of 1 and its clamp distance, or not at all), and a node's sum
+    /// is that of its contiguous range of leaves.
     fn member_sum(&mut self, kind: LightKind, light: u32) -> Vec3 {
         let ctx = self.ctx;
         let leaves = &ctx.member_leaves[kind as usize];
         let n = leaves.node.len();
         let mv = &mut self.members[kind as usize];
-        if mv.stamp != self.generation || mv.prefix.len() != n + 1 {
-            mv.stamp = self.generation;
-            mv.prefix.clear();
-            mv.prefix.push([0.0; 4]);
-            let g = &self.gt.nodes[0].bound;
-            let sphere = gather_sphere(g);
+        let chunks = n.div_ceil(MEMBER_CHUNK);
+        if mv.stamps.len() != chunks {
+            mv.stamps.clear();
+            mv.stamps.resize(chunks, 0);
+            mv.vals.clear();
+            mv.vals.resize(chunks * MEMBER_CHUNK, Vec3::ZERO);
+        }
+        let first = leaves.first[(light - ctx.members_from[kind as usize]) as usize] as usize;
+        let range = first..first + ctx.node(kind, light).count as usize;
+        let g = &self.gt.nodes[0].bound;
+        let mut sphere = None;
+        for c in range.start / MEMBER_CHUNK..range.end.div_ceil(MEMBER_CHUNK) {
+            if mv.stamps[c] == self.generation {
+                continue;
+            }
+            mv.stamps[c] = self.generation;
+            let sphere = *sphere.get_or_insert_with(|| gather_sphere(g));
             let lanes = leaves.lanes();
-            // Channels, and (fourth) the count of lights with no bound.
-            let mut acc = [0.0f64; 4];
-            for j in (0..n).step_by(4) {
+            let end = ((c + 1) * MEMBER_CHUNK).min(n);
+            for j in (c * MEMBER_CHUNK..end).step_by(4) {
                 let (front, back, ok) = point_bounds4(g, sphere, kind, lanes, j);
-                for k in 0..4.min(n - j) {
-                    let v = if ok[k] {
+                for k in 0..4.min(end - j) {
+                    mv.vals[j + k] = if ok[k] {
                         point_bound_value(g, (front[k], back[k])) * leaves.intensity[j + k]
                     } else if leaves.clamp2[j + k] > 0.0 {
                         let f = 1.0 / leaves.clamp2[j + k];
                         point_bound_value(g, (f, f)) * leaves.intensity[j + k]
                     } else {
-                        acc[3] += 1.0;
-                        Vec3::ZERO
+                        Vec3::INFINITY
                     };
-                    for c in 0..3 {
-                        acc[c] += v[c] as f64;
-                    }
-                    mv.prefix.push(acc);
                 }
             }
         }
-        let first = leaves.first[(light - ctx.members_from[kind as usize]) as usize] as usize;
-        let (a, b) = (
-            mv.prefix[first],
-            mv.prefix[first + ctx.node(kind, light).count as usize],
-        );
-        if b[3] > a[3] {
-            return Vec3::INFINITY;
-        }
-        // In f64 the prefix sums' rounding is far below the f32 margin of `member_bound`.
-        Vec3::new((b[0] - a[0]) as f32, (b[1] - a[1]) as f32, (b[2] - a[2]) as f32)
+        mv.vals[range].iter().fold(Vec3::ZERO, |a, &v| a + v)
     }
 
     /// Start loading the node data of the pair now on top of the heap (most
@@ -1139,7 +1162,7 @@ impl Refiner<'_, '_> {
         gather: u32,
         grep: u32,
         parent: (Vec3, Vec3, PairVisibility),
-        (parent_bmg, summed): (Vec3, bool),
+        parent_bmg: Vec3,
         draws: &mut GoldenSequence,
     ) -> u32 {
         let ctx = self.ctx;
@@ -1193,16 +1216,7 @@ impl Refiner<'_, '_> {
                 Vec3::ZERO // an exact pair: `push_with` ignores it
             };
             let (g, outcome) = reps[j];
-            let mut own = own.min(inherited(parent_bmg, summed, ln, nodes[j]));
-            if summed {
-                own = own.min(self.member_bound(kind, kids[j]));
-            }
-            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own));
-            if summed {
-                if let Some(e) = self.entries.last_mut() {
-                    e.summed = true;
-                }
-            }
+            self.push_with(kind, kids[j], gather, g, outcome, None, Some(own.min(parent_bmg)));
         }
         nk as u32
     }
@@ -1219,7 +1233,9 @@ impl Refiner<'_, '_> {
         let ln = ctx.node(kind, light);
         let gn = &gt.nodes[gather as usize];
         // Children inherit the parent's bound of `M·G` lazily.
-        let (pbmg, summed) = (e.bmg, e.summed);
+        // (Not a member-by-member bound: it is a weighted mean of its
+        // members' bounds, which a subset of them can exceed.)
+        let pbmg = e.imax;
         let bmg = Some(pbmg);
         // Refine the gather node when it is the larger box (the paper's rule);
         // directional light clusters are boxes of directions, so refine those first.
@@ -1250,24 +1266,15 @@ impl Refiner<'_, '_> {
             // it while the left child's representative is evaluated.
             prefetch(ctx.node(kind, r));
             if wide && self.wide && self.live + 3 <= self.max_cut && wide_applies(&gn.bound, kind) {
-                return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), (pbmg, summed), draws);
+                return self.refine_light_wide(kind, light, gather, grep, (mgv, mgv_u, vis), pbmg, draws);
             }
             for child in [l, r] {
                 let cn = ctx.node(kind, child);
-                let (g, outcome) = if cn.rep == ln.rep {
-                    (grep, (mgv, mgv_u, vis))
+                if cn.rep == ln.rep {
+                    self.push(kind, child, gather, grep, (mgv, mgv_u, vis), bmg);
                 } else {
                     let g = gt.sample_member(gn, draws.next_u());
-                    (g, self.eval(kind, g, &cn.light()))
-                };
-                if summed {
-                    // The children of a pair bounded member by member are too.
-                    let own = self.member_bound(kind, child).min(inherited(pbmg, true, ln, cn));
-                    self.push_with(kind, child, gather, g, outcome, None, Some(own));
-                    if let Some(e) = self.entries.last_mut() {
-                        e.summed = true;
-                    }
-                } else {
+                    let outcome = self.eval(kind, g, &cn.light());
                     self.push(kind, child, gather, g, outcome, bmg);
                 }
             }
