@@ -33,6 +33,7 @@ use crate::accel::{offset_ray_origin, segment_meets_box, Accel, Hit, Segment};
 use crate::math::{luminance, radical_inverse, sample_phong_lobe, Aabb, Frame, Rng, Vec2, Vec3};
 use crate::scene::material::Specular;
 use crate::scene::material::SurfaceBsdf;
+use crate::scene::microfacet::MicrofacetAt;
 use crate::scene::surface::SurfacePoint;
 use crate::scene::Scene;
 
@@ -398,38 +399,52 @@ struct LobeAt<'a> {
     from: Vec3,
     ng: Vec3,
     ns: Vec3,
-    wo: Vec3,
     bsdf: &'a SurfaceBsdf,
-    microfacet: bool,
+    /// The lobe at `ns` and `wo`.
+    lobe: Lobe,
+}
+
+/// A [`LobeAt`]'s lobe with what its samples and evaluations share.
+enum Lobe {
+    Microfacet(MicrofacetAt),
+    /// The Phong lobe's axis (the mirror direction of `wo`) and the frame about it.
+    Phong(Vec3, Frame),
 }
 
 impl<'a> LobeAt<'a> {
     /// The lobe of `bsdf` at `sp`, with normals `ng`, `ns` turned to `wo`.
+    /// What its samples and evaluations share is made once here (the
+    /// emission a lobe sees takes up to 32 of each).
     fn leaving(sp: &SurfacePoint, ng: Vec3, ns: Vec3, wo: Vec3, bsdf: &'a SurfaceBsdf, microfacet: bool) -> Self {
+        let lobe = if microfacet {
+            Lobe::Microfacet(bsdf.mf.at(ns, wo))
+        } else {
+            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
+            Lobe::Phong(r, Frame::from_z(r))
+        };
         LobeAt {
             from: offset_ray_origin(sp.position, ng),
             ng,
             ns,
-            wo,
             bsdf,
-            microfacet,
+            lobe,
         }
     }
 
     /// A direction drawn from the lobe with its weight `f·cos θ / pdf`;
     /// `None` below the surface (by either normal).
     fn sample(&self, u: Vec2) -> Option<(Vec3, Vec3)> {
-        let (bsdf, ns, wo) = (self.bsdf, self.ns, self.wo);
-        let sampled = if self.microfacet {
+        let (bsdf, ns) = (self.bsdf, self.ns);
+        let sampled = match &self.lobe {
             // Sample the visible normals: f·cos θ/pdf = F·G/G1.
-            bsdf.mf.sample(ns, wo, u)
-        } else {
+            Lobe::Microfacet(at) => bsdf.mf.sample_at(at, u),
             // Sample the lobe about the mirror direction: pdf (n+1)/(2π)·cos^n α,
             // so f·cos θ/pdf = ks·(n+2)/(n+1)·cos θ.
-            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-            let wi = Frame::from_z(r).to_world(sample_phong_lobe(u, bsdf.exponent));
-            let cos_i = ns.dot(wi);
-            (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
+            Lobe::Phong(_, frame) => {
+                let wi = frame.to_world(sample_phong_lobe(u, bsdf.exponent));
+                let cos_i = ns.dot(wi);
+                (cos_i > 0.0).then(|| (wi, bsdf.ks * ((bsdf.exponent + 2.0) / (bsdf.exponent + 1.0) * cos_i)))
+            }
         };
         sampled.filter(|(wi, _)| ns.dot(*wi) > 0.0 && wi.dot(self.ng) > 0.0)
     }
@@ -438,20 +453,20 @@ impl<'a> LobeAt<'a> {
     /// value and the solid-angle density with which [`LobeAt::sample`]
     /// draws `wi`.
     fn eval(&self, wi: Vec3) -> (Vec3, f32) {
-        let (bsdf, ns, wo) = (self.bsdf, self.ns, self.wo);
-        if self.microfacet {
-            (bsdf.mf.eval_m(ns, wo, wi), bsdf.mf.pdf(ns, wo, wi))
-        } else {
-            let r = (2.0 * ns.dot(wo) * ns - wo).normalize();
-            let (cos_a, cos_i) = (r.dot(wi), ns.dot(wi));
-            if cos_a <= 0.0 || cos_i <= 0.0 {
-                return (Vec3::ZERO, 0.0);
+        let (bsdf, ns) = (self.bsdf, self.ns);
+        match &self.lobe {
+            Lobe::Microfacet(at) => (bsdf.mf.eval_m_at(at, wi), bsdf.mf.pdf_at(at, wi)),
+            &Lobe::Phong(r, _) => {
+                let (cos_a, cos_i) = (r.dot(wi), ns.dot(wi));
+                if cos_a <= 0.0 || cos_i <= 0.0 {
+                    return (Vec3::ZERO, 0.0);
+                }
+                let lobe = cos_a.powf(bsdf.exponent) * (0.5 / std::f32::consts::PI);
+                (
+                    bsdf.ks * ((bsdf.exponent + 2.0) * lobe * cos_i),
+                    (bsdf.exponent + 1.0) * lobe,
+                )
             }
-            let lobe = cos_a.powf(bsdf.exponent) * (0.5 / std::f32::consts::PI);
-            (
-                bsdf.ks * ((bsdf.exponent + 2.0) * lobe * cos_i),
-                (bsdf.exponent + 1.0) * lobe,
-            )
         }
     }
 }

@@ -196,7 +196,46 @@ impl MicrofacetLobe {
     /// `f(wo, wi) · cos θi` for unit `wo`, `wi` and shading normal `n` (zero unless both are above).
     #[inline]
     pub fn eval_m(&self, n: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
-        let (co, ci) = (n.dot(wo), n.dot(wi));
+        self.eval_m_at(&self.at(n, wo), wi)
+    }
+    /// What [`MicrofacetLobe::sample`], [`MicrofacetLobe::eval_m`] and
+    /// [`MicrofacetLobe::pdf`] compute of the shading normal `n` and `wo`
+    /// alone, once for many directions: the `_at` forms give the same
+    /// results bit for bit.
+    #[inline]
+    pub fn at(&self, n: Vec3, wo: Vec3) -> MicrofacetAt {
+        let frame = Frame::from_z(n);
+        let lo = frame.to_local(wo);
+        let (ax, ay) = (self.alpha_x, self.alpha_y);
+        // The visible-normal sampling's hemisphere configuration.
+        let wh = Vec3::new(ax * lo.x, ay * lo.y, lo.z).normalize();
+        let t1 = if wh.z < 0.99999 {
+            Vec3::Z.cross(wh).normalize()
+        } else {
+            Vec3::X
+        };
+        let t2 = wh.cross(t1);
+        let co = n.dot(wo);
+        // An isotropic lobe's evaluation takes `wo` about `n` alone (its `Λ` then differs in rounding).
+        let lo_eval = if self.isotropic() { self.local(None, n, wo) } else { lo };
+        MicrofacetAt {
+            frame,
+            n,
+            wo,
+            lo,
+            wh,
+            t1,
+            t2,
+            co,
+            lam_o: ggx_lambda(lo, ax, ay),
+            lam_o_eval: ggx_lambda(lo_eval, ax, ay),
+        }
+    }
+    /// [`MicrofacetLobe::eval_m`] at `at` (made by [`MicrofacetLobe::at`] of this lobe).
+    #[inline]
+    pub fn eval_m_at(&self, at: &MicrofacetAt, wi: Vec3) -> Vec3 {
+        let (n, wo) = (at.n, at.wo);
+        let (co, ci) = (at.co, n.dot(wi));
         if co <= 0.0 || ci <= 0.0 || !self.present() {
             return Vec3::ZERO;
         }
@@ -207,14 +246,10 @@ impl MicrofacetLobe {
         }
         let h = h / hl.sqrt();
         let (ax, ay) = (self.alpha_x, self.alpha_y);
-        let frame = (!self.isotropic()).then(|| Frame::from_z(n));
-        let (lo, li, lh) = (
-            self.local(frame.as_ref(), n, wo),
-            self.local(frame.as_ref(), n, wi),
-            self.local(frame.as_ref(), n, h),
-        );
+        let frame = (!self.isotropic()).then_some(&at.frame);
+        let (li, lh) = (self.local(frame, n, wi), self.local(frame, n, h));
         let d = ggx_d(lh, ax, ay);
-        let g = 1.0 / (1.0 + ggx_lambda(lo, ax, ay) + ggx_lambda(li, ax, ay));
+        let g = 1.0 / (1.0 + at.lam_o_eval + ggx_lambda(li, ax, ay));
         let f = self.fresnel.eval(wo.dot(h));
         self.tint * f * (d * g / (4.0 * co))
     }
@@ -231,20 +266,16 @@ impl MicrofacetLobe {
     /// shading normal, `wo` above it). Returns `(wi, f·cos θi / pdf)`, or `None`
     /// when the sampled direction falls below the surface.
     pub fn sample(&self, n: Vec3, wo: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
-        let frame = Frame::from_z(n);
-        let lo = frame.to_local(wo);
+        self.sample_at(&self.at(n, wo), u)
+    }
+    /// [`MicrofacetLobe::sample`] at `at` (made by [`MicrofacetLobe::at`] of this lobe).
+    #[inline]
+    pub fn sample_at(&self, at: &MicrofacetAt, u: Vec2) -> Option<(Vec3, Vec3)> {
+        let (frame, lo, wh, t1, t2) = (&at.frame, at.lo, at.wh, at.t1, at.t2);
         if lo.z <= 0.0 || !self.present() {
             return None;
         }
         let (ax, ay) = (self.alpha_x, self.alpha_y);
-        // Stretch the view to the hemisphere configuration.
-        let wh = Vec3::new(ax * lo.x, ay * lo.y, lo.z).normalize();
-        let t1 = if wh.z < 0.99999 {
-            Vec3::Z.cross(wh).normalize()
-        } else {
-            Vec3::X
-        };
-        let t2 = wh.cross(t1);
         // A point on the disk, squeezed to the visible half of the projected hemisphere.
         let mut p = sample_uniform_disk(u);
         let hgt = (1.0 - p.x * p.x).max(0.0).sqrt();
@@ -261,25 +292,51 @@ impl MicrofacetLobe {
         if li.z <= 0.0 {
             return None;
         }
-        let (lam_o, lam_i) = (ggx_lambda(lo, ax, ay), ggx_lambda(li, ax, ay));
+        let (lam_o, lam_i) = (at.lam_o, ggx_lambda(li, ax, ay));
         let g_over_g1 = (1.0 + lam_o) / (1.0 + lam_o + lam_i);
         let weight = self.tint * self.fresnel.eval(om) * g_over_g1;
         Some((frame.to_world(li).normalize(), weight))
     }
     /// The density (solid angle) with which [`MicrofacetLobe::sample`] picks `wi`.
     pub fn pdf(&self, n: Vec3, wo: Vec3, wi: Vec3) -> f32 {
-        let (co, ci) = (n.dot(wo), n.dot(wi));
+        self.pdf_at(&self.at(n, wo), wi)
+    }
+    /// [`MicrofacetLobe::pdf`] at `at` (made by [`MicrofacetLobe::at`] of this lobe).
+    #[inline]
+    pub fn pdf_at(&self, at: &MicrofacetAt, wi: Vec3) -> f32 {
+        let (n, wo) = (at.n, at.wo);
+        let (co, ci) = (at.co, n.dot(wi));
         if co <= 0.0 || ci <= 0.0 {
             return 0.0;
         }
         let h = (wo + wi).normalize();
         let (ax, ay) = (self.alpha_x, self.alpha_y);
-        let frame = Frame::from_z(n);
-        let (lo, lh) = (frame.to_local(wo), frame.to_local(h));
-        let g1 = 1.0 / (1.0 + ggx_lambda(lo, ax, ay));
+        let lh = at.frame.to_local(h);
+        let g1 = 1.0 / (1.0 + at.lam_o);
         // pdf(m) / (4 wo·m) with pdf(m) = G1 (wo·m) D / cos θo.
         g1 * ggx_d(lh, ax, ay) / (4.0 * co)
     }
+}
+
+/// A [`MicrofacetLobe`] at one shading normal and view direction
+/// ([`MicrofacetLobe::at`]): what its sampling, evaluation and density
+/// share between directions.
+#[derive(Clone, Copy, Debug)]
+pub struct MicrofacetAt {
+    frame: Frame,
+    n: Vec3,
+    wo: Vec3,
+    /// `wo` in `frame`.
+    lo: Vec3,
+    /// The visible-normal sampling's stretched view and its tangents.
+    wh: Vec3,
+    t1: Vec3,
+    t2: Vec3,
+    /// `n·wo`.
+    co: f32,
+    /// `Λ(wo)` as sampling and the density take it, and as evaluation does.
+    lam_o: f32,
+    lam_o_eval: f32,
 }
 
 #[cfg(test)]
