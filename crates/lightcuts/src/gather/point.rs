@@ -128,8 +128,13 @@ pub const GLOSSY_FOLLOW_EXPONENT: f32 = 100.0;
 /// (`precomputed::cache_key`): bump it with any change to those points, or
 /// a cache from an older build would be read against other points. 2: the
 /// split's emission sampled apart ([`lobe_emission`]), next-event
-/// estimation at chosen lobes.
-pub const CAMERA_PATHS_VERSION: u32 = 2;
+/// estimation at chosen lobes. 3: its points of next-event estimation
+/// take their shadow rays by roulette ([`NEE_ROULETTE`]), and a shadow ray
+/// of next-event estimation through a socket box makes the pixel
+/// conditional (before, a kept point could hold emission that content of
+/// another filling hides); a conditional record's points hash leaves out
+/// their emission.
+pub const CAMERA_PATHS_VERSION: u32 = 3;
 
 /// Directions a camera sample's first followed (sharp) glossy lobe is
 /// sampled in: each is a further leg of the path and ends in its own gather
@@ -328,7 +333,7 @@ fn follow_path(
                 let u_lobe = Vec2::new(rng.next_f32(), rng.next_f32());
                 let lobe = LobeAt::leaving(&sp, ng, ns, wo, &bsdf, sharp_mf);
                 let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-                emitted += next_event(scene, accel, &lobe, u) * (throughput / p_g);
+                emitted += next_event(scene, accel, &lobe, u, None, boxes, crossed) * (throughput / p_g);
                 let Some((wi, weight)) = lobe.sample(u_lobe) else {
                     return escaped(emitted);
                 };
@@ -480,6 +485,15 @@ impl<'a> LobeAt<'a> {
 /// legs' directions every pixel showed the window or a bar at random.
 pub const LOBE_EMISSION_SAMPLES: usize = 16;
 
+/// [`lobe_emission`]'s points of next-event estimation whose unoccluded
+/// contribution (per unit throughput) is below this share of the brightest
+/// emitter's radiance trace their shadow ray by Russian roulette, with
+/// probability in proportion to the contribution (unbiased: a traced one
+/// is divided by it). A sharp lobe's points mostly lie far outside it and
+/// contribute next to nothing; a point in the lobe that sees a light is
+/// always traced.
+pub const NEE_ROULETTE: f32 = 0.01;
+
 /// Fewest directions (and points) [`lobe_emission`] takes.
 pub const MIN_LOBE_EMISSION_SAMPLES: usize = 1;
 
@@ -506,7 +520,16 @@ fn emission_samples(albedo: f32) -> usize {
 /// lobe's sampling alone (shadow rays pass through glass, a camera path
 /// refracts). Without it a glossy metal that mirrors a window showed the
 /// window in one pixel in three, at full strength (Country Kitchen's hood).
-fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3]) -> Vec3 {
+#[allow(clippy::too_many_arguments)]
+fn next_event(
+    scene: &Scene,
+    accel: &Accel,
+    lobe: &LobeAt,
+    u: [f32; 3],
+    roulette: Option<(f32, f32)>,
+    boxes: &[Aabb],
+    crossed: &mut bool,
+) -> Vec3 {
     let emitters = accel.emitters();
     if emitters.is_empty() {
         return Vec3::ZERO;
@@ -533,12 +556,36 @@ fn next_event(scene: &Scene, accel: &Accel, lobe: &LobeAt, u: [f32; 3]) -> Vec3 
     if !(pdf_light > 0.0 && pdf_light.is_finite()) {
         return Vec3::ZERO;
     }
+    let mut c = f_cos * s.radiance * (power_heuristic(pdf_light, pdf_lobe) / pdf_light);
+    // Russian roulette on the shadow ray of a contribution below `tau`:
+    // traced with probability `luminance / tau`, and then divided by it.
+    if let Some((tau, u_rr)) = roulette {
+        let l = luminance(c);
+        if l < tau {
+            let p = l / tau;
+            if u_rr >= p {
+                return Vec3::ZERO;
+            }
+            c /= p;
+        }
+    }
     // Any surface before the point (glass too) hides it: an any-hit query
     // up to just short of it, which the emitter's own triangle cannot meet.
-    if accel.blocked(lobe.from, wi, d * (1.0 - 1e-3)) {
+    // Socket content could too: a ray through a socket box makes the
+    // path's points depend on the filling, as the path's own rays do.
+    let tfar = d * (1.0 - 1e-3);
+    if !boxes.is_empty() && !*crossed {
+        let seg = Segment {
+            origin: lobe.from,
+            dir: wi,
+            tfar,
+        };
+        *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
+    }
+    if accel.blocked(lobe.from, wi, tfar) {
         return Vec3::ZERO;
     }
-    f_cos * s.radiance * (power_heuristic(pdf_light, pdf_lobe) / pdf_light)
+    c
 }
 
 /// The weight of emission met by a direction a sharp lobe sampled with
@@ -574,9 +621,13 @@ fn lobe_emission(
 ) -> Vec3 {
     let n = samples as f32;
     let mut sum = Vec3::ZERO;
+    // A point whose unoccluded contribution is below this share of the
+    // brightest emitter's radiance takes its shadow ray by roulette.
+    let tau = NEE_ROULETTE * accel.emitters().max_luminance();
     for i in 0..samples {
         let u = [(i as f32 + rng.next_f32()) / n, rng.next_f32(), rng.next_f32()];
-        sum += next_event(scene, accel, lobe, u);
+        let u_rr = rng.next_f32();
+        sum += next_event(scene, accel, lobe, u, Some((tau, u_rr)), boxes, crossed);
     }
     for i in 0..samples {
         let Some((wi, weight)) = lobe.sample(Vec2::new((i as f32 + rng.next_f32()) / n, rng.next_f32())) else {
@@ -736,4 +787,104 @@ fn environment_radiance(scene: &Scene, dir: Vec3) -> Vec3 {
         .environment
         .as_ref()
         .map_or(Vec3::ZERO, |e| e.radiance(&scene.textures, dir))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::cornell::cornell_box;
+
+    /// A shadow ray of next-event estimation that crosses a socket box
+    /// marks the path as crossing it (its points may depend on the
+    /// filling); one that passes elsewhere does not, and neither changes
+    /// the estimate.
+    #[test]
+    fn next_event_rays_through_a_box_are_watched() {
+        let scene = cornell_box();
+        let accel = Accel::build(&scene).unwrap();
+        let b = accel.bounds();
+        let (c, e) = ((b.min + b.max) * 0.5, b.extent());
+        let bsdf = SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ONE, 1.0);
+        let lobe = LobeAt {
+            from: Vec3::new(c.x, b.min.y + 1e-3 * e.y, c.z),
+            ng: Vec3::Y,
+            ns: Vec3::Y,
+            bsdf: &bsdf,
+            lobe: Lobe::Phong(Vec3::Y, Frame::from_z(Vec3::Y)),
+        };
+        // Around the box's vertical axis at mid-height (the light is at the ceiling's middle).
+        let middle = Aabb {
+            min: c - e * Vec3::new(0.3, 0.05, 0.3),
+            max: c + e * Vec3::new(0.3, 0.05, 0.3),
+        };
+        // A corner at the floor, on no floor-to-ceiling segment from the middle.
+        let corner = Aabb {
+            min: b.min,
+            max: b.min + e * 0.1,
+        };
+        let mut lit = 0;
+        let mut rng = Rng::new(3, 0, 0);
+        for _ in 0..64 {
+            let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+            let plain = next_event(&scene, &accel, &lobe, u, None, &[], &mut false);
+            let (mut in_middle, mut in_corner) = (false, false);
+            let a = next_event(&scene, &accel, &lobe, u, None, &[middle], &mut in_middle);
+            let z = next_event(&scene, &accel, &lobe, u, None, &[corner], &mut in_corner);
+            assert_eq!((a, z), (plain, plain));
+            assert!(!in_corner, "{u:?}");
+            if plain.max_element() > 0.0 {
+                lit += 1;
+                assert!(in_middle, "{u:?}: the ray to the light crosses the middle box");
+            }
+        }
+        assert!(lit > 32, "{lit} of 64 points lit");
+    }
+
+    /// Next-event estimation's roulette keeps the mean: the estimate of a
+    /// point below the threshold is traced with probability in proportion
+    /// to it and divided by it.
+    #[test]
+    fn next_event_roulette_keeps_the_mean() {
+        let scene = cornell_box();
+        let accel = Accel::build(&scene).unwrap();
+        let b = accel.bounds();
+        let (c, e) = ((b.min + b.max) * 0.5, b.extent());
+        let bsdf = SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ONE, 1.0);
+        let lobe = LobeAt {
+            from: Vec3::new(c.x, b.min.y + 1e-3 * e.y, c.z),
+            ng: Vec3::Y,
+            ns: Vec3::Y,
+            bsdf: &bsdf,
+            lobe: Lobe::Phong(Vec3::Y, Frame::from_z(Vec3::Y)),
+        };
+        // The first of some points that the light lights.
+        let mut rng = Rng::new(5, 0, 0);
+        let (u, plain) = (0..64)
+            .map(|_| [rng.next_f32(), rng.next_f32(), rng.next_f32()])
+            .map(|u| (u, next_event(&scene, &accel, &lobe, u, None, &[], &mut false)))
+            .find(|(_, v)| v.max_element() > 0.0)
+            .expect("a lit point");
+        let l = luminance(plain);
+        // A threshold of 4 times the estimate: traced a quarter of the time, at 4 times the value.
+        let n = 4000;
+        let mut sum = Vec3::ZERO;
+        let mut traced = 0;
+        for i in 0..n {
+            let u_rr = (i as f32 + 0.5) / n as f32;
+            let v = next_event(&scene, &accel, &lobe, u, Some((4.0 * l, u_rr)), &[], &mut false);
+            traced += (v.max_element() > 0.0) as u32;
+            sum += v;
+        }
+        assert_eq!(traced, n / 4);
+        let mean = sum / n as f32;
+        assert!(
+            (mean - plain).abs().max_element() <= 1e-4 * plain.max_element(),
+            "{mean} vs {plain}"
+        );
+        // Above the threshold: always traced, unchanged.
+        assert_eq!(
+            next_event(&scene, &accel, &lobe, u, Some((0.5 * l, 0.999)), &[], &mut false),
+            plain
+        );
+    }
 }

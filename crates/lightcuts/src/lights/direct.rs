@@ -167,6 +167,8 @@ pub struct EmitterSampler {
     cdf: Vec<f32>,
     /// Per emissive triangle: the area density of its front face and of its back face (0 when it does not emit there).
     by_triangle: std::collections::HashMap<u32, [f32; 2]>,
+    /// The largest luminance of a face's radiance.
+    max_luminance: f32,
 }
 
 /// A point drawn from an [`EmitterSampler`].
@@ -210,11 +212,21 @@ impl EmitterSampler {
         if let Some(last) = cdf.last_mut() {
             *last = 1.0;
         }
+        let max_luminance = faces
+            .iter()
+            .map(|f| luminance(f.radiance))
+            .filter(|l| l.is_finite())
+            .fold(0.0, f32::max);
         EmitterSampler {
             faces,
             cdf,
             by_triangle,
+            max_luminance,
         }
+    }
+    /// The largest luminance of an emitting face's radiance (0 without emitters).
+    pub fn max_luminance(&self) -> f32 {
+        self.max_luminance
     }
     /// True when the scene emits from no face.
     pub fn is_empty(&self) -> bool {

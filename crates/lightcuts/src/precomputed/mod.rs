@@ -208,9 +208,12 @@ impl StaticBlob {
     }
 }
 
-/// A hash (FNV-1a, 64 bits) of a pixel's gather points, every field by its
-/// bit pattern: a conditional record's cut holds when the filled scene's
-/// points hash alike (the camera paths missed the socket content).
+/// A hash (FNV-1a, 64 bits) of a pixel's gather points, every field but the
+/// emission by its bit pattern: a conditional record's cut holds when the
+/// filled scene's points hash alike (the camera paths missed the socket
+/// content). The emission the points saw is left out: a render takes it
+/// from its own points, never from the cache, so content that only hides
+/// (or reflects) light the paths saw directly leaves the cut valid.
 fn points_hash(points: &[crate::gather::GatherPoint]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |x: f32| {
@@ -220,7 +223,7 @@ fn points_hash(points: &[crate::gather::GatherPoint]) -> u64 {
         }
     };
     for p in points {
-        for v in [p.position, p.ng, p.ns, p.wo, p.bsdf.kd, p.bsdf.ks, p.bsdf.kt, p.emitted] {
+        for v in [p.position, p.ng, p.ns, p.wo, p.bsdf.kd, p.bsdf.ks, p.bsdf.kt] {
             v.to_array().into_iter().for_each(&mut eat);
         }
         eat(p.bsdf.exponent);
