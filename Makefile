@@ -1,5 +1,5 @@
 # lightcuts: the two commands of the README.
-#   make demo   set up, then render the built-in Cornell box to demo.png (and demo.exr)
+#   make demo   set up, then render the built-in Cornell box to demo.png (stats in demo-stats.json)
 #   make test   set up, then run every test
 # `make setup` installs what a fresh Debian 12 machine with only the Rust
 # toolchain lacks: Intel Embree 3 (libembree-dev), and Debian's chromium and
