@@ -1020,8 +1020,9 @@ impl Refiner<'_, '_> {
                 imax = bmg;
                 b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
             }
-            // Still above the threshold: bound a small cluster member by member.
-            if b > t && !e.summed && self.members_apply(e.kind, e.light) {
+            // Still above the threshold: bound a small cluster member by member
+            // (`b` only fell, so `members` still answers all but the threshold).
+            if members && b > t {
                 bmg = self.member_bound(e.kind, e.light).min(bmg);
                 b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
                 self.entries[idx].summed = true;

@@ -386,12 +386,13 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
 /// Set `*crossed` when the segment from `origin` along `dir` up to `hit`
 /// (or to infinity) meets one of `boxes` (see [`follow_path`]).
 fn watch(boxes: &[Aabb], crossed: &mut bool, origin: Vec3, dir: Vec3, hit: Option<&Hit>) {
+    watch_segment(boxes, crossed, origin, dir, hit.map_or(f32::INFINITY, |h| h.t));
+}
+
+/// Set `*crossed` when the segment `origin + t·dir`, `t` in `(0, tfar)`, meets one of `boxes`.
+fn watch_segment(boxes: &[Aabb], crossed: &mut bool, origin: Vec3, dir: Vec3, tfar: f32) {
     if !boxes.is_empty() && !*crossed {
-        let seg = Segment {
-            origin,
-            dir,
-            tfar: hit.map_or(f32::INFINITY, |h| h.t),
-        };
+        let seg = Segment { origin, dir, tfar };
         *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
     }
 }
@@ -574,14 +575,7 @@ fn next_event(
     // Socket content could too: a ray through a socket box makes the
     // path's points depend on the filling, as the path's own rays do.
     let tfar = d * (1.0 - 1e-3);
-    if !boxes.is_empty() && !*crossed {
-        let seg = Segment {
-            origin: lobe.from,
-            dir: wi,
-            tfar,
-        };
-        *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
-    }
+    watch_segment(boxes, crossed, lobe.from, wi, tfar);
     if accel.blocked(lobe.from, wi, tfar) {
         return Vec3::ZERO;
     }
@@ -794,24 +788,33 @@ mod tests {
     use super::*;
     use crate::scene::cornell::cornell_box;
 
+    /// The Cornell box, its accelerator, and a broad Phong lobe facing up
+    /// from the middle of the floor (under the ceiling's light).
+    fn floor_lobe(bsdf: &SurfaceBsdf) -> (Scene, Accel, LobeAt<'_>) {
+        let scene = cornell_box();
+        let accel = Accel::build(&scene).unwrap();
+        let b = accel.bounds();
+        let (c, e) = ((b.min + b.max) * 0.5, b.extent());
+        let lobe = LobeAt {
+            from: Vec3::new(c.x, b.min.y + 1e-3 * e.y, c.z),
+            ng: Vec3::Y,
+            ns: Vec3::Y,
+            bsdf,
+            lobe: Lobe::Phong(Vec3::Y, Frame::from_z(Vec3::Y)),
+        };
+        (scene, accel, lobe)
+    }
+
     /// A shadow ray of next-event estimation that crosses a socket box
     /// marks the path as crossing it (its points may depend on the
     /// filling); one that passes elsewhere does not, and neither changes
     /// the estimate.
     #[test]
     fn next_event_rays_through_a_box_are_watched() {
-        let scene = cornell_box();
-        let accel = Accel::build(&scene).unwrap();
+        let bsdf = SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ONE, 1.0);
+        let (scene, accel, lobe) = floor_lobe(&bsdf);
         let b = accel.bounds();
         let (c, e) = ((b.min + b.max) * 0.5, b.extent());
-        let bsdf = SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ONE, 1.0);
-        let lobe = LobeAt {
-            from: Vec3::new(c.x, b.min.y + 1e-3 * e.y, c.z),
-            ng: Vec3::Y,
-            ns: Vec3::Y,
-            bsdf: &bsdf,
-            lobe: Lobe::Phong(Vec3::Y, Frame::from_z(Vec3::Y)),
-        };
         // Around the box's vertical axis at mid-height (the light is at the ceiling's middle).
         let middle = Aabb {
             min: c - e * Vec3::new(0.3, 0.05, 0.3),
@@ -845,18 +848,8 @@ mod tests {
     /// to it and divided by it.
     #[test]
     fn next_event_roulette_keeps_the_mean() {
-        let scene = cornell_box();
-        let accel = Accel::build(&scene).unwrap();
-        let b = accel.bounds();
-        let (c, e) = ((b.min + b.max) * 0.5, b.extent());
         let bsdf = SurfaceBsdf::reflective(Vec3::ZERO, Vec3::ONE, 1.0);
-        let lobe = LobeAt {
-            from: Vec3::new(c.x, b.min.y + 1e-3 * e.y, c.z),
-            ng: Vec3::Y,
-            ns: Vec3::Y,
-            bsdf: &bsdf,
-            lobe: Lobe::Phong(Vec3::Y, Frame::from_z(Vec3::Y)),
-        };
+        let (scene, accel, lobe) = floor_lobe(&bsdf);
         // The first of some points that the light lights.
         let mut rng = Rng::new(5, 0, 0);
         let (u, plain) = (0..64)

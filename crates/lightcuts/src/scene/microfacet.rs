@@ -196,7 +196,12 @@ impl MicrofacetLobe {
     /// `f(wo, wi) · cos θi` for unit `wo`, `wi` and shading normal `n` (zero unless both are above).
     #[inline]
     pub fn eval_m(&self, n: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
-        self.eval_m_at(&self.at(n, wo), wi)
+        if n.dot(wo) <= 0.0 || n.dot(wi) <= 0.0 || !self.present() {
+            return Vec3::ZERO;
+        }
+        let frame = (!self.isotropic()).then(|| Frame::from_z(n));
+        let lam_o = ggx_lambda(self.local(frame.as_ref(), n, wo), self.alpha_x, self.alpha_y);
+        self.eval_m_from(n, wo, wi, frame.as_ref(), lam_o)
     }
     /// What [`MicrofacetLobe::sample`], [`MicrofacetLobe::eval_m`] and
     /// [`MicrofacetLobe::pdf`] compute of the shading normal `n` and `wo`
@@ -207,14 +212,7 @@ impl MicrofacetLobe {
         let frame = Frame::from_z(n);
         let lo = frame.to_local(wo);
         let (ax, ay) = (self.alpha_x, self.alpha_y);
-        // The visible-normal sampling's hemisphere configuration.
-        let wh = Vec3::new(ax * lo.x, ay * lo.y, lo.z).normalize();
-        let t1 = if wh.z < 0.99999 {
-            Vec3::Z.cross(wh).normalize()
-        } else {
-            Vec3::X
-        };
-        let t2 = wh.cross(t1);
+        let (wh, t1, t2) = self.stretched_view(lo);
         let co = n.dot(wo);
         // An isotropic lobe's evaluation takes `wo` about `n` alone (its `Λ` then differs in rounding).
         let lo_eval = if self.isotropic() { self.local(None, n, wo) } else { lo };
@@ -234,11 +232,16 @@ impl MicrofacetLobe {
     /// [`MicrofacetLobe::eval_m`] at `at` (made by [`MicrofacetLobe::at`] of this lobe).
     #[inline]
     pub fn eval_m_at(&self, at: &MicrofacetAt, wi: Vec3) -> Vec3 {
-        let (n, wo) = (at.n, at.wo);
-        let (co, ci) = (at.co, n.dot(wi));
-        if co <= 0.0 || ci <= 0.0 || !self.present() {
+        if at.co <= 0.0 || at.n.dot(wi) <= 0.0 || !self.present() {
             return Vec3::ZERO;
         }
+        let frame = (!self.isotropic()).then_some(&at.frame);
+        self.eval_m_from(at.n, at.wo, wi, frame, at.lam_o_eval)
+    }
+    /// The tail of [`MicrofacetLobe::eval_m`] for `wo` and `wi` above `n`,
+    /// given the frame (anisotropic lobes only) and `Λ(wo)`.
+    #[inline]
+    fn eval_m_from(&self, n: Vec3, wo: Vec3, wi: Vec3, frame: Option<&Frame>, lam_o: f32) -> Vec3 {
         let h = wo + wi;
         let hl = h.length_squared();
         if hl <= 0.0 {
@@ -246,12 +249,23 @@ impl MicrofacetLobe {
         }
         let h = h / hl.sqrt();
         let (ax, ay) = (self.alpha_x, self.alpha_y);
-        let frame = (!self.isotropic()).then_some(&at.frame);
         let (li, lh) = (self.local(frame, n, wi), self.local(frame, n, h));
         let d = ggx_d(lh, ax, ay);
-        let g = 1.0 / (1.0 + at.lam_o_eval + ggx_lambda(li, ax, ay));
+        let g = 1.0 / (1.0 + lam_o + ggx_lambda(li, ax, ay));
         let f = self.fresnel.eval(wo.dot(h));
-        self.tint * f * (d * g / (4.0 * co))
+        self.tint * f * (d * g / (4.0 * n.dot(wo)))
+    }
+    /// The visible-normal sampling's view `lo` stretched to the hemisphere
+    /// configuration, and two tangents about it.
+    #[inline]
+    fn stretched_view(&self, lo: Vec3) -> (Vec3, Vec3, Vec3) {
+        let wh = Vec3::new(self.alpha_x * lo.x, self.alpha_y * lo.y, lo.z).normalize();
+        let t1 = if wh.z < 0.99999 {
+            Vec3::Z.cross(wh).normalize()
+        } else {
+            Vec3::X
+        };
+        (wh, t1, wh.cross(t1))
     }
     /// A rough estimate of the lobe's albedo seen from `wo` (its Fresnel term
     /// at `n·wo`), to choose between lobes when sampling.
@@ -266,15 +280,32 @@ impl MicrofacetLobe {
     /// shading normal, `wo` above it). Returns `(wi, f·cos θi / pdf)`, or `None`
     /// when the sampled direction falls below the surface.
     pub fn sample(&self, n: Vec3, wo: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
-        self.sample_at(&self.at(n, wo), u)
+        let frame = Frame::from_z(n);
+        let lo = frame.to_local(wo);
+        if lo.z <= 0.0 || !self.present() {
+            return None;
+        }
+        self.sample_from(&frame, lo, self.stretched_view(lo), None, u)
     }
     /// [`MicrofacetLobe::sample`] at `at` (made by [`MicrofacetLobe::at`] of this lobe).
     #[inline]
     pub fn sample_at(&self, at: &MicrofacetAt, u: Vec2) -> Option<(Vec3, Vec3)> {
-        let (frame, lo, wh, t1, t2) = (&at.frame, at.lo, at.wh, at.t1, at.t2);
-        if lo.z <= 0.0 || !self.present() {
+        if at.lo.z <= 0.0 || !self.present() {
             return None;
         }
+        self.sample_from(&at.frame, at.lo, (at.wh, at.t1, at.t2), Some(at.lam_o), u)
+    }
+    /// The tail of [`MicrofacetLobe::sample`] for `lo` (`wo` in `frame`,
+    /// above the surface), its stretched view and `Λ(wo)` if known.
+    #[inline]
+    fn sample_from(
+        &self,
+        frame: &Frame,
+        lo: Vec3,
+        (wh, t1, t2): (Vec3, Vec3, Vec3),
+        lam_o: Option<f32>,
+        u: Vec2,
+    ) -> Option<(Vec3, Vec3)> {
         let (ax, ay) = (self.alpha_x, self.alpha_y);
         // A point on the disk, squeezed to the visible half of the projected hemisphere.
         let mut p = sample_uniform_disk(u);
@@ -292,29 +323,36 @@ impl MicrofacetLobe {
         if li.z <= 0.0 {
             return None;
         }
-        let (lam_o, lam_i) = (at.lam_o, ggx_lambda(li, ax, ay));
+        let (lam_o, lam_i) = (lam_o.unwrap_or_else(|| ggx_lambda(lo, ax, ay)), ggx_lambda(li, ax, ay));
         let g_over_g1 = (1.0 + lam_o) / (1.0 + lam_o + lam_i);
         let weight = self.tint * self.fresnel.eval(om) * g_over_g1;
         Some((frame.to_world(li).normalize(), weight))
     }
     /// The density (solid angle) with which [`MicrofacetLobe::sample`] picks `wi`.
     pub fn pdf(&self, n: Vec3, wo: Vec3, wi: Vec3) -> f32 {
-        self.pdf_at(&self.at(n, wo), wi)
+        if n.dot(wo) <= 0.0 || n.dot(wi) <= 0.0 {
+            return 0.0;
+        }
+        let frame = Frame::from_z(n);
+        let lam_o = ggx_lambda(frame.to_local(wo), self.alpha_x, self.alpha_y);
+        self.pdf_from(&frame, n, wo, wi, lam_o)
     }
     /// [`MicrofacetLobe::pdf`] at `at` (made by [`MicrofacetLobe::at`] of this lobe).
     #[inline]
     pub fn pdf_at(&self, at: &MicrofacetAt, wi: Vec3) -> f32 {
-        let (n, wo) = (at.n, at.wo);
-        let (co, ci) = (at.co, n.dot(wi));
-        if co <= 0.0 || ci <= 0.0 {
+        if at.co <= 0.0 || at.n.dot(wi) <= 0.0 {
             return 0.0;
         }
+        self.pdf_from(&at.frame, at.n, at.wo, wi, at.lam_o)
+    }
+    /// The tail of [`MicrofacetLobe::pdf`] for `wo` and `wi` above `n`, given
+    /// the frame about `n` and `Λ(wo)` in it.
+    #[inline]
+    fn pdf_from(&self, frame: &Frame, n: Vec3, wo: Vec3, wi: Vec3, lam_o: f32) -> f32 {
         let h = (wo + wi).normalize();
-        let (ax, ay) = (self.alpha_x, self.alpha_y);
-        let lh = at.frame.to_local(h);
-        let g1 = 1.0 / (1.0 + at.lam_o);
+        let g1 = 1.0 / (1.0 + lam_o);
         // pdf(m) / (4 wo·m) with pdf(m) = G1 (wo·m) D / cos θo.
-        g1 * ggx_d(lh, ax, ay) / (4.0 * co)
+        g1 * ggx_d(frame.to_local(h), self.alpha_x, self.alpha_y) / (4.0 * n.dot(wo))
     }
 }
 
