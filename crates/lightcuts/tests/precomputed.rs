@@ -10,7 +10,7 @@ mod common;
 use common::relative_error;
 use lightcuts::accel::{thread_pool, Accel};
 use lightcuts::light_tree::LightTrees;
-use lightcuts::math::luminance;
+use lightcuts::math::{luminance, Vec3};
 use lightcuts::precomputed::{self, PrecomputeParams};
 use lightcuts::render::{render, Method, RenderOutput, RenderParams};
 use lightcuts::scene::cornell::cornell_box_with_sockets;
@@ -242,7 +242,23 @@ fn socket_pixels_seeded_by_regional_cuts_match_cuts_from_the_roots() {
 /// strided ones are samples of it.
 #[test]
 fn kept_gather_points_give_the_images_of_a_cold_cache() {
-    let base = cornell_box_with_sockets();
+    kept_points_match_a_cold_cache(cornell_box_with_sockets());
+}
+
+/// The same with a glossy white (floor, ceiling, back wall): camera paths
+/// follow its sharp lobe and take next-event samples of the emitters, the
+/// lamp variant's among them, so a warm cache must not keep one filling's
+/// emission for another.
+#[test]
+fn kept_gather_points_of_glossy_surfaces_give_the_images_of_a_cold_cache() {
+    let mut base = cornell_box_with_sockets();
+    let white = base.materials.iter_mut().find(|m| m.name == "white").unwrap();
+    white.specular = Vec3::splat(0.4);
+    white.exponent = 400.0;
+    kept_points_match_a_cold_cache(base);
+}
+
+fn kept_points_match_a_cold_cache(base: Scene) {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("c.lcpc");
     let p = params(40, 2, 0.02, 1000, 2000);
@@ -273,7 +289,10 @@ fn kept_gather_points_give_the_images_of_a_cold_cache() {
             cold.keep_points(false);
             let a = warm.render_strided(scene, &accel, &p, &ctl, *stride).unwrap();
             let b = cold.render_strided(scene, &accel, &p, &ctl, *stride).unwrap();
-            assert_eq!(a.output.image.pixels, b.output.image.pixels, "{name}: image");
+            let differ = (a.output.image.pixels.iter().zip(&b.output.image.pixels))
+                .filter(|(x, y)| x != y)
+                .count();
+            assert_eq!(differ, 0, "{name}: pixels differ");
             assert_eq!(a.output.cut_size, b.output.cut_size, "{name}: cut sizes");
             assert_eq!(a.output.stats, b.output.stats, "{name}: counters");
             let (sa, sb) = (&a.stats, &b.stats);

@@ -260,6 +260,25 @@ impl EmitterSampler {
     pub fn pdf_area(&self, triangle: u32, front: bool) -> f32 {
         self.by_triangle.get(&triangle).map_or(0.0, |p| p[usize::from(!front)])
     }
+
+    /// What the sampler draws from, as bits: per face its triangle, corners
+    /// (in `scene`, the scene it was made for), normal, radiance and
+    /// cumulative probability. Two samplers with equal keys draw the same
+    /// points for the same numbers: camera paths' next-event estimates kept
+    /// from one render are valid for another only then (a filling with
+    /// emitting content changes every face's probability).
+    pub fn key(&self, scene: &Scene) -> Vec<u32> {
+        let mut key = Vec::with_capacity(self.faces.len() * 17);
+        for (f, &c) in self.faces.iter().zip(&self.cdf) {
+            key.push(f.triangle);
+            let corners = scene.mesh.corners(f.triangle as usize);
+            for v in corners.iter().chain([&f.normal, &f.radiance]) {
+                key.extend(v.to_array().map(f32::to_bits));
+            }
+            key.push(c.to_bits());
+        }
+        key
+    }
 }
 
 #[cfg(test)]

@@ -273,6 +273,10 @@ pub const POINT_STORES: usize = 2;
 /// same inputs, so a warm render equals a fresh one bit for bit.
 struct PointStore {
     materials: Vec<crate::scene::Material>,
+    /// The filled scene's emitters ([`crate::lights::direct::EmitterSampler::key`]):
+    /// the points' next-event emission draws from them, so content that
+    /// emits (a lamp) needs a store of its own.
+    emitters: Vec<u32>,
     pixels: Vec<std::sync::OnceLock<Box<[GatherPoint]>>>,
 }
 
@@ -307,17 +311,21 @@ impl OpenCache {
         }
     }
 
-    /// The store for static `materials` (made empty if none is kept for them).
-    fn store(&self, materials: &[crate::scene::Material]) -> Option<std::sync::Arc<PointStore>> {
+    /// The store for static `materials` and `emitters` (made empty if none is kept for them).
+    fn store(&self, materials: &[crate::scene::Material], emitters: &[u32]) -> Option<std::sync::Arc<PointStore>> {
         if !self.keep_points {
             return None;
         }
         let pixels = self.reader.grid().width as usize * self.reader.grid().height as usize;
         let mut stores = self.stores.lock().unwrap_or_else(|e| e.into_inner());
-        let found = match stores.iter().position(|s| s.materials == materials) {
+        let found = match stores
+            .iter()
+            .position(|s| s.materials == materials && s.emitters == emitters)
+        {
             Some(i) => stores.remove(i),
             None => std::sync::Arc::new(PointStore {
                 materials: materials.to_vec(),
+                emitters: emitters.to_vec(),
                 pixels: (0..pixels).map(|_| std::sync::OnceLock::new()).collect(),
             }),
         };
@@ -494,8 +502,11 @@ impl OpenCache {
         // The gather points of the unconditional pixels kept from earlier
         // renders: for the scene's static materials, and for the cache's
         // (a material edit compares with those).
-        let new_store = self.store(new);
-        let old_store = before_edit.as_ref().and_then(|s| self.store(static_materials(s)));
+        let emitters = accel.emitters().key(scene);
+        let new_store = self.store(new, &emitters);
+        let old_store = before_edit
+            .as_ref()
+            .and_then(|s| self.store(static_materials(s), &emitters));
         let (output, stats) = render_pixels(
             scene,
             accel,
