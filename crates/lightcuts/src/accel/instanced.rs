@@ -83,7 +83,7 @@ impl AccelParts {
     pub fn new(scene: &Scene, params: &AccelParams) -> Result<AccelParts> {
         super::set_flush_denormals();
         // SAFETY: plain FFI call.
-        let device = unsafe { sys::rtcNewDevice(ptr::null()) };
+        let device = super::new_device();
         if device.is_null() {
             return Err(Error::Accel("could not create an Embree device".into()));
         }

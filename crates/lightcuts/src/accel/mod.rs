@@ -272,6 +272,21 @@ fn build_quality(params: &AccelParams) -> sys::RTCBuildQuality {
     }
 }
 
+/// Embree's configuration for every device: kernels of at most AVX2.
+/// Embree otherwise picks the widest its CPU has, and its AVX-512 kernels
+/// give other hits at the last bit (every pinned image changed on an AMD
+/// EPYC with AVX-512) and, with Embree 3.13.5 there, a 16-wide packet query
+/// that never returned (`tests/pinned_images.rs` through the session). The
+/// same kernels everywhere keep a seed's image the same on every machine
+/// with AVX2.
+const DEVICE_CONFIG: &std::ffi::CStr = c"max_isa=avx2";
+
+/// A new Embree device with [`DEVICE_CONFIG`] (null if Embree cannot make one).
+pub(crate) fn new_device() -> sys::RTCDevice {
+    // SAFETY: a NUL-terminated configuration string that outlives the call.
+    unsafe { sys::rtcNewDevice(DEVICE_CONFIG.as_ptr()) }
+}
+
 impl Accel {
     /// Build the BVH over `scene.mesh` with the default settings (high quality, robust).
     pub fn build(scene: &Scene) -> Result<Accel> {
@@ -298,7 +313,7 @@ impl Accel {
         let q = build_quality(params);
         // SAFETY: plain FFI calls; buffers are written within the sizes Embree allocated.
         unsafe {
-            let device = sys::rtcNewDevice(ptr::null());
+            let device = new_device();
             if device.is_null() {
                 return Err(Error::Accel("could not create an Embree device".into()));
             }
