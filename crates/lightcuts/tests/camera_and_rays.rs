@@ -457,3 +457,59 @@ fn closed_box_is_watertight_for_rays_through_corners() {
     }
     assert!(report.is_empty(), "{}", report.join("\n"));
 }
+
+/// `Accel::occluded_by_content` asks the filled sockets' opaque content
+/// alone: over random segments through the Cornell box with sockets, with
+/// the whole scene built at once and as instances (`AccelParts`), it is
+/// true exactly when the content blocks the segment (the segment blocked
+/// in the filled scene but not in the empty one, or blocked by the content
+/// alone), for no segment with the sockets empty, and for a scene without
+/// sockets it is plain occlusion.
+#[test]
+fn occluded_by_content_sees_the_socket_content_alone() {
+    use lightcuts::accel::{AccelParams, AccelParts};
+    let base = cornell::cornell_box_with_sockets();
+    let empty = base.with_variants(&[]).unwrap();
+    let choice = [("short", "lamp"), ("tall", "block")].map(|(a, b)| (a.to_string(), b.to_string()));
+    let filled = base.with_variants(&choice).unwrap();
+    let static_accel = Accel::build(&empty).unwrap();
+    let whole = Accel::build(&filled).unwrap();
+    let mut parts = AccelParts::new(&filled, &AccelParams::default()).unwrap();
+    let instanced = parts.accel(&filled).unwrap();
+    let empty_instanced = parts.accel(&empty).unwrap();
+    let plain = Accel::build(&cornell::cornell_box()).unwrap();
+    let b = filled.mesh.bounds();
+    let mut rng = Rng::new(7, 0, 0);
+    let mut point = || {
+        let u = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        b.min + (b.max - b.min) * u
+    };
+    let (mut by_content, mut by_static) = (0, 0);
+    for _ in 0..20_000 {
+        let (a, c) = (point(), point());
+        let d = (c - a).length();
+        if d < 1e-3 {
+            continue;
+        }
+        let seg = Segment {
+            origin: a,
+            dir: (c - a) / d,
+            tfar: d,
+        };
+        let in_static = static_accel.occluded_segment(&seg);
+        let in_filled = whole.occluded_segment(&seg);
+        let content = whole.occluded_by_content(&seg);
+        assert_eq!(content, instanced.occluded_by_content(&seg), "{seg:?}");
+        assert!(!empty_instanced.occluded_by_content(&seg), "{seg:?}");
+        assert_eq!(plain.occluded_by_content(&seg), plain.occluded_segment(&seg), "{seg:?}");
+        // Content blocks no segment the filled scene lets through...
+        assert!(!content || in_filled, "{seg:?}");
+        // ... and every segment the filled scene blocks but the static one does not.
+        if in_filled && !in_static {
+            assert!(content, "{seg:?}");
+        }
+        by_content += usize::from(content);
+        by_static += usize::from(in_static && !content);
+    }
+    assert!(by_content > 500 && by_static > 20, "{by_content} {by_static}");
+}

@@ -225,6 +225,7 @@ impl AccelParts {
                 bounds,
                 alpha,
                 emitters: crate::lights::direct::EmitterSampler::new(scene),
+                content: ptr::null_mut(),
             };
             let scenes: Vec<sys::RTCScene> = all.iter().map(|(s, _)| *s).collect();
             for &s in &scenes {
@@ -239,6 +240,15 @@ impl AccelParts {
                 shadows[0]
             } else {
                 let top = instance_scene(self.device, &shadows, q, self.params.robust);
+                accel.owned.push(top);
+                top
+            };
+            // The filled sockets' opaque pieces alone (the static part's is the first).
+            let content = &shadows[usize::from(self.statics.opaque.is_some())..];
+            accel.content = if content.len() == 1 {
+                content[0]
+            } else {
+                let top = instance_scene(self.device, content, q, self.params.robust);
                 accel.owned.push(top);
                 top
             };

@@ -134,6 +134,10 @@ pub struct Accel {
     /// estimation (built with the accelerator so that it always describes the
     /// geometry the rays see).
     emitters: EmitterSampler,
+    /// Shadow rays against the filled sockets' opaque content alone (an
+    /// empty scene when no socket is filled; `shadow` itself for a scene
+    /// without sockets): see [`Accel::occluded_by_content`].
+    content: sys::RTCScene,
 }
 
 /// The scene triangles of an instance's primitives: `base + prims[primID]`.
@@ -311,6 +315,11 @@ impl Accel {
             }
         }
         let q = build_quality(params);
+        let opaque_list = if scene.sockets.is_empty() {
+            Vec::new()
+        } else {
+            opaque.clone()
+        };
         // SAFETY: plain FFI calls; buffers are written within the sizes Embree allocated.
         unsafe {
             let device = new_device();
@@ -327,6 +336,7 @@ impl Accel {
                 bounds: mesh.bounds(),
                 alpha: Vec::new(),
                 emitters: EmitterSampler::new(scene),
+                content: ptr::null_mut(),
             };
             let fail = |accel: &Accel, what: &str| accel.device_error(what);
             let all = 0..mesh.positions.len();
@@ -367,6 +377,37 @@ impl Accel {
                     },
                 ]);
             }
+            // The filled sockets' opaque triangles once more, alone.
+            accel.content = if scene.sockets.is_empty() {
+                accel.shadow
+            } else {
+                let in_content: Vec<bool> = {
+                    let mut v = vec![false; mesh.len()];
+                    for f in scene.sockets.iter().filter_map(|s| s.fill.as_ref()) {
+                        v[f.triangles.clone()].iter_mut().for_each(|b| *b = true);
+                    }
+                    v
+                };
+                let content: Vec<u32> = opaque_list
+                    .iter()
+                    .copied()
+                    .filter(|&t| in_content[t as usize])
+                    .collect();
+                let alpha = AlphaFilter::new(scene, &content).map(Arc::new);
+                accel.alpha.extend(alpha.clone());
+                let sc = triangle_scene(
+                    device,
+                    mesh,
+                    &content,
+                    0..mesh.positions.len(),
+                    q,
+                    params.robust,
+                    alpha.as_deref(),
+                )
+                .map_err(|w| fail(&accel, w))?;
+                accel.owned.push(sc);
+                sc
+            };
             if sys::rtcGetDeviceError(device) != sys::RTCError::NONE {
                 return Err(accel.device_error("building the BVH failed"));
             }
@@ -464,6 +505,15 @@ impl Accel {
     #[inline]
     pub fn occluded_segment(&self, seg: &Segment) -> bool {
         self.occluded(seg.origin, seg.dir, seg.tfar)
+    }
+
+    /// True if the opaque content of a filled socket blocks `seg` (for a
+    /// scene without sockets, anything opaque): Precomputed MDLC's unknown
+    /// pairs, whose segments the static scene was found not to block, need
+    /// to ask only that, of a BVH a small fraction of the scene's.
+    #[inline]
+    pub fn occluded_by_content(&self, seg: &Segment) -> bool {
+        self.any_hit(self.content, seg.origin, seg.dir, seg.tfar)
     }
 
     /// Occlusion of many segments at once. `out[i]` is true when

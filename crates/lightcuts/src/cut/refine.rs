@@ -491,6 +491,17 @@ impl<'a> CutContext<'a> {
         }
         self.accel.occluded_segment(seg)
     }
+
+    /// [`CutContext::occluded`] for a segment the static scene is known not
+    /// to block: only socket content is asked ([`Accel::occluded_by_content`]).
+    pub fn occluded_by_content(&self, seg: &Segment) -> bool {
+        if let Some(rec) = self.record {
+            if let Ok(mut v) = rec.lock() {
+                v.push(*seg);
+            }
+        }
+        self.accel.occluded_by_content(seg)
+    }
 }
 
 /// The outcome of refining one cut.

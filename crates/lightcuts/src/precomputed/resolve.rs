@@ -689,9 +689,12 @@ fn render_pixels(
                                 pairs.push((value, seg));
                             }
                             c.t_recon += lap(&mut clock);
+                            // An unknown pair's segment meets a socket box
+                            // and nothing of the static scene (precompute
+                            // traced it there): only the content can block it.
                             for (value, seg) in pairs.iter() {
                                 c.unknown += 1;
-                                if ctx.occluded(seg) {
+                                if ctx.occluded_by_content(seg) {
                                     c.blocked += 1;
                                 } else {
                                     resolved += *value;
