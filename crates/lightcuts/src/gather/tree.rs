@@ -231,8 +231,13 @@ impl GatherTree {
         idx.select_nth_unstable_by(mid, |&a, &b| {
             key(&points[a as usize]).total_cmp(&key(&points[b as usize]))
         });
-        // Reserve this node's slot; it is filled in once the children exist.
-        self.nodes.push(leaf(&self.scratch[idx[0] as usize], first));
+        // Reserve this node's slot; it is filled in once the children exist
+        // (with any node's copy: a leaf's bound data would be made for nothing).
+        let slot = match self.nodes.last() {
+            Some(n) => *n,
+            None => leaf(&self.scratch[idx[0] as usize], first),
+        };
+        self.nodes.push(slot);
         let (l, r) = idx.split_at_mut(mid);
         let left = self.build_node(l, first);
         let right = self.build_node(r, first + mid as u32);

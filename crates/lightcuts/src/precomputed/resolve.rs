@@ -281,14 +281,17 @@ struct PointStore {
 }
 
 impl PointStore {
-    /// Pixel `pixel`'s points into `out`, found by `find` the first time.
-    fn points(&self, pixel: usize, out: &mut Vec<GatherPoint>, find: impl FnOnce(&mut Vec<GatherPoint>)) {
-        let kept = self.pixels[pixel].get_or_init(|| {
-            find(out);
-            out.as_slice().into()
-        });
-        out.clear();
-        out.extend_from_slice(kept);
+    /// Pixel `pixel`'s points, found by `find` into `scratch` the first time.
+    fn points<'s>(
+        &'s self,
+        pixel: usize,
+        scratch: &mut Vec<GatherPoint>,
+        find: impl FnOnce(&mut Vec<GatherPoint>),
+    ) -> &'s [GatherPoint] {
+        self.pixels[pixel].get_or_init(|| {
+            find(scratch);
+            scratch.as_slice().into()
+        })
     }
 }
 
@@ -615,19 +618,22 @@ fn render_pixels(
                     let find = |scene: &Scene, out: &mut Vec<GatherPoint>| {
                         points_for_pixel(scene, accel, (x, y), &sampling, out)
                     };
-                    match (unconditional, stores.new) {
+                    let points: &[GatherPoint] = match (unconditional, stores.new) {
                         (true, Some(store)) => store.points(pixel as usize, &mut s.points, |o| find(scene, o)),
-                        _ => find(scene, &mut s.points),
-                    }
-                    s.tree.build(&s.points);
-                    let emitted = emitted(&s.points);
+                        _ => {
+                            find(scene, &mut s.points);
+                            &s.points
+                        }
+                    };
+                    s.tree.build(points);
+                    let emitted = emitted(points);
                     let gather = s.tree.points.len() as u32;
                     c.t_gather += lap(&mut clock);
                     let mut rng = Rng::new(r.seed, STREAM_PMDLC, pixel);
                     // A conditional record holds if the camera paths missed the content.
                     let rec = match rec {
-                        PixelRecord::Conditional { points, record } => {
-                            if points_hash(&s.points) == points {
+                        PixelRecord::Conditional { points: hash, record } => {
+                            if points_hash(points) == hash {
                                 c.kept += 1;
                                 *record
                             } else {
@@ -639,11 +645,14 @@ fn render_pixels(
                     // A material edit: the factor the cached value scales by, or None to cut again.
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
-                        match (unconditional, stores.old) {
+                        let old_points: &[GatherPoint] = match (unconditional, stores.old) {
                             (true, Some(store)) => store.points(pixel as usize, &mut s.old_points, |o| find(old, o)),
-                            _ => find(old, &mut s.old_points),
-                        }
-                        factor = reshade_factor(&s.old_points, &s.points)
+                            _ => {
+                                find(old, &mut s.old_points);
+                                &s.old_points
+                            }
+                        };
+                        factor = reshade_factor(old_points, points)
                             .filter(|f| f.max_element() == 0.0 || f.max_element() <= f.min_element() / keep);
                         match factor {
                             None => c.material_recut += 1,
