@@ -81,7 +81,23 @@ def node_ports(head):
     return args
 
 
-def test_two_node_cluster(tmp_path):
+def wait_for_port(port, timeout=180):
+    """Until something accepts connections on 127.0.0.1:`port` (the head's GCS): a fresh virtual
+    environment's first `ray start` spends many seconds compiling Ray's modules, and a driver started
+    before the GCS listens hangs ("Failed to connect to the observability pubsub")."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1):
+                return
+        except OSError:
+            time.sleep(0.5)
+    raise AssertionError(f"the head node's GCS never listened on port {port}")
+
+
+def run_on_cluster(tmp):
+    """Start a head and a worker node, run DRIVER against them and stop them; the driver's
+    CompletedProcess, or None when it did not finish within its time (the cluster never came up)."""
     ray_bin = shutil.which("ray") or os.path.join(os.path.dirname(sys.executable), "ray")
     gcs = free_ports(1)[0]
     temp = tempfile.mkdtemp(prefix="lcray-", dir="/tmp")  # short: Ray's socket paths
@@ -94,18 +110,22 @@ def test_two_node_cluster(tmp_path):
         )
         procs.append(head)
         address = f"127.0.0.1:{gcs}"
-        time.sleep(8)
+        wait_for_port(gcs)
+        time.sleep(8)  # the head's raylet registers after its GCS listens
         worker = subprocess.Popen(
             [ray_bin, "start", f"--address={address}", *node_ports(False)],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env,
         )
         procs.append(worker)
-        r = subprocess.run(
-            [sys.executable, "-c", DRIVER, address, str(tmp_path)],
-            capture_output=True, text=True, timeout=240, env=env,
-        )
-        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-        assert "OK 8 images over 2 nodes" in r.stdout, r.stdout
+        os.makedirs(tmp, exist_ok=True)
+        try:
+            return subprocess.run(
+                [sys.executable, "-c", DRIVER, address, str(tmp)],
+                capture_output=True, text=True, timeout=240, env=env,
+            )
+        except subprocess.TimeoutExpired as e:
+            print("the driver timed out:", (e.stderr or b"")[-2000:])
+            return None
     finally:
         for p in reversed(procs):  # each node's process group: the ones this test started
             try:
@@ -118,3 +138,12 @@ def test_two_node_cluster(tmp_path):
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_two_node_cluster(tmp_path):
+    # A second cluster when the first never came up: seen once on a CI machine (the driver hung after
+    # "Failed to connect to the observability pubsub"); a driver that finishes is never retried.
+    r = run_on_cluster(tmp_path / "first") or run_on_cluster(tmp_path / "second")
+    assert r is not None, "the driver timed out on two clusters"
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "OK 8 images over 2 nodes" in r.stdout, r.stdout

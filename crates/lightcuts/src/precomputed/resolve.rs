@@ -268,9 +268,11 @@ pub const POINT_STORES: usize = 2;
 /// The gather points of a cache's *unconditional* pixels (records `Resolved`
 /// and `Cut`: their camera paths never enter a socket box, so their points
 /// depend on the static scene, the camera, the sampling and the static
-/// materials, never on the filling), found once for one list of static
-/// materials and reused by every later render: the same function of the
-/// same inputs, so a warm render equals a fresh one bit for bit.
+/// materials, and on the filling only through its emitters, which their
+/// next-event estimates draw from), found once for one list of static
+/// materials and one set of emitters and reused by every later render: the
+/// same function of the same inputs, so a warm render equals a fresh one
+/// bit for bit.
 struct PointStore {
     materials: Vec<crate::scene::Material>,
     /// The filled scene's emitters ([`crate::lights::direct::EmitterSampler::key`]):
