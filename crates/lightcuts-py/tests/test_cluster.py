@@ -82,9 +82,9 @@ def node_ports(head):
 
 
 def wait_for_port(port, timeout=180):
-    """Until something accepts connections on 127.0.0.1:`port` (the head's GCS): a fresh virtual
-    environment's first `ray start` spends many seconds compiling Ray's modules, and a driver started
-    before the GCS listens hangs ("Failed to connect to the observability pubsub")."""
+    """Until something accepts connections on 127.0.0.1:`port` (the head's GCS), instead of a fixed
+    sleep: the worker and the driver need it up (a driver once hung on "Failed to connect to the
+    observability pubsub"; why was not found)."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         try:

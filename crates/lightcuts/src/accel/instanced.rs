@@ -234,24 +234,21 @@ impl AccelParts {
             }
             accel.scene = instance_scene(self.device, &scenes, q, self.params.robust);
             accel.prim_map = Some(all.into_iter().map(|(_, m)| m).collect());
-            // Shadow rays: the opaque pieces, instanced unless there is one.
+            // Pieces as one scene: instanced under a new top level unless there is one.
+            let top_of = |pieces: &[sys::RTCScene], owned: &mut Vec<sys::RTCScene>| match pieces {
+                [one] => *one,
+                _ => {
+                    let top = instance_scene(self.device, pieces, q, self.params.robust);
+                    owned.push(top);
+                    top
+                }
+            };
+            // Shadow rays: the opaque pieces; for the content alone, those
+            // after the static part's (which comes first when it has one).
             let shadows: Vec<sys::RTCScene> = opaque.iter().map(|(s, _)| *s).collect();
-            accel.shadow = if shadows.len() == 1 {
-                shadows[0]
-            } else {
-                let top = instance_scene(self.device, &shadows, q, self.params.robust);
-                accel.owned.push(top);
-                top
-            };
-            // The filled sockets' opaque pieces alone (the static part's is the first).
+            accel.shadow = top_of(&shadows, &mut accel.owned);
             let content = &shadows[usize::from(self.statics.opaque.is_some())..];
-            accel.content = if content.len() == 1 {
-                content[0]
-            } else {
-                let top = instance_scene(self.device, content, q, self.params.robust);
-                accel.owned.push(top);
-                top
-            };
+            accel.content = top_of(content, &mut accel.owned);
             if sys::rtcGetDeviceError(self.device) != sys::RTCError::NONE {
                 return Err(accel.device_error("building the top-level BVH failed"));
             }

@@ -315,11 +315,6 @@ impl Accel {
             }
         }
         let q = build_quality(params);
-        let opaque_list = if scene.sockets.is_empty() {
-            Vec::new()
-        } else {
-            opaque.clone()
-        };
         // SAFETY: plain FFI calls; buffers are written within the sizes Embree allocated.
         unsafe {
             let device = new_device();
@@ -381,30 +376,21 @@ impl Accel {
             accel.content = if scene.sockets.is_empty() {
                 accel.shadow
             } else {
-                let in_content: Vec<bool> = {
-                    let mut v = vec![false; mesh.len()];
-                    for f in scene.sockets.iter().filter_map(|s| s.fill.as_ref()) {
-                        v[f.triangles.clone()].iter_mut().for_each(|b| *b = true);
-                    }
-                    v
-                };
-                let content: Vec<u32> = opaque_list
-                    .iter()
-                    .copied()
-                    .filter(|&t| in_content[t as usize])
+                let fills = || scene.sockets.iter().filter_map(|s| s.fill.as_ref().map(|f| (s, f)));
+                let content: Vec<u32> = fills()
+                    .flat_map(|(_, f)| f.triangles.clone())
+                    .filter(|&t| !transparent.get(mesh.material[t].0 as usize).copied().unwrap_or(false))
+                    .map(|t| t as u32)
                     .collect();
+                // The fills' vertices: each from its start, as many as its variant has.
+                let verts = fills()
+                    .map(|(s, f)| f.vertices_start..f.vertices_start + s.variants[f.variant].mesh.positions.len())
+                    .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
+                    .unwrap_or(0..0);
                 let alpha = AlphaFilter::new(scene, &content).map(Arc::new);
                 accel.alpha.extend(alpha.clone());
-                let sc = triangle_scene(
-                    device,
-                    mesh,
-                    &content,
-                    0..mesh.positions.len(),
-                    q,
-                    params.robust,
-                    alpha.as_deref(),
-                )
-                .map_err(|w| fail(&accel, w))?;
+                let sc = triangle_scene(device, mesh, &content, verts, q, params.robust, alpha.as_deref())
+                    .map_err(|w| fail(&accel, w))?;
                 accel.owned.push(sc);
                 sc
             };

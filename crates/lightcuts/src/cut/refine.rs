@@ -484,23 +484,24 @@ impl<'a> CutContext<'a> {
     /// Trace a shadow segment: true if it is blocked.
     #[inline]
     pub fn occluded(&self, seg: &Segment) -> bool {
-        if let Some(rec) = self.record {
-            if let Ok(mut v) = rec.lock() {
-                v.push(*seg);
-            }
-        }
+        self.note(seg);
         self.accel.occluded_segment(seg)
     }
 
     /// [`CutContext::occluded`] for a segment the static scene is known not
     /// to block: only socket content is asked ([`Accel::occluded_by_content`]).
     pub fn occluded_by_content(&self, seg: &Segment) -> bool {
+        self.note(seg);
+        self.accel.occluded_by_content(seg)
+    }
+
+    /// Add a traced segment to `record`, when one is kept.
+    fn note(&self, seg: &Segment) {
         if let Some(rec) = self.record {
             if let Ok(mut v) = rec.lock() {
                 v.push(*seg);
             }
         }
-        self.accel.occluded_by_content(seg)
     }
 }
 

@@ -283,17 +283,24 @@ struct PointStore {
 }
 
 impl PointStore {
-    /// Pixel `pixel`'s points, found by `find` into `scratch` the first time.
-    fn points<'s>(
-        &'s self,
+    /// Pixel `pixel`'s points: kept in `store` (found by `find` into
+    /// `scratch` the first time), or without a store found into `scratch`.
+    fn points_of<'a>(
+        store: Option<&'a PointStore>,
         pixel: usize,
-        scratch: &mut Vec<GatherPoint>,
+        scratch: &'a mut Vec<GatherPoint>,
         find: impl FnOnce(&mut Vec<GatherPoint>),
-    ) -> &'s [GatherPoint] {
-        self.pixels[pixel].get_or_init(|| {
-            find(scratch);
-            scratch.as_slice().into()
-        })
+    ) -> &'a [GatherPoint] {
+        match store {
+            Some(store) => store.pixels[pixel].get_or_init(|| {
+                find(scratch);
+                scratch.as_slice().into()
+            }),
+            None => {
+                find(scratch);
+                scratch
+            }
+        }
     }
 }
 
@@ -620,13 +627,8 @@ fn render_pixels(
                     let find = |scene: &Scene, out: &mut Vec<GatherPoint>| {
                         points_for_pixel(scene, accel, (x, y), &sampling, out)
                     };
-                    let points: &[GatherPoint] = match (unconditional, stores.new) {
-                        (true, Some(store)) => store.points(pixel as usize, &mut s.points, |o| find(scene, o)),
-                        _ => {
-                            find(scene, &mut s.points);
-                            &s.points
-                        }
-                    };
+                    let kept = stores.new.filter(|_| unconditional);
+                    let points = PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o));
                     s.tree.build(points);
                     let emitted = emitted(points);
                     let gather = s.tree.points.len() as u32;
@@ -647,13 +649,9 @@ fn render_pixels(
                     // A material edit: the factor the cached value scales by, or None to cut again.
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
-                        let old_points: &[GatherPoint] = match (unconditional, stores.old) {
-                            (true, Some(store)) => store.points(pixel as usize, &mut s.old_points, |o| find(old, o)),
-                            _ => {
-                                find(old, &mut s.old_points);
-                                &s.old_points
-                            }
-                        };
+                        let kept = stores.old.filter(|_| unconditional);
+                        let old_points =
+                            PointStore::points_of(kept, pixel as usize, &mut s.old_points, |o| find(old, o));
                         factor = reshade_factor(old_points, points)
                             .filter(|f| f.max_element() == 0.0 || f.max_element() <= f.min_element() / keep);
                         match factor {
