@@ -276,10 +276,13 @@ fn kept_points_match_a_cold_cache(base: Scene) {
         ("edit, lamp + block", filled(&edited, VARIANTS[3].1), 1),
         ("other edit, empty", filled(&edited2, VARIANTS[0].1), 1),
         ("first edit again, preview", filled(&edited, VARIANTS[1].1), 2),
+        // The full render of a previewed request takes the preview's pixels.
+        ("first edit again", filled(&edited, VARIANTS[1].1), 1),
         ("unedited, lamp + block", filled(&base, VARIANTS[3].1), 1),
         ("empty", filled(&base, VARIANTS[0].1), 1),
     ];
     let pool = thread_pool(2).unwrap();
+    let mut reused = Vec::new();
     pool.install(|| {
         let warm = precomputed::OpenCache::open(&base, &cache, &p).unwrap();
         let ctl = lightcuts::control::Control::none();
@@ -311,6 +314,27 @@ fn kept_points_match_a_cold_cache(base: Scene) {
                 ),
                 "{name}: pmdlc counters"
             );
+            assert_eq!(
+                (sa.socket_pixel_count, sa.recut_pixel_count, sa.conditional_kept_count),
+                (sb.socket_pixel_count, sb.recut_pixel_count, sb.conditional_kept_count),
+                "{name}: pmdlc counters"
+            );
+            assert_eq!(sb.strided_pixels_reused, 0, "{name}: a cold cache keeps no pixels");
+            reused.push((*name, sa.strided_pixels_reused));
         }
     });
+    // Each full render that follows its preview takes the preview's pixels (40 × 40 at strides 3 and 2).
+    let want: Vec<(&str, u64)> = steps
+        .iter()
+        .map(|(name, _, _)| {
+            (
+                *name,
+                [("two blocks", 14 * 14), ("first edit again", 20 * 20)]
+                    .iter()
+                    .find(|(n, _)| n == name)
+                    .map_or(0, |&(_, k)| k),
+            )
+        })
+        .collect();
+    assert_eq!(reused, want);
 }

@@ -85,6 +85,11 @@ pub struct PmdlcStats {
     pub reshaded_pixel_count: u64,
     /// Cached pixels a material edit made cut from scratch.
     pub material_recut_pixel_count: u64,
+    /// Pixels taken from the latest strided render of the same request (the
+    /// studio's preview) instead of rendered again; they are counted in the
+    /// counts above as well.
+    #[serde(default)]
+    pub strided_pixels_reused: u64,
 }
 
 /// The per-channel factor by which a material edit scales the reflected light
@@ -258,6 +263,74 @@ pub struct OpenCache {
     stores: std::sync::Mutex<Vec<std::sync::Arc<PointStore>>>,
     /// Keep gather points between renders.
     keep_points: bool,
+    /// The latest strided render's pixels, for a full render of the same request.
+    strided: std::sync::Mutex<Option<std::sync::Arc<StridedPixels>>>,
+}
+
+/// The pixels a strided render ([`OpenCache::render_strided`], `stride` > 1)
+/// rendered, with the regional cuts it seeded its socket pixels from: a
+/// full render of the same request takes them instead of rendering them
+/// again (each pixel's result depends on that pixel's record, gather points
+/// and random stream alone, so it is the same bit for bit). The studio
+/// previews every change with a strided render and then renders it in full.
+struct StridedPixels {
+    request: RequestKey,
+    stride: u32,
+    /// Row by row, the strided image's pixels.
+    pixels: Vec<PixelResult>,
+    /// Their counters (the counts, not the times, add to the full render's).
+    counters: Counters,
+    regional: Option<Vec<crate::regional::RegionalCut>>,
+}
+
+/// What a Precomputed MDLC render's pixels depend on besides the cache:
+/// the static materials, each socket's content, the emitters, the camera
+/// and the parameters.
+#[derive(PartialEq)]
+struct RequestKey {
+    materials: Vec<crate::scene::Material>,
+    contents: Vec<u64>,
+    emitters: Vec<u32>,
+    camera: String,
+    params: PrecomputeParams,
+}
+
+/// Identity of each socket's content in a filled scene: its variant, its
+/// triangles (positions, normals, texture coordinates, materials), its
+/// materials and its lights, hashed. Equal keys: the same content.
+fn content_keys(scene: &Scene) -> Vec<u64> {
+    use std::hash::{Hash, Hasher};
+    scene
+        .sockets
+        .iter()
+        .map(|socket| {
+            let mut h = std::hash::DefaultHasher::new();
+            socket.name.hash(&mut h);
+            let Some(fill) = &socket.fill else {
+                return h.finish();
+            };
+            fill.variant.hash(&mut h);
+            let variant = &socket.variants[fill.variant];
+            let mesh = &scene.mesh;
+            for t in fill.triangles.clone() {
+                for &v in &mesh.indices[t] {
+                    let v = v as usize;
+                    let (p, n, uv) = (mesh.positions[v], mesh.normals[v], mesh.uvs[v]);
+                    for f in p.to_array().into_iter().chain(n.to_array()).chain(uv.to_array()) {
+                        f.to_bits().hash(&mut h);
+                    }
+                }
+                mesh.material[t].0.hash(&mut h);
+            }
+            let materials = fill.materials_start..fill.materials_start + variant.materials.len();
+            format!("{:?}", scene.materials.get(materials)).hash(&mut h);
+            let textures = fill.textures_start..fill.textures_start + variant.textures.len();
+            textures.hash(&mut h);
+            let lights = fill.lights_start..fill.lights_start + variant.lights.len();
+            format!("{:?}", scene.lights.get(lights)).hash(&mut h);
+            h.finish()
+        })
+        .collect()
 }
 
 /// Sets of static materials whose gather points an [`OpenCache`] keeps:
@@ -316,10 +389,13 @@ impl OpenCache {
     /// Keep (`true`, the default) or do not keep the gather points of the
     /// unconditional pixels between renders (memory: about 150 bytes per
     /// gather point per kept material set).
+    /// The same switch keeps the latest strided render's pixels for a full
+    /// render of the same request.
     pub fn keep_points(&mut self, keep: bool) {
         self.keep_points = keep;
         if !keep {
             self.stores.lock().unwrap_or_else(|e| e.into_inner()).clear();
+            *self.strided.lock().unwrap_or_else(|e| e.into_inner()) = None;
         }
     }
 
@@ -390,6 +466,7 @@ impl OpenCache {
             trees_seconds: t.elapsed().as_secs_f64(),
             stores: Default::default(),
             keep_points: true,
+            strided: Default::default(),
         })
     }
 
@@ -519,7 +596,25 @@ impl OpenCache {
         let old_store = before_edit
             .as_ref()
             .and_then(|s| self.store(static_materials(s), &emitters));
-        let (output, stats) = render_pixels(
+        // A full render of the request the latest strided render was of
+        // takes that render's pixels.
+        let request = self.keep_points.then(|| RequestKey {
+            materials: new.to_vec(),
+            contents: content_keys(scene),
+            emitters,
+            camera: format!("{:?}", scene.camera),
+            params: params.clone(),
+        });
+        let reuse = match (&request, stride) {
+            (Some(request), 1) => self
+                .strided
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone()
+                .filter(|p| p.request == *request),
+            _ => None,
+        };
+        let (output, stats, sampled) = render_pixels(
             scene,
             accel,
             params,
@@ -536,8 +631,18 @@ impl OpenCache {
                 new: new_store.as_deref(),
                 old: old_store.as_deref(),
             },
+            reuse.as_deref(),
         )?;
         drop(ctx);
+        if let (Some(request), Some((pixels, counters, regional))) = (request, sampled) {
+            *self.strided.lock().unwrap_or_else(|e| e.into_inner()) = Some(std::sync::Arc::new(StridedPixels {
+                request,
+                stride,
+                pixels,
+                counters,
+                regional,
+            }));
+        }
         Ok(PmdlcOutput {
             output,
             stats,
@@ -562,7 +667,8 @@ fn render_pixels(
     mut stats: PmdlcStats,
     stride: u32,
     stores: Stores,
-) -> Result<(RenderOutput, PmdlcStats)> {
+    reuse: Option<&StridedPixels>,
+) -> Result<(RenderOutput, PmdlcStats, Option<SampledPixels>)> {
     let r = &params.render;
     let cut_params = r.cut_params();
     // The dynamic refinement bounds the sparse trees' clusters member by
@@ -576,10 +682,13 @@ fn render_pixels(
     let sampling = r.sampling();
     // Hybrid seeding of the pixels cut from scratch: regional cuts over both trees.
     let t_regional = Instant::now();
-    let regional = params.socket_regions.map(|(rx, ry)| {
-        let (rx, ry) = (rx.min(r.width), ry.min(r.height));
-        crate::regional::grid_cuts(scene, accel, ctx, r, (rx, ry), crate::method::Footprint::Region, ctl)
-    });
+    let regional = match reuse {
+        Some(p) => p.regional.clone(),
+        None => params.socket_regions.map(|(rx, ry)| {
+            let (rx, ry) = (rx.min(r.width), ry.min(r.height));
+            crate::regional::grid_cuts(scene, accel, ctx, r, (rx, ry), crate::method::Footprint::Region, ctl)
+        }),
+    };
     ctl.check()?;
     stats.socket_regional_seconds = t_regional.elapsed().as_secs_f64();
     let grid = reader.grid();
@@ -616,6 +725,11 @@ fn render_pixels(
                         return Err(corrupt(format!("tile {i} has too few records")));
                     };
                     if !sampled(x, y) {
+                        continue;
+                    }
+                    if let Some(p) = reuse.filter(|p| x % p.stride == 0 && y % p.stride == 0) {
+                        let row = r.width.div_ceil(p.stride) as usize;
+                        px.push((x, y, p.pixels[(y / p.stride) as usize * row + (x / p.stride) as usize]));
                         continue;
                     }
                     let mut clock = Instant::now();
@@ -765,12 +879,35 @@ fn render_pixels(
     let mut assembly = Assembly::new(w, h, r.spp);
     let mut c = Counters::default();
     ctl.check()?;
+    // A strided render's pixels, row by row, to keep for a full render.
+    let mut sampled_pixels = (stride > 1).then(|| vec![PixelResult::default(); w as usize * h as usize]);
     for o in out {
         let (px, tc) = o?;
         c.add(&tc);
         for (x, y, p) in &px {
             assembly.set(x / stride, y / stride, p);
+            if let Some(all) = &mut sampled_pixels {
+                all[(y / stride) as usize * w as usize + (x / stride) as usize] = *p;
+            }
         }
+    }
+    let sampled = sampled_pixels.map(|p| {
+        (
+            p,
+            Counters {
+                t_gather: 0,
+                t_recon: 0,
+                t_vis: 0,
+                t_dyn: 0,
+                t_socket: 0,
+                ..c
+            },
+            regional,
+        )
+    });
+    if let Some(p) = reuse {
+        c.add(&p.counters);
+        stats.strided_pixels_reused = p.pixels.len() as u64;
     }
     let mut output = assembly.finish();
     output.stats.shadow_rays += c.unknown;
@@ -791,5 +928,8 @@ fn render_pixels(
     stats.reshaded_pixel_count = c.reshaded;
     stats.conditional_kept_count = c.kept;
     stats.material_recut_pixel_count = c.material_recut;
-    Ok((output, stats))
+    Ok((output, stats, sampled))
 }
+
+/// A strided render's pixels (row by row), counters and regional cuts (see [`StridedPixels`]).
+type SampledPixels = (Vec<PixelResult>, Counters, Option<Vec<crate::regional::RegionalCut>>);
