@@ -283,6 +283,7 @@ fn kept_points_match_a_cold_cache(base: Scene) {
     ];
     let pool = thread_pool(2).unwrap();
     let mut reused = Vec::new();
+    let mut before_edit = 0;
     pool.install(|| {
         let warm = precomputed::OpenCache::open(&base, &cache, &p).unwrap();
         let ctl = lightcuts::control::Control::none();
@@ -321,6 +322,8 @@ fn kept_points_match_a_cold_cache(base: Scene) {
             );
             assert_eq!(sb.strided_pixels_reused, 0, "{name}: a cold cache keeps no pixels");
             reused.push((*name, sa.strided_pixels_reused));
+            assert_eq!(sb.points_before_edit_count, 0, "{name}: a cold cache keeps no points");
+            before_edit += sa.points_before_edit_count;
         }
     });
     // Each full render that follows its preview takes the preview's pixels (40 × 40 at strides 3 and 2).
@@ -337,4 +340,10 @@ fn kept_points_match_a_cold_cache(base: Scene) {
         })
         .collect();
     assert_eq!(reused, want);
+    // The edits change the red wall's diffuse colour: the pixels whose paths
+    // never meet it take their points from before the edit.
+    assert!(
+        before_edit > 1000,
+        "{before_edit} pixels took their points from before the edit"
+    );
 }

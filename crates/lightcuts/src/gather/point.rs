@@ -171,7 +171,7 @@ pub fn follow_specular(
         emitted: Vec3::ZERO,
         first: FirstEmission::Full,
     };
-    follow_path(scene, accel, start, glossy_follow, rng, &[], &mut false, None)
+    follow_path(scene, accel, start, glossy_follow, rng, &[], &mut false, &mut 0, None)
 }
 
 /// A camera path's leg still to follow: from `origin` along `dir`, carrying
@@ -225,6 +225,7 @@ fn follow_path(
     rng: &mut Rng,
     boxes: &[Aabb],
     crossed: &mut bool,
+    touched: &mut u128,
     mut fork: Option<&mut [Option<Leg>; SHARP_LOBE_SAMPLES]>,
 ) -> Option<PathEnd> {
     let Leg {
@@ -251,6 +252,7 @@ fn follow_path(
             return escaped(radiance);
         };
         let sp = SurfacePoint::from_hit(scene, &hit);
+        *touched |= material_bit(sp.material);
         let wo = -dir;
         let kind = scene.materials[sp.material as usize].specular_kind;
         if kind != Specular::None {
@@ -683,12 +685,48 @@ pub fn points_for_pixel(
 pub fn points_for_pixel_watching(
     scene: &Scene,
     accel: &Accel,
-    (x, y): (u32, u32),
+    pixel: (u32, u32),
     sampling: &PixelSampling,
     out: &mut Vec<GatherPoint>,
     boxes: &[Aabb],
 ) -> bool {
+    points_impl(scene, accel, pixel, sampling, out, boxes).0
+}
+
+/// [`points_for_pixel`], returning the materials the pixel's camera paths
+/// meet ([`material_bit`] of each surface a path segment hits, mirrors and
+/// glass included; not the surfaces next-event and lobe estimates meet,
+/// which they read only for emission and specular kind). A point depends on
+/// a material's other values (its diffuse reflectance, say) only where its
+/// path meets a surface of that material: with none of the returned bits
+/// changed, the points are the same bit for bit.
+pub fn points_for_pixel_touching(
+    scene: &Scene,
+    accel: &Accel,
+    pixel: (u32, u32),
+    sampling: &PixelSampling,
+    out: &mut Vec<GatherPoint>,
+) -> u128 {
+    points_impl(scene, accel, pixel, sampling, out, &[]).1
+}
+
+/// The bit of material `m` in [`points_for_pixel_touching`]'s set (materials
+/// 128 apart share one).
+#[inline]
+pub fn material_bit(m: u32) -> u128 {
+    1u128 << (m % 128)
+}
+
+fn points_impl(
+    scene: &Scene,
+    accel: &Accel,
+    (x, y): (u32, u32),
+    sampling: &PixelSampling,
+    out: &mut Vec<GatherPoint>,
+    boxes: &[Aabb],
+) -> (bool, u128) {
     let mut crossed = false;
+    let mut touched = 0u128;
     let PixelSampling {
         width,
         height,
@@ -734,15 +772,26 @@ pub fn points_for_pixel_watching(
             &mut rng,
             boxes,
             &mut crossed,
+            &mut touched,
             Some(&mut second),
         );
         push_end(out, end, strength);
         for leg in second.into_iter().flatten() {
-            let end = follow_path(scene, accel, leg, glossy, &mut rng, boxes, &mut crossed, None);
+            let end = follow_path(
+                scene,
+                accel,
+                leg,
+                glossy,
+                &mut rng,
+                boxes,
+                &mut crossed,
+                &mut touched,
+                None,
+            );
             push_end(out, end, strength);
         }
     }
-    crossed
+    (crossed, touched)
 }
 
 /// The gather point where a camera path ended, if any, of `strength`.

@@ -15,7 +15,7 @@ use super::{
 use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
 use crate::error::{Error, Result};
-use crate::gather::point::{emitted, points_for_pixel};
+use crate::gather::point::{emitted, material_bit, points_for_pixel_touching};
 use crate::gather::{GatherPoint, GatherTree};
 use crate::light_tree::{LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
@@ -85,6 +85,10 @@ pub struct PmdlcStats {
     pub reshaded_pixel_count: u64,
     /// Cached pixels a material edit made cut from scratch.
     pub material_recut_pixel_count: u64,
+    /// Pixels of a diffuse edit whose gather points were those from before
+    /// the edit (their camera paths meet no edited material), found this render.
+    #[serde(default)]
+    pub points_before_edit_count: u64,
     /// Pixels taken from the latest strided render of the same request (the
     /// studio's preview) instead of rendered again; they are counted in the
     /// counts above as well.
@@ -173,6 +177,7 @@ struct Counters {
     reshaded: u64,
     material_recut: u64,
     kept: u64,
+    points_before_edit: u64,
 }
 
 impl Counters {
@@ -191,6 +196,7 @@ impl Counters {
         self.reshaded += o.reshaded;
         self.material_recut += o.material_recut;
         self.kept += o.kept;
+        self.points_before_edit += o.points_before_edit;
     }
 }
 
@@ -333,9 +339,11 @@ fn content_keys(scene: &Scene) -> Vec<u64> {
         .collect()
 }
 
-/// Sets of static materials whose gather points an [`OpenCache`] keeps:
-/// the cache's own (unedited renders, and the "before" side of an edit) and
-/// the latest edit's.
+/// Sets of static materials (each with one set of emitters) whose gather
+/// points an [`OpenCache`] keeps, the least recently used dropped first:
+/// the two of the latest render (for an edit, the cache's own materials,
+/// the "before" side, and the edit's), or that render's and the one before.
+/// At least 2.
 pub const POINT_STORES: usize = 2;
 
 /// The gather points of a cache's *unconditional* pixels (records `Resolved`
@@ -352,26 +360,40 @@ struct PointStore {
     /// the points' next-event emission draws from them, so content that
     /// emits (a lamp) needs a store of its own.
     emitters: Vec<u32>,
-    pixels: Vec<std::sync::OnceLock<Box<[GatherPoint]>>>,
+    pixels: Vec<std::sync::OnceLock<KeptPoints>>,
+}
+
+/// A pixel's kept gather points and the materials its camera paths met
+/// ([`crate::gather::point::points_for_pixel_touching`]).
+struct KeptPoints {
+    points: Box<[GatherPoint]>,
+    touched: u128,
 }
 
 impl PointStore {
-    /// Pixel `pixel`'s points: kept in `store` (found by `find` into
-    /// `scratch` the first time), or without a store found into `scratch`.
+    /// Pixel `pixel`'s points and the materials their paths met: kept in
+    /// `store` (found by `find` into `scratch` the first time), or without a
+    /// store found into `scratch`.
     fn points_of<'a>(
         store: Option<&'a PointStore>,
         pixel: usize,
         scratch: &'a mut Vec<GatherPoint>,
-        find: impl FnOnce(&mut Vec<GatherPoint>),
-    ) -> &'a [GatherPoint] {
+        find: impl FnOnce(&mut Vec<GatherPoint>) -> u128,
+    ) -> (&'a [GatherPoint], u128) {
         match store {
-            Some(store) => store.pixels[pixel].get_or_init(|| {
-                find(scratch);
-                scratch.as_slice().into()
-            }),
+            Some(store) => {
+                let kept = store.pixels[pixel].get_or_init(|| {
+                    let touched = find(scratch);
+                    KeptPoints {
+                        points: scratch.as_slice().into(),
+                        touched,
+                    }
+                });
+                (&kept.points, kept.touched)
+            }
             None => {
-                find(scratch);
-                scratch
+                let touched = find(scratch);
+                (scratch, touched)
             }
         }
     }
@@ -383,6 +405,10 @@ impl PointStore {
 struct Stores<'a> {
     new: Option<&'a PointStore>,
     old: Option<&'a PointStore>,
+    /// A material edit that changed only diffuse reflectances: the
+    /// [`material_bit`]s of the edited static materials. A pixel whose
+    /// camera paths meet none of them has the points it had before the edit.
+    diffuse_edit: Option<u128>,
 }
 
 impl OpenCache {
@@ -399,14 +425,25 @@ impl OpenCache {
         }
     }
 
-    /// The store for static `materials` and `emitters` (made empty if none is kept for them).
-    fn store(&self, materials: &[crate::scene::Material], emitters: &[u32]) -> Option<std::sync::Arc<PointStore>> {
+    /// The stores for static `materials` and, for a material edit, for the
+    /// cache's materials `before` it, both with `emitters` (each made empty
+    /// if none is kept for them). Past [`POINT_STORES`] the least recently
+    /// used others are dropped: a render's two stores are always kept (an
+    /// edit after a render of other emitters once dropped the store of the
+    /// cache's own materials that it needed next).
+    #[allow(clippy::type_complexity)]
+    fn stores(
+        &self,
+        materials: &[crate::scene::Material],
+        before: Option<&[crate::scene::Material]>,
+        emitters: &[u32],
+    ) -> (Option<std::sync::Arc<PointStore>>, Option<std::sync::Arc<PointStore>>) {
         if !self.keep_points {
-            return None;
+            return (None, None);
         }
         let pixels = self.reader.grid().width as usize * self.reader.grid().height as usize;
         let mut stores = self.stores.lock().unwrap_or_else(|e| e.into_inner());
-        let found = match stores
+        let mut take = |materials: &[crate::scene::Material]| match stores
             .iter()
             .position(|s| s.materials == materials && s.emitters == emitters)
         {
@@ -417,16 +454,14 @@ impl OpenCache {
                 pixels: (0..pixels).map(|_| std::sync::OnceLock::new()).collect(),
             }),
         };
-        stores.push(found.clone());
-        if stores.len() > POINT_STORES {
-            // Drop the least recently used, but keep the cache's own materials' store.
-            let own = self.materials.as_deref();
-            let drop_at = (0..stores.len() - 1)
-                .find(|&i| Some(stores[i].materials.as_slice()) != own)
-                .unwrap_or(0);
-            stores.remove(drop_at);
+        let new = take(materials);
+        let old = before.map(take);
+        // Most recently used last.
+        stores.extend([Some(new.clone()), old.clone()].into_iter().flatten());
+        while stores.len() > POINT_STORES {
+            stores.remove(0);
         }
-        Some(found)
+        (Some(new), old)
     }
 
     /// Open the cache at `path` for `scene` (any filling; its static part,
@@ -592,10 +627,7 @@ impl OpenCache {
         // renders: for the scene's static materials, and for the cache's
         // (a material edit compares with those).
         let emitters = accel.emitters().key(scene);
-        let new_store = self.store(new, &emitters);
-        let old_store = before_edit
-            .as_ref()
-            .and_then(|s| self.store(static_materials(s), &emitters));
+        let (new_store, old_store) = self.stores(new, before_edit.as_ref().map(static_materials), &emitters);
         // A full render of the request the latest strided render was of
         // takes that render's pixels.
         let request = self.keep_points.then(|| RequestKey {
@@ -630,6 +662,7 @@ impl OpenCache {
             Stores {
                 new: new_store.as_deref(),
                 old: old_store.as_deref(),
+                diffuse_edit: self.materials.as_deref().and_then(|old| diffuse_edit(old, new)),
             },
             reuse.as_deref(),
         )?;
@@ -739,10 +772,31 @@ fn render_pixels(
                     // every filling (and kept for the next render).
                     let unconditional = matches!(rec, PixelRecord::Resolved(_) | PixelRecord::Cut { .. });
                     let find = |scene: &Scene, out: &mut Vec<GatherPoint>| {
-                        points_for_pixel(scene, accel, (x, y), &sampling, out)
+                        points_for_pixel_touching(scene, accel, (x, y), &sampling, out)
                     };
                     let kept = stores.new.filter(|_| unconditional);
-                    let points = PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o));
+                    // A diffuse edit (with points kept): the points from before
+                    // the edit where the pixel's paths meet no edited material.
+                    let mut old_points_found = None;
+                    let points = match (before_edit, stores.diffuse_edit, kept) {
+                        (Some(old), Some(edited), Some(_)) => {
+                            let (before, touched) =
+                                PointStore::points_of(stores.old, pixel as usize, &mut s.old_points, |o| find(old, o));
+                            old_points_found = Some(before);
+                            let copied = &mut c.points_before_edit;
+                            PointStore::points_of(kept, pixel as usize, &mut s.points, |o| {
+                                if touched & edited != 0 {
+                                    return find(scene, o);
+                                }
+                                *copied += 1;
+                                o.clear();
+                                o.extend_from_slice(before);
+                                touched
+                            })
+                            .0
+                        }
+                        _ => PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o)).0,
+                    };
                     s.tree.build(points);
                     let emitted = emitted(points);
                     let gather = s.tree.points.len() as u32;
@@ -764,8 +818,10 @@ fn render_pixels(
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
                         let kept = stores.old.filter(|_| unconditional);
-                        let old_points =
-                            PointStore::points_of(kept, pixel as usize, &mut s.old_points, |o| find(old, o));
+                        let old_points = match old_points_found {
+                            Some(p) => p,
+                            None => PointStore::points_of(kept, pixel as usize, &mut s.old_points, |o| find(old, o)).0,
+                        };
                         factor = reshade_factor(old_points, points)
                             .filter(|f| f.max_element() == 0.0 || f.max_element() <= f.min_element() / keep);
                         match factor {
@@ -928,7 +984,30 @@ fn render_pixels(
     stats.reshaded_pixel_count = c.reshaded;
     stats.conditional_kept_count = c.kept;
     stats.material_recut_pixel_count = c.material_recut;
+    stats.points_before_edit_count = c.points_before_edit;
     Ok((output, stats, sampled))
+}
+
+/// The [`material_bit`]s of the static materials that differ between `old`
+/// and `new` when they differ in their diffuse reflectance alone (else `None`).
+fn diffuse_edit(old: &[crate::scene::Material], new: &[crate::scene::Material]) -> Option<u128> {
+    if old.len() != new.len() {
+        return None;
+    }
+    let mut bits = 0;
+    for (i, (o, n)) in old.iter().zip(new).enumerate() {
+        if o != n {
+            let only_kd = crate::scene::Material {
+                diffuse: n.diffuse,
+                ..o.clone()
+            };
+            if only_kd != *n {
+                return None;
+            }
+            bits |= material_bit(i as u32);
+        }
+    }
+    Some(bits)
 }
 
 /// A strided render's pixels (row by row), counters and regional cuts (see [`StridedPixels`]).
