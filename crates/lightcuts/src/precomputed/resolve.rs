@@ -778,6 +778,7 @@ fn render_pixels(
                     // A diffuse edit (with points kept): the points from before
                     // the edit where the pixel's paths meet no edited material.
                     let mut old_points_found = None;
+                    let mut touched_now = u128::MAX;
                     let points = match (before_edit, stores.diffuse_edit, kept) {
                         (Some(old), Some(edited), Some(_)) => {
                             let (before, touched) =
@@ -795,7 +796,12 @@ fn render_pixels(
                             })
                             .0
                         }
-                        _ => PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o)).0,
+                        _ => {
+                            let (points, touched) =
+                                PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o));
+                            touched_now = touched;
+                            points
+                        }
                     };
                     s.tree.build(points);
                     let emitted = emitted(points);
@@ -818,8 +824,15 @@ fn render_pixels(
                     let mut factor = Some(Vec3::ONE);
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
                         let kept = stores.old.filter(|_| unconditional);
+                        // Paths that meet no edited material (points kept, so a
+                        // cold render checks this): the same points before the edit.
+                        let same = stores.new.is_some() && stores.diffuse_edit.is_some_and(|e| touched_now & e == 0);
                         let old_points = match old_points_found {
                             Some(p) => p,
+                            None if same => {
+                                c.points_before_edit += 1;
+                                points
+                            }
                             None => PointStore::points_of(kept, pixel as usize, &mut s.old_points, |o| find(old, o)).0,
                         };
                         factor = reshade_factor(old_points, points)
