@@ -258,6 +258,15 @@ fn kept_gather_points_of_glossy_surfaces_give_the_images_of_a_cold_cache() {
     kept_points_match_a_cold_cache(base);
 }
 
+/// Short board, tall block, the tall block's own material at half its diffuse colour.
+fn darker_tall_block(base: &Scene) -> Scene {
+    let mut s = filled(base, &[("short", "board"), ("tall", "block")]);
+    let tall = s.sockets.iter().find(|k| k.name == "tall").unwrap();
+    let m = tall.fill.as_ref().unwrap().materials_start;
+    s.materials[m].diffuse *= 0.5;
+    s
+}
+
 fn kept_points_match_a_cold_cache(base: Scene) {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("c.lcpc");
@@ -271,7 +280,22 @@ fn kept_points_match_a_cold_cache(base: Scene) {
     let steps: Vec<(&str, Scene, u32)> = vec![
         ("two blocks, preview", filled(&base, VARIANTS[1].1), 3),
         ("two blocks", filled(&base, VARIANTS[1].1), 1),
+        // One socket changes, the other keeps its block: pixels whose rays
+        // that meet a box find the same keep their points.
+        (
+            "short board, tall block",
+            filled(&base, &[("short", "board"), ("tall", "block")]),
+            1,
+        ),
+        // The same geometry, the tall block's own material darker: pixels
+        // whose rays hit it must not keep their points.
+        ("short board, darker tall block", darker_tall_block(&base), 1),
         ("boards", filled(&base, VARIANTS[2].1), 1),
+        (
+            "short block, tall board",
+            filled(&base, &[("short", "block"), ("tall", "board")]),
+            1,
+        ),
         ("edit, boards", filled(&edited, VARIANTS[2].1), 1),
         ("edit, lamp + block", filled(&edited, VARIANTS[3].1), 1),
         ("other edit, empty", filled(&edited2, VARIANTS[0].1), 1),
@@ -284,6 +308,7 @@ fn kept_points_match_a_cold_cache(base: Scene) {
     let pool = thread_pool(2).unwrap();
     let mut reused = Vec::new();
     let mut before_edit = 0;
+    let mut replayed = Vec::new();
     pool.install(|| {
         let warm = precomputed::OpenCache::open(&base, &cache, &p).unwrap();
         let ctl = lightcuts::control::Control::none();
@@ -324,6 +349,11 @@ fn kept_points_match_a_cold_cache(base: Scene) {
             reused.push((*name, sa.strided_pixels_reused));
             assert_eq!(sb.points_before_edit_count, 0, "{name}: a cold cache keeps no points");
             before_edit += sa.points_before_edit_count;
+            assert_eq!(
+                sb.conditional_points_kept_count, 0,
+                "{name}: a cold cache keeps no points"
+            );
+            replayed.push(sa.conditional_points_kept_count);
         }
     });
     // Each full render that follows its preview takes the preview's pixels (40 × 40 at strides 3 and 2).
@@ -346,4 +376,9 @@ fn kept_points_match_a_cold_cache(base: Scene) {
         before_edit > 1000,
         "{before_edit} pixels took their points from before the edit"
     );
+    // Pixels whose paths cross a socket box keep their points while the rays
+    // that met a box find the same: in the full render after each preview,
+    // and where one socket's content stays.
+    println!("conditional pixels that kept their points, by step: {replayed:?}");
+    assert!(replayed.iter().filter(|&&n| n > 0).count() >= 3, "{replayed:?}");
 }

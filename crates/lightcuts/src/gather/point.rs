@@ -171,7 +171,17 @@ pub fn follow_specular(
         emitted: Vec3::ZERO,
         first: FirstEmission::Full,
     };
-    follow_path(scene, accel, start, glossy_follow, rng, &[], &mut false, &mut 0, None)
+    follow_path(
+        scene,
+        accel,
+        start,
+        glossy_follow,
+        rng,
+        &[],
+        &mut Watched::default(),
+        &mut 0,
+        None,
+    )
 }
 
 /// A camera path's leg still to follow: from `origin` along `dir`, carrying
@@ -224,7 +234,7 @@ fn follow_path(
     glossy_follow: f32,
     rng: &mut Rng,
     boxes: &[Aabb],
-    crossed: &mut bool,
+    crossed: &mut Watched,
     touched: &mut u128,
     mut fork: Option<&mut [Option<Leg>; SHARP_LOBE_SAMPLES]>,
 ) -> Option<PathEnd> {
@@ -385,17 +395,105 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Set `*crossed` when the segment from `origin` along `dir` up to `hit`
-/// (or to infinity) meets one of `boxes` (see [`follow_path`]).
-fn watch(boxes: &[Aabb], crossed: &mut bool, origin: Vec3, dir: Vec3, hit: Option<&Hit>) {
-    watch_segment(boxes, crossed, origin, dir, hit.map_or(f32::INFINITY, |h| h.t));
+/// What watching a pixel's rays for `boxes` (Precomputed MDLC's socket
+/// boxes) found: whether one met a box, and, when asked for, each ray that
+/// did with its result.
+#[derive(Clone, Debug, Default)]
+pub struct Watched {
+    /// A ray met one of the boxes.
+    pub crossed: bool,
+    /// `Some`: every ray that met a box, in order, with what it found.
+    pub log: Option<Vec<RayRecord>>,
 }
 
-/// Set `*crossed` when the segment `origin + t·dir`, `t` in `(0, tfar)`, meets one of `boxes`.
-fn watch_segment(boxes: &[Aabb], crossed: &mut bool, origin: Vec3, dir: Vec3, tfar: f32) {
-    if !boxes.is_empty() && !*crossed {
-        let seg = Segment { origin, dir, tfar };
-        *crossed = boxes.iter().any(|b| segment_meets_box(&seg, b));
+/// A ray of a camera path (or of its next-event or lobe estimates) that met
+/// a socket box, and what it found: the closest hit, or for a shadow ray
+/// whether it was blocked. Content lies inside its box, so a ray that meets
+/// no box finds the same for every filling, and a pixel whose recorded rays
+/// all find again what they found ([`replay_holds`]) draws the same numbers
+/// and ends in the same gather points, bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub struct RayRecord {
+    origin: Vec3,
+    dir: Vec3,
+    /// A shadow ray's length (`NaN` for a closest-hit ray).
+    tfar: f32,
+    /// Closest hit: the triangle (`u32::MAX`: none); shadow ray: 1 if blocked.
+    found: u32,
+    /// The closest hit's `t`, `u` and `v` bits.
+    at: [u32; 3],
+}
+
+impl RayRecord {
+    /// The closest hit's triangle, if it was one.
+    pub fn hit_triangle(&self) -> Option<u32> {
+        (self.tfar.is_nan() && self.found != u32::MAX).then_some(self.found)
+    }
+}
+
+/// True if every ray of `rays` finds in `accel` what it found when recorded.
+pub fn replay_holds(accel: &Accel, rays: &[RayRecord]) -> bool {
+    rays.iter().all(|r| {
+        if r.tfar.is_nan() {
+            let hit = accel.intersect(r.origin, r.dir, 0.0, f32::INFINITY);
+            hit_record(hit.as_ref()) == (r.found, r.at)
+        } else {
+            accel.blocked(r.origin, r.dir, r.tfar) as u32 == r.found
+        }
+    })
+}
+
+fn hit_record(hit: Option<&Hit>) -> (u32, [u32; 3]) {
+    match hit {
+        Some(h) => (h.prim, [h.t.to_bits(), h.u.to_bits(), h.v.to_bits()]),
+        None => (u32::MAX, [0; 3]),
+    }
+}
+
+/// Note a closest-hit ray from `origin` along `dir` that found `hit`: it
+/// crossed `boxes` if its segment up to the hit (or to infinity) meets one.
+fn watch(boxes: &[Aabb], w: &mut Watched, origin: Vec3, dir: Vec3, hit: Option<&Hit>) {
+    if boxes.is_empty() || (w.crossed && w.log.is_none()) {
+        return;
+    }
+    let seg = Segment {
+        origin,
+        dir,
+        tfar: hit.map_or(f32::INFINITY, |h| h.t),
+    };
+    if boxes.iter().any(|b| segment_meets_box(&seg, b)) {
+        w.crossed = true;
+        if let Some(log) = &mut w.log {
+            let (found, at) = hit_record(hit);
+            log.push(RayRecord {
+                origin,
+                dir,
+                tfar: f32::NAN,
+                found,
+                at,
+            });
+        }
+    }
+}
+
+/// Note a shadow ray, the segment `origin + t·dir`, `t` in `(0, tfar)`, that
+/// was `blocked` or not.
+fn watch_shadow(boxes: &[Aabb], w: &mut Watched, origin: Vec3, dir: Vec3, tfar: f32, blocked: bool) {
+    if boxes.is_empty() || (w.crossed && w.log.is_none()) {
+        return;
+    }
+    let seg = Segment { origin, dir, tfar };
+    if boxes.iter().any(|b| segment_meets_box(&seg, b)) {
+        w.crossed = true;
+        if let Some(log) = &mut w.log {
+            log.push(RayRecord {
+                origin,
+                dir,
+                tfar,
+                found: blocked as u32,
+                at: [0; 3],
+            });
+        }
     }
 }
 
@@ -531,7 +629,7 @@ fn next_event(
     u: [f32; 3],
     roulette: Option<(f32, f32)>,
     boxes: &[Aabb],
-    crossed: &mut bool,
+    crossed: &mut Watched,
 ) -> Vec3 {
     let emitters = accel.emitters();
     if emitters.is_empty() {
@@ -577,8 +675,9 @@ fn next_event(
     // Socket content could too: a ray through a socket box makes the
     // path's points depend on the filling, as the path's own rays do.
     let tfar = d * (1.0 - 1e-3);
-    watch_segment(boxes, crossed, lobe.from, wi, tfar);
-    if accel.blocked(lobe.from, wi, tfar) {
+    let blocked = accel.blocked(lobe.from, wi, tfar);
+    watch_shadow(boxes, crossed, lobe.from, wi, tfar, blocked);
+    if blocked {
         return Vec3::ZERO;
     }
     c
@@ -613,7 +712,7 @@ fn lobe_emission(
     samples: usize,
     rng: &mut Rng,
     boxes: &[Aabb],
-    crossed: &mut bool,
+    crossed: &mut Watched,
 ) -> Vec3 {
     let n = samples as f32;
     let mut sum = Vec3::ZERO;
@@ -690,7 +789,28 @@ pub fn points_for_pixel_watching(
     out: &mut Vec<GatherPoint>,
     boxes: &[Aabb],
 ) -> bool {
-    points_impl(scene, accel, pixel, sampling, out, boxes).0
+    let mut w = Watched::default();
+    points_impl(scene, accel, pixel, sampling, out, boxes, &mut w);
+    w.crossed
+}
+
+/// [`points_for_pixel`], returning the materials its paths meet (as
+/// [`points_for_pixel_touching`]) and the rays that met one of `boxes`
+/// with what they found ([`RayRecord`]).
+pub fn points_for_pixel_recording(
+    scene: &Scene,
+    accel: &Accel,
+    pixel: (u32, u32),
+    sampling: &PixelSampling,
+    out: &mut Vec<GatherPoint>,
+    boxes: &[Aabb],
+) -> (u128, Vec<RayRecord>) {
+    let mut w = Watched {
+        crossed: false,
+        log: Some(Vec::new()),
+    };
+    let touched = points_impl(scene, accel, pixel, sampling, out, boxes, &mut w);
+    (touched, w.log.unwrap_or_default())
 }
 
 /// [`points_for_pixel`], returning the materials the pixel's camera paths
@@ -707,7 +827,7 @@ pub fn points_for_pixel_touching(
     sampling: &PixelSampling,
     out: &mut Vec<GatherPoint>,
 ) -> u128 {
-    points_impl(scene, accel, pixel, sampling, out, &[]).1
+    points_impl(scene, accel, pixel, sampling, out, &[], &mut Watched::default())
 }
 
 /// The bit of material `m` in [`points_for_pixel_touching`]'s set (materials
@@ -724,8 +844,8 @@ fn points_impl(
     sampling: &PixelSampling,
     out: &mut Vec<GatherPoint>,
     boxes: &[Aabb],
-) -> (bool, u128) {
-    let mut crossed = false;
+    crossed: &mut Watched,
+) -> u128 {
     let mut touched = 0u128;
     let PixelSampling {
         width,
@@ -771,27 +891,17 @@ fn points_impl(
             glossy,
             &mut rng,
             boxes,
-            &mut crossed,
+            crossed,
             &mut touched,
             Some(&mut second),
         );
         push_end(out, end, strength);
         for leg in second.into_iter().flatten() {
-            let end = follow_path(
-                scene,
-                accel,
-                leg,
-                glossy,
-                &mut rng,
-                boxes,
-                &mut crossed,
-                &mut touched,
-                None,
-            );
+            let end = follow_path(scene, accel, leg, glossy, &mut rng, boxes, crossed, &mut touched, None);
             push_end(out, end, strength);
         }
     }
-    (crossed, touched)
+    touched
 }
 
 /// The gather point where a camera path ended, if any, of `strength`.
@@ -878,12 +988,13 @@ mod tests {
         let mut rng = Rng::new(3, 0, 0);
         for _ in 0..64 {
             let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-            let plain = next_event(&scene, &accel, &lobe, u, None, &[], &mut false);
-            let (mut in_middle, mut in_corner) = (false, false);
+            let plain = next_event(&scene, &accel, &lobe, u, None, &[], &mut Watched::default());
+            let (mut in_middle, mut in_corner) = (Watched::default(), Watched::default());
             let a = next_event(&scene, &accel, &lobe, u, None, &[middle], &mut in_middle);
             let z = next_event(&scene, &accel, &lobe, u, None, &[corner], &mut in_corner);
             assert_eq!((a, z), (plain, plain));
-            assert!(!in_corner, "{u:?}");
+            let in_middle = in_middle.crossed;
+            assert!(!in_corner.crossed, "{u:?}");
             if plain.max_element() > 0.0 {
                 lit += 1;
                 assert!(in_middle, "{u:?}: the ray to the light crosses the middle box");
@@ -903,7 +1014,12 @@ mod tests {
         let mut rng = Rng::new(5, 0, 0);
         let (u, plain) = (0..64)
             .map(|_| [rng.next_f32(), rng.next_f32(), rng.next_f32()])
-            .map(|u| (u, next_event(&scene, &accel, &lobe, u, None, &[], &mut false)))
+            .map(|u| {
+                (
+                    u,
+                    next_event(&scene, &accel, &lobe, u, None, &[], &mut Watched::default()),
+                )
+            })
             .find(|(_, v)| v.max_element() > 0.0)
             .expect("a lit point");
         let l = luminance(plain);
@@ -913,7 +1029,15 @@ mod tests {
         let mut traced = 0;
         for i in 0..n {
             let u_rr = (i as f32 + 0.5) / n as f32;
-            let v = next_event(&scene, &accel, &lobe, u, Some((4.0 * l, u_rr)), &[], &mut false);
+            let v = next_event(
+                &scene,
+                &accel,
+                &lobe,
+                u,
+                Some((4.0 * l, u_rr)),
+                &[],
+                &mut Watched::default(),
+            );
             traced += (v.max_element() > 0.0) as u32;
             sum += v;
         }
@@ -925,7 +1049,15 @@ mod tests {
         );
         // Above the threshold: always traced, unchanged.
         assert_eq!(
-            next_event(&scene, &accel, &lobe, u, Some((0.5 * l, 0.999)), &[], &mut false),
+            next_event(
+                &scene,
+                &accel,
+                &lobe,
+                u,
+                Some((0.5 * l, 0.999)),
+                &[],
+                &mut Watched::default()
+            ),
             plain
         );
     }

@@ -15,11 +15,13 @@ use super::{
 use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
 use crate::error::{Error, Result};
-use crate::gather::point::{emitted, material_bit, points_for_pixel_touching};
+use crate::gather::point::{
+    emitted, material_bit, points_for_pixel_recording, points_for_pixel_touching, replay_holds, RayRecord,
+};
 use crate::gather::{GatherPoint, GatherTree};
 use crate::light_tree::{LightTrees, NodeId};
 use crate::lights::{LightKind, LightSet};
-use crate::math::{luminance, Rng, Vec3};
+use crate::math::{luminance, Aabb, Rng, Vec3};
 use crate::render::{lap, Assembly, PixelResult, RenderOutput};
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -85,6 +87,11 @@ pub struct PmdlcStats {
     pub reshaded_pixel_count: u64,
     /// Cached pixels a material edit made cut from scratch.
     pub material_recut_pixel_count: u64,
+    /// Conditional pixels (camera paths that cross a socket box) whose gather
+    /// points were kept from an earlier render: their rays that met a box
+    /// found the same again (see `KeptConditional`).
+    #[serde(default)]
+    pub conditional_points_kept_count: u64,
     /// Pixels of a diffuse edit whose gather points were those from before
     /// the edit (their camera paths meet no edited material), found this render.
     #[serde(default)]
@@ -178,6 +185,7 @@ struct Counters {
     material_recut: u64,
     kept: u64,
     points_before_edit: u64,
+    points_replayed: u64,
 }
 
 impl Counters {
@@ -197,6 +205,7 @@ impl Counters {
         self.material_recut += o.material_recut;
         self.kept += o.kept;
         self.points_before_edit += o.points_before_edit;
+        self.points_replayed += o.points_replayed;
     }
 }
 
@@ -315,7 +324,7 @@ fn content_keys(scene: &Scene) -> Vec<u64> {
             let Some(fill) = &socket.fill else {
                 return h.finish();
             };
-            fill.variant.hash(&mut h);
+            fill.hash(&mut h);
             let variant = &socket.variants[fill.variant];
             let mesh = &scene.mesh;
             for t in fill.triangles.clone() {
@@ -361,6 +370,40 @@ struct PointStore {
     /// emits (a lamp) needs a store of its own.
     emitters: Vec<u32>,
     pixels: Vec<std::sync::OnceLock<KeptPoints>>,
+    /// The points of the *conditional* pixels (records `Conditional` and
+    /// `Recompute`: their rays may meet socket content), the latest found for
+    /// each, with the rays that met a socket box ([`KeptConditional`]).
+    conditional: Vec<std::sync::Mutex<Option<Box<KeptConditional>>>>,
+}
+
+/// A conditional pixel's gather points with what they depend on beyond a
+/// [`PointStore`]'s key: the rays of its paths that met a socket box and
+/// what each found ([`RayRecord`]; the others cannot meet content), and,
+/// when one of them hit content, the content itself (its materials shade
+/// the path). While every recorded ray finds the same again
+/// ([`replay_holds`]), the paths are the same and so are the points, bit
+/// for bit: a socket change re-traces only those rays instead of the paths.
+struct KeptConditional {
+    points: Box<[GatherPoint]>,
+    touched: u128,
+    rays: Box<[RayRecord]>,
+    /// The sockets whose content a recorded ray hit (bit `i`: socket `i`,
+    /// from the 64th on bit 63), and [`contents_key`] of their content then.
+    hit_sockets: u64,
+    content: u64,
+}
+
+/// Hash of the content keys of the sockets of `mask` (bit 63 stands for
+/// every socket from the 64th on).
+fn contents_key(contents: &[u64], mask: u64) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::hash::DefaultHasher::new();
+    for (i, c) in contents.iter().enumerate() {
+        if mask & (1u64 << i.min(63)) != 0 {
+            (i, c).hash(&mut h);
+        }
+    }
+    h.finish()
 }
 
 /// A pixel's kept gather points and the materials its camera paths met
@@ -371,6 +414,48 @@ struct KeptPoints {
 }
 
 impl PointStore {
+    /// A conditional pixel's points into `scratch`, and the materials their
+    /// paths met: those kept in `store` if their recorded rays find in
+    /// `accel` what they found then and the sockets whose content they hit
+    /// hold the same content (`fills`: each filled socket's triangles in
+    /// the scene; `contents`: [`content_keys`]), else found by `find` and
+    /// kept. The flag: the kept points were used.
+    fn conditional_points_into(
+        store: Option<&PointStore>,
+        pixel: usize,
+        accel: &Accel,
+        (fills, contents): (&[(std::ops::Range<u32>, usize)], &[u64]),
+        scratch: &mut Vec<GatherPoint>,
+        find: impl FnOnce(&mut Vec<GatherPoint>) -> (u128, Vec<RayRecord>),
+    ) -> (u128, bool) {
+        let Some(store) = store else {
+            return (find(scratch).0, false);
+        };
+        let mut slot = store.conditional[pixel].lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(kept) = slot.as_deref() {
+            if contents_key(contents, kept.hit_sockets) == kept.content && replay_holds(accel, &kept.rays) {
+                scratch.clear();
+                scratch.extend_from_slice(&kept.points);
+                return (kept.touched, true);
+            }
+        }
+        let (touched, rays) = find(scratch);
+        let mut hit_sockets = 0u64;
+        for t in rays.iter().filter_map(|r| r.hit_triangle()) {
+            if let Some((_, i)) = fills.iter().find(|(range, _)| range.contains(&t)) {
+                hit_sockets |= 1u64 << (*i).min(63);
+            }
+        }
+        *slot = Some(Box::new(KeptConditional {
+            points: scratch.as_slice().into(),
+            touched,
+            rays: rays.into(),
+            hit_sockets,
+            content: contents_key(contents, hit_sockets),
+        }));
+        (touched, false)
+    }
+
     /// Pixel `pixel`'s points and the materials their paths met: kept in
     /// `store` (found by `find` into `scratch` the first time), or without a
     /// store found into `scratch`.
@@ -405,6 +490,11 @@ impl PointStore {
 struct Stores<'a> {
     new: Option<&'a PointStore>,
     old: Option<&'a PointStore>,
+    /// The socket boxes as the precomputation watched them, each filled
+    /// socket's triangles (with its index), and [`content_keys`].
+    boxes: &'a [Aabb],
+    fills: &'a [(std::ops::Range<u32>, usize)],
+    contents: &'a [u64],
     /// A material edit that changed only diffuse reflectances: the
     /// [`material_bit`]s of the edited static materials. A pixel whose
     /// camera paths meet none of them has the points it had before the edit.
@@ -452,6 +542,7 @@ impl OpenCache {
                 materials: materials.to_vec(),
                 emitters: emitters.to_vec(),
                 pixels: (0..pixels).map(|_| std::sync::OnceLock::new()).collect(),
+                conditional: (0..pixels).map(|_| std::sync::Mutex::new(None)).collect(),
             }),
         };
         let new = take(materials);
@@ -630,9 +721,17 @@ impl OpenCache {
         let (new_store, old_store) = self.stores(new, before_edit.as_ref().map(static_materials), &emitters);
         // A full render of the request the latest strided render was of
         // takes that render's pixels.
+        let contents = content_keys(scene);
+        let boxes = super::particles::socket_boxes(scene);
+        let fills: Vec<(std::ops::Range<u32>, usize)> = (scene.sockets.iter().enumerate())
+            .filter_map(|(i, s)| {
+                let f = s.fill.as_ref()?;
+                Some((f.triangles.start as u32..f.triangles.end as u32, i))
+            })
+            .collect();
         let request = self.keep_points.then(|| RequestKey {
             materials: new.to_vec(),
-            contents: content_keys(scene),
+            contents: contents.clone(),
             emitters,
             camera: format!("{:?}", scene.camera),
             params: params.clone(),
@@ -663,6 +762,9 @@ impl OpenCache {
                 new: new_store.as_deref(),
                 old: old_store.as_deref(),
                 diffuse_edit: self.materials.as_deref().and_then(|old| diffuse_edit(old, new)),
+                boxes: &boxes,
+                fills: &fills,
+                contents: &contents,
             },
             reuse.as_deref(),
         )?;
@@ -796,11 +898,26 @@ fn render_pixels(
                             })
                             .0
                         }
-                        _ => {
+                        _ if unconditional => {
                             let (points, touched) =
                                 PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o));
                             touched_now = touched;
                             points
+                        }
+                        // A conditional pixel's points are kept too, with the
+                        // rays that met a socket box (see `KeptConditional`).
+                        _ => {
+                            let (touched, replayed) = PointStore::conditional_points_into(
+                                stores.new,
+                                pixel as usize,
+                                accel,
+                                (stores.fills, stores.contents),
+                                &mut s.points,
+                                |o| points_for_pixel_recording(scene, accel, (x, y), &sampling, o, stores.boxes),
+                            );
+                            c.points_replayed += replayed as u64;
+                            touched_now = touched;
+                            &s.points
                         }
                     };
                     s.tree.build(points);
@@ -998,6 +1115,7 @@ fn render_pixels(
     stats.conditional_kept_count = c.kept;
     stats.material_recut_pixel_count = c.material_recut;
     stats.points_before_edit_count = c.points_before_edit;
+    stats.conditional_points_kept_count = c.points_replayed;
     Ok((output, stats, sampled))
 }
 

@@ -65,7 +65,7 @@ impl Variant {
 }
 
 /// Where a filled socket's content lies in the scene (see [`Scene::with_variants`]).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct SocketFill {
     /// Index of the chosen variant in [`Socket::variants`].
     pub variant: usize,
