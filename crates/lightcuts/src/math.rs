@@ -152,6 +152,12 @@ impl Cone {
         if self.cos_half <= -1.0 || o.cos_half <= -1.0 {
             return Cone::SPHERE;
         }
+        // Equal cones (a flat surface's normals): what the general case
+        // gives too (the axes' angle is atan2(0, 1) = 0), without its
+        // trigonometry.
+        if self == o {
+            return self;
+        }
         let (ta, tb) = (self.half_angle(), o.half_angle());
         // atan2 keeps small angles precise (acos of a dot product does not).
         let td = self.axis.cross(o.axis).length().atan2(self.axis.dot(o.axis));

@@ -93,8 +93,17 @@ impl GatherBound {
             kt_max: self.kt_max.max(o.kt_max),
             n_min,
             n_max,
-            nframe: CosFrame::new(normal_cone.axis),
-            rframe: CosFrame::new(refl_cone.axis),
+            // A frame depends on its axis alone: the same axis, the same frame.
+            nframe: if normal_cone.axis == self.normal_cone.axis {
+                self.nframe
+            } else {
+                CosFrame::new(normal_cone.axis)
+            },
+            rframe: if refl_cone.axis == self.refl_cone.axis {
+                self.rframe
+            } else {
+                CosFrame::new(refl_cone.axis)
+            },
             mf: self.mf.union(&o.mf),
         }
     }
