@@ -55,7 +55,7 @@ use super::bound::bound_pair;
 use super::bound::CosFrame;
 use super::bound::{gather_sphere, point_bound_value};
 use super::wide_bound::{bound_pair4, wide_applies};
-use super::wide_bound::{point_bounds4, PointLanes};
+use super::wide_bound::{point_bounds4, point_bounds8, point_bounds8_available, PointLanes};
 pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
@@ -225,11 +225,11 @@ pub struct MemberLeaves {
     /// Per node from `members_from` on: in a tree (one of the context's
     /// roots) of at most [`MEMBER_TREE_MAX`] lights.
     eligible: Vec<bool>,
-    /// Positions by axis, padded by 3.
+    /// Positions by axis, padded by 7 (eight can be read from any leaf).
     p: [Vec<f32>; 3],
-    /// Normals by axis, padded by 3.
+    /// Normals by axis, padded by 7.
     n: [Vec<f32>; 3],
-    /// Squared clamp distances (0: not a VPL), padded by 3.
+    /// Squared clamp distances (0: not a VPL), padded by 7.
     clamp2: Vec<f32>,
     /// `|I|` per leaf.
     intensity: Vec<Vec3>,
@@ -276,7 +276,7 @@ impl MemberLeaves {
                 m.intensity.push(c.intensity.abs());
             }
         }
-        for _ in 0..3 {
+        for _ in 0..7 {
             for k in 0..3 {
                 m.p[k].push(0.0);
                 m.n[k].push(0.0);
@@ -1126,9 +1126,22 @@ impl Refiner<'_, '_> {
             let sphere = *sphere.get_or_insert_with(|| gather_sphere(g));
             let lanes = leaves.lanes();
             let end = ((c + 1) * MEMBER_CHUNK).min(n);
-            for j in (c * MEMBER_CHUNK..end).step_by(4) {
-                let (front, back, ok) = point_bounds4(g, sphere, kind, lanes, j);
-                for k in 0..4.min(end - j) {
+            // Eight lights at a time with AVX, else four (the same bits).
+            let wide8 = point_bounds8_available();
+            let step = if wide8 { 8 } else { 4 };
+            for j in (c * MEMBER_CHUNK..end).step_by(step) {
+                let (front, back, ok): ([f32; 8], [f32; 8], [bool; 8]) = match wide8 {
+                    true => point_bounds8(g, sphere, kind, lanes, j).expect("AVX"),
+                    false => {
+                        let (f, b, o) = point_bounds4(g, sphere, kind, lanes, j);
+                        let mut out = ([0.0; 8], [0.0; 8], [false; 8]);
+                        out.0[..4].copy_from_slice(&f);
+                        out.1[..4].copy_from_slice(&b);
+                        out.2[..4].copy_from_slice(&o);
+                        out
+                    }
+                };
+                for k in 0..step.min(end - j) {
                     mv.vals[j + k] = if ok[k] {
                         point_bound_value(g, (front[k], back[k])) * leaves.intensity[j + k]
                     } else if leaves.clamp2[j + k] > 0.0 {

@@ -107,7 +107,7 @@ pub fn point_bounds4(
 }
 
 #[cfg(target_arch = "x86_64")]
-mod sse {
+pub(super) mod sse {
     use super::*;
     use std::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Sub};
@@ -288,7 +288,7 @@ mod sse {
     }
 
     /// `1 − 1e-5` and the cosines' margin of [`crate::cut::bound::point_bounds`].
-    const DMIN_SCALE: f32 = 1.0 - 1e-5;
+    pub(super) const DMIN_SCALE: f32 = 1.0 - 1e-5;
 
     /// `cos(max(0, θ − δ))` from `cos θ = c` and `δ`'s cosine and sine
     /// (`sd ≥ 0`: δ in [0, π]; else 1), plus 1e-4, clamped to [0, 1]: as
@@ -448,6 +448,197 @@ mod sse {
     }
 }
 
+/// True if [`point_bounds8`] runs here (the CPU has AVX).
+#[inline]
+pub fn point_bounds8_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`point_bounds4`] for eight lights at once (`lanes[at..at + 8]`; the
+/// arrays padded so that eight values can be read), with AVX where the CPU
+/// has it: the same operations lane by lane, so the same bits (tested
+/// equal below); `None` without AVX (use [`point_bounds4`] twice).
+#[inline]
+pub fn point_bounds8(
+    g: &GatherBound,
+    sphere: (Vec3, f32),
+    kind: LightKind,
+    lanes: PointLanes,
+    at: usize,
+) -> Option<([f32; 8], [f32; 8], [bool; 8])> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above).
+            return Some(unsafe { avx::points8(g, sphere, kind == LightKind::Oriented, lanes, at) });
+        }
+    }
+    let _ = (g, sphere, kind, lanes, at);
+    None
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    /// Eight floats in an AVX register.
+    #[derive(Clone, Copy)]
+    struct F8(__m256);
+
+    // SAFETY (every intrinsic below): these functions are only called from
+    // `points8`, which requires AVX; the intrinsics only read and write
+    // registers (and `load` reads eight floats of a slice, bounds-checked).
+    impl F8 {
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn splat(x: f32) -> F8 {
+            F8(_mm256_set1_ps(x))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn load(a: &[f32]) -> F8 {
+            let a = &a[..8];
+            F8(unsafe { _mm256_loadu_ps(a.as_ptr()) })
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn to_array(self) -> [f32; 8] {
+            let mut o = [0.0f32; 8];
+            unsafe { _mm256_storeu_ps(o.as_mut_ptr(), self.0) };
+            o
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn add(self, o: F8) -> F8 {
+            F8(_mm256_add_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn sub(self, o: F8) -> F8 {
+            F8(_mm256_sub_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn mul(self, o: F8) -> F8 {
+            F8(_mm256_mul_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn div(self, o: F8) -> F8 {
+            F8(_mm256_div_ps(self.0, o.0))
+        }
+        /// As `_mm_min_ps` (the second operand where either is NaN).
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn min(self, o: F8) -> F8 {
+            F8(_mm256_min_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn max(self, o: F8) -> F8 {
+            F8(_mm256_max_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn sqrt(self) -> F8 {
+            F8(_mm256_sqrt_ps(self.0))
+        }
+        /// As `_mm_cmplt_ps` (ordered).
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn lt(self, o: F8) -> F8 {
+            F8(_mm256_cmp_ps::<_CMP_LT_OS>(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn gt(self, o: F8) -> F8 {
+            F8(_mm256_cmp_ps::<_CMP_GT_OS>(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn ge(self, o: F8) -> F8 {
+            F8(_mm256_cmp_ps::<_CMP_GE_OS>(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn or(self, o: F8) -> F8 {
+            F8(_mm256_or_ps(self.0, o.0))
+        }
+        /// Lanes of `a` where the mask `self` is set, else of `b`.
+        #[inline]
+        #[target_feature(enable = "avx")]
+        fn select(self, a: F8, b: F8) -> F8 {
+            F8(_mm256_or_ps(_mm256_and_ps(self.0, a.0), _mm256_andnot_ps(self.0, b.0)))
+        }
+    }
+
+    /// `sse::cos_less`, eight lanes.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn cos_less(c: F8, cd: F8, sd: F8) -> F8 {
+        let (zero, one) = (F8::splat(0.0), F8::splat(1.0));
+        let s = one.sub(c).mul(one.add(c)).max(zero).sqrt();
+        let x = c.mul(cd).add(s.mul(sd)).add(F8::splat(1e-4));
+        let x = x.lt(zero).select(zero, x);
+        let x = x.gt(one).select(one, x);
+        c.ge(cd).or(sd.lt(zero)).select(one, x)
+    }
+
+    /// `sse::points4`, eight lanes: the same operations in the same order.
+    #[target_feature(enable = "avx")]
+    pub(super) fn points8(
+        g: &GatherBound,
+        (c, r): (Vec3, f32),
+        oriented: bool,
+        l: super::PointLanes,
+        at: usize,
+    ) -> ([f32; 8], [f32; 8], [bool; 8]) {
+        let (zero, one) = (F8::splat(0.0), F8::splat(1.0));
+        let load = |a: &[f32]| F8::load(&a[at..]);
+        let v = [
+            load(l.p[0]).sub(F8::splat(c.x)),
+            load(l.p[1]).sub(F8::splat(c.y)),
+            load(l.p[2]).sub(F8::splat(c.z)),
+        ];
+        let d = v[0].mul(v[0]).add(v[1].mul(v[1])).add(v[2].mul(v[2])).sqrt();
+        let dmin = d.sub(F8::splat(r)).mul(F8::splat(super::sse::DMIN_SCALE));
+        let u = [v[0].div(d), v[1].div(d), v[2].div(d)];
+        let sa = F8::splat(r).div(d).min(one);
+        let ca = one.sub(sa).mul(one.add(sa)).max(zero).sqrt();
+        let cos_l = if oriented {
+            let dot = load(l.n[0])
+                .mul(u[0])
+                .add(load(l.n[1]).mul(u[1]))
+                .add(load(l.n[2]).mul(u[2]));
+            cos_less(zero.sub(dot), ca, sa)
+        } else {
+            one
+        };
+        let a = g.normal_cone.axis;
+        let cb = F8::splat(g.normal_cone.cos_half);
+        let sb = one.sub(cb).mul(one.add(cb)).max(zero).sqrt();
+        let cd = cb.mul(ca).sub(sb.mul(sa));
+        let sd = sb.mul(ca).add(cb.mul(sa));
+        let cg = F8::splat(a.x)
+            .mul(u[0])
+            .add(F8::splat(a.y).mul(u[1]))
+            .add(F8::splat(a.z).mul(u[2]));
+        let gfac = cos_l.div(dmin.mul(dmin).max(load(l.clamp2)));
+        let front = cos_less(cg, cd, sd).mul(gfac);
+        let back = cos_less(zero.sub(cg), cd, sd).mul(gfac);
+        let ok = dmin.gt(zero).to_array();
+        (front.to_array(), back.to_array(), ok.map(|m| m.to_bits() != 0))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -551,6 +742,68 @@ mod tests {
     /// oriented (clamped or not) and as omni lights, against random diffuse
     /// gather clusters in and around the box, lights inside a cluster's
     /// sphere included.
+    /// The eight-wide AVX point bounds are those of two four-wide SSE passes,
+    /// bit for bit (where the CPU has AVX; else there is nothing to compare).
+    #[test]
+    fn point_bounds8_equals_two_point_bounds4() {
+        if !point_bounds8_available() {
+            println!("no AVX here: point_bounds8 is not used");
+            return;
+        }
+        let crate::cut::refine::tests::Fixture { lights, .. } = crate::cut::refine::tests::fixture_with(2000);
+        let ls = lights.of(LightKind::Oriented);
+        let scene_box: Aabb = ls.iter().fold(Aabb::EMPTY, |b, l| b.union(Aabb::point(l.position)));
+        let mut rng = Rng::new(13, 0, 0);
+        let mut compared = 0;
+        for case in 0..5_000 {
+            let e = scene_box.extent();
+            let c = scene_box.min + Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * e * 1.2 - e * 0.1;
+            let g = rand_cluster(&mut rng, c);
+            if !wide_applies(&g, LightKind::Oriented) {
+                continue;
+            }
+            let sphere = crate::cut::bound::gather_sphere(&g);
+            let pick: [usize; 8] = std::array::from_fn(|_| (rng.next_u32() as usize) % ls.len());
+            let clamp2 = [0.0, 0.0025, 0.05][(rng.next_u32() % 3) as usize];
+            let pos = |k: usize| {
+                if case % 5 == 0 && k == 3 {
+                    sphere.0
+                } else {
+                    ls[pick[k]].position
+                }
+            };
+            // Eight lanes, padded as the member leaves are.
+            let soa = |f: &dyn Fn(usize) -> f32| -> Vec<f32> { (0..8).map(f).chain([0.0; 7]).collect() };
+            let p: Vec<Vec<f32>> = (0..3).map(|a| soa(&|k| pos(k)[a])).collect();
+            let n: Vec<Vec<f32>> = (0..3).map(|a| soa(&|k| ls[pick[k]].normal[a])).collect();
+            let c2 = soa(&|_| clamp2);
+            let lanes = PointLanes {
+                p: [&p[0], &p[1], &p[2]],
+                n: [&n[0], &n[1], &n[2]],
+                clamp2: &c2,
+            };
+            for kind in [LightKind::Oriented, LightKind::Omni] {
+                let (f8, b8, o8) = point_bounds8(&g, sphere, kind, lanes, 0).unwrap();
+                for half in 0..2 {
+                    let (f4, b4, o4) = point_bounds4(&g, sphere, kind, lanes, 4 * half);
+                    for k in 0..4 {
+                        let i = 4 * half + k;
+                        assert_eq!(o8[i], o4[k], "case {case} lane {i}");
+                        if o4[k] {
+                            assert_eq!(
+                                (f8[i].to_bits(), b8[i].to_bits()),
+                                (f4[k].to_bits(), b4[k].to_bits()),
+                                "case {case} lane {i}"
+                            );
+                            compared += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 10_000, "{compared} lanes compared");
+    }
+
     #[test]
     fn point_bounds4_equals_scalar_point_bounds() {
         let crate::cut::refine::tests::Fixture { lights, .. } = crate::cut::refine::tests::fixture_with(2000);
