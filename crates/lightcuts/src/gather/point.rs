@@ -453,47 +453,32 @@ fn hit_record(hit: Option<&Hit>) -> (u32, [u32; 3]) {
 /// Note a closest-hit ray from `origin` along `dir` that found `hit`: it
 /// crossed `boxes` if its segment up to the hit (or to infinity) meets one.
 fn watch(boxes: &[Aabb], w: &mut Watched, origin: Vec3, dir: Vec3, hit: Option<&Hit>) {
-    if boxes.is_empty() || (w.crossed && w.log.is_none()) {
-        return;
-    }
-    let seg = Segment {
-        origin,
-        dir,
-        tfar: hit.map_or(f32::INFINITY, |h| h.t),
-    };
-    if boxes.iter().any(|b| segment_meets_box(&seg, b)) {
-        w.crossed = true;
-        if let Some(log) = &mut w.log {
-            let (found, at) = hit_record(hit);
-            log.push(RayRecord {
-                origin,
-                dir,
-                tfar: f32::NAN,
-                found,
-                at,
-            });
-        }
-    }
+    let (found, at) = hit_record(hit);
+    let tfar = hit.map_or(f32::INFINITY, |h| h.t);
+    note(boxes, w, Segment { origin, dir, tfar }, f32::NAN, found, at);
 }
 
 /// Note a shadow ray, the segment `origin + t·dir`, `t` in `(0, tfar)`, that
 /// was `blocked` or not.
 fn watch_shadow(boxes: &[Aabb], w: &mut Watched, origin: Vec3, dir: Vec3, tfar: f32, blocked: bool) {
-    if boxes.is_empty() || (w.crossed && w.log.is_none()) {
+    note(boxes, w, Segment { origin, dir, tfar }, tfar, blocked as u32, [0; 3]);
+}
+
+/// The two above: `seg` (up to what the ray found) crossed `boxes` if it
+/// meets one; then, when asked for, its [`RayRecord`] (`tfar` as recorded).
+fn note(boxes: &[Aabb], w: &mut Watched, seg: Segment, tfar: f32, found: u32, at: [u32; 3]) {
+    if boxes.is_empty() || (w.crossed && w.log.is_none()) || !boxes.iter().any(|b| segment_meets_box(&seg, b)) {
         return;
     }
-    let seg = Segment { origin, dir, tfar };
-    if boxes.iter().any(|b| segment_meets_box(&seg, b)) {
-        w.crossed = true;
-        if let Some(log) = &mut w.log {
-            log.push(RayRecord {
-                origin,
-                dir,
-                tfar,
-                found: blocked as u32,
-                at: [0; 3],
-            });
-        }
+    w.crossed = true;
+    if let Some(log) = &mut w.log {
+        log.push(RayRecord {
+            origin: seg.origin,
+            dir: seg.dir,
+            tfar,
+            found,
+            at,
+        });
     }
 }
 

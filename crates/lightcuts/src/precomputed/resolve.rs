@@ -189,6 +189,17 @@ struct Counters {
 }
 
 impl Counters {
+    /// The counts alone, the times zero.
+    fn counts(&self) -> Counters {
+        Counters {
+            t_gather: 0,
+            t_recon: 0,
+            t_vis: 0,
+            t_dyn: 0,
+            t_socket: 0,
+            ..*self
+        }
+    }
     fn add(&mut self, o: &Counters) {
         self.t_gather += o.t_gather;
         self.t_recon += o.t_recon;
@@ -1077,20 +1088,7 @@ fn render_pixels(
             }
         }
     }
-    let sampled = sampled_pixels.map(|p| {
-        (
-            p,
-            Counters {
-                t_gather: 0,
-                t_recon: 0,
-                t_vis: 0,
-                t_dyn: 0,
-                t_socket: 0,
-                ..c
-            },
-            regional,
-        )
-    });
+    let sampled = sampled_pixels.map(|p| (p, c.counts(), regional));
     if let Some(p) = reuse {
         c.add(&p.counters);
         stats.strided_pixels_reused = p.pixels.len() as u64;
