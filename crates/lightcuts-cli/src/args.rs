@@ -210,8 +210,9 @@ pub struct RenderArgs {
     pub sockets: Vec<(String, String)>,
 
     /// Set the diffuse reflectance of the materials named NAME to R,G,B (linear, 0 to 1;
-    /// repeatable), after loading; with --cache, a static material edit is re-shaded from the
-    /// cache without re-precomputing (see the README) [default: none]
+    /// repeatable; for pbrt's coateddiffuse the base's reflectance under the coat), after
+    /// loading; with --cache, a static material edit is re-shaded from the cache without
+    /// re-precomputing (see the README) [default: none]
     #[arg(long = "kd", value_name = "NAME=R,G,B", value_parser = parse_kd)]
     pub kd: Vec<(String, [f32; 3])>,
 

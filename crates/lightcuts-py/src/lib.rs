@@ -230,7 +230,8 @@ impl NativeSession {
         self.session.sockets()
     }
 
-    /// `[(material, (r, g, b)), ...]`.
+    /// `[(material, (r, g, b)), ...]`: each material's diffuse reflectance in the terms
+    /// a `kd` edit takes (for pbrt's coateddiffuse, the base's under the coat).
     fn materials(&self) -> Vec<(String, [f32; 3])> {
         self.session.materials()
     }

@@ -382,3 +382,51 @@ fn a_strided_pmdlc_render_is_a_sample_of_the_full_render() {
         assert!(matches!(e, Error::InvalidParam(_)), "{e}");
     });
 }
+
+/// A coated material (pbrt-v4's `coateddiffuse`) lists and takes the base's
+/// reflectance under the coat, as the scene's author wrote it: the session
+/// reports the authored value, sending it back changes nothing, and an edit
+/// renders the image of a scene authored with the new reflectance.
+#[test]
+fn a_coated_material_takes_its_reflectance_under_the_coat() {
+    use lightcuts::math::Vec3;
+    use lightcuts::scene::material::{coated_diffuse_factor, Fresnel, MicrofacetLobe};
+    let coated = |rho: f32| {
+        let mut scene = cornell_box_with_sockets();
+        let content = scene
+            .sockets
+            .iter_mut()
+            .flat_map(|s| s.variants.iter_mut())
+            .flat_map(|v| v.materials.iter_mut());
+        for m in scene.materials.iter_mut().chain(content).filter(|m| m.name == "white") {
+            m.diffuse = Vec3::splat(rho * coated_diffuse_factor(1.5, rho));
+            m.microfacet = MicrofacetLobe::new(0.2, 0.2, Fresnel::Dielectric { eta: 1.5 }, Vec3::ONE);
+        }
+        scene
+    };
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let mut s = Session::new(coated(0.5));
+        let white = s.materials().into_iter().find(|(n, _)| n == "white").unwrap().1;
+        for c in white {
+            assert!(
+                (c - 0.5).abs() < 1e-6,
+                "the authored reflectance, not the darkened term: {white:?}"
+            );
+        }
+        let plain = render(&mut s, &base_request());
+        let mut same = base_request();
+        same.kd = vec![("white".into(), white)];
+        assert_eq!(
+            render(&mut s, &same).image.pixels,
+            plain.image.pixels,
+            "the reported value changes nothing"
+        );
+        let mut edit = base_request();
+        edit.kd = vec![("white".into(), [0.3, 0.3, 0.3])];
+        let edited = render(&mut s, &edit);
+        let authored = render(&mut Session::new(coated(0.3)), &base_request());
+        assert_eq!(edited.image.pixels, authored.image.pixels, "as if authored with 0.3");
+        assert_ne!(edited.image.pixels, plain.image.pixels);
+    });
+}

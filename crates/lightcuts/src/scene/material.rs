@@ -255,6 +255,63 @@ impl Material {
     pub fn is_transparent_to_shadow_rays(&self) -> bool {
         matches!(self.specular_kind, Specular::Dielectric { .. })
     }
+
+    /// The index of the dielectric coat over the diffuse base of a coated
+    /// diffuse material (pbrt-v4's `coateddiffuse`: a dielectric-Fresnel GGX
+    /// lobe beside the diffuse term, the rule [`SurfaceBsdf::coat_eta`]
+    /// follows), or `None`. Its `diffuse` is the base's reflectance already
+    /// darkened by the coat ([`coated_diffuse_factor`], channel by channel;
+    /// for a textured base the factor at ρ = 0, the rest baked into the
+    /// texture), as the pbrt loader makes it.
+    pub fn coat_eta(&self) -> Option<f32> {
+        match self.microfacet.fresnel {
+            Fresnel::Dielectric { eta } if self.microfacet.present() && !self.is_specular() && eta > 0.0 => Some(eta),
+            _ => None,
+        }
+    }
+
+    /// The diffuse reflectance as a scene's author gives it and a colour
+    /// edit sets it ([`Material::set_reflectance`]): `diffuse` itself, but
+    /// for a coated diffuse material the base's reflectance under the coat
+    /// (pbrt's `reflectance`), which the loader darkened by the coat:
+    /// `d = ρ·c / (1 − ρ·F_dr)` inverted channel by channel,
+    /// `ρ = d / (c + d·F_dr)` (`c = (1 − F0)²/η²`, see
+    /// [`coated_diffuse_factor`]); for a textured base, the tint of the
+    /// texture, `d / c`.
+    pub fn reflectance(&self) -> Vec3 {
+        let Some(eta) = self.coat_eta() else {
+            return self.diffuse;
+        };
+        let c = coated_diffuse_factor(eta, 0.0);
+        if self.diffuse_texture.is_some() {
+            return (self.diffuse / c).min(Vec3::ONE);
+        }
+        let fdr = diffuse_fresnel_reflectance(1.0 / eta);
+        let rho = |d: f32| (d / (c + d * fdr)).clamp(0.0, 1.0);
+        Vec3::new(rho(self.diffuse.x), rho(self.diffuse.y), rho(self.diffuse.z))
+    }
+
+    /// Set the diffuse reflectance as [`Material::reflectance`] reports it:
+    /// for a coated diffuse material `diffuse` becomes `ρ` darkened by the
+    /// coat as the loader darkens it (a textured base: the tint times the
+    /// factor at ρ = 0). Setting the value `reflectance` reports leaves the
+    /// material bit for bit as it was.
+    pub fn set_reflectance(&mut self, rho: Vec3) {
+        if rho == self.reflectance() {
+            return;
+        }
+        self.diffuse = match self.coat_eta() {
+            None => rho,
+            Some(eta) if self.diffuse_texture.is_some() => rho * coated_diffuse_factor(eta, 0.0),
+            Some(eta) => {
+                rho * Vec3::new(
+                    coated_diffuse_factor(eta, rho.x),
+                    coated_diffuse_factor(eta, rho.y),
+                    coated_diffuse_factor(eta, rho.z),
+                )
+            }
+        };
+    }
 }
 
 /// The material at one surface point, with the texture already looked up: all

@@ -242,7 +242,9 @@ impl Scene {
         b
     }
     /// Set the diffuse reflectance of every material named `name` (a
-    /// material edit: Precomputed MDLC re-shades a cache made before it).
+    /// material edit: Precomputed MDLC re-shades a cache made before it), as
+    /// [`Material::set_reflectance`] does: for a coated diffuse material the
+    /// base's reflectance under the coat, as in pbrt's `coateddiffuse`.
     /// Returns how many materials changed; an unknown name, or a reflectance
     /// that is not finite or outside [0, 1], is [`crate::error::Error::InvalidParam`].
     pub fn set_diffuse(&mut self, name: &str, kd: Vec3) -> crate::error::Result<usize> {
@@ -269,7 +271,7 @@ pub fn set_diffuse_of(materials: &mut [Material], name: &str, kd: Vec3) -> crate
     }
     let mut n = 0;
     for m in materials.iter_mut().filter(|m| m.name == name) {
-        m.diffuse = kd;
+        m.set_reflectance(kd);
         n += 1;
     }
     if n == 0 {

@@ -282,7 +282,9 @@ impl Session {
     }
 
     /// The scene's materials (static ones, then each variant's), by name
-    /// with their diffuse reflectance as loaded; a name appears once.
+    /// with their diffuse reflectance as loaded, in the terms a `kd` edit
+    /// takes ([`crate::scene::Material::reflectance`]: for a coated diffuse
+    /// material the base's reflectance under the coat); a name appears once.
     pub fn materials(&self) -> Vec<(String, [f32; 3])> {
         let mut out: Vec<(String, [f32; 3])> = Vec::new();
         let all = self.scene.materials.iter().chain(
@@ -293,7 +295,7 @@ impl Session {
         );
         for m in all {
             if !out.iter().any(|(n, _)| n == &m.name) {
-                out.push((m.name.clone(), m.diffuse.to_array()));
+                out.push((m.name.clone(), m.reflectance().to_array()));
             }
         }
         out

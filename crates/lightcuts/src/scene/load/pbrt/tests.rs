@@ -388,6 +388,41 @@ fn materials_map_as_documented() {
     );
     assert!(close(orange, want, 1e-6), "{orange} vs {want}");
     assert!(orange.x / orange.y > 1.5 / 0.378676, "red lifted more than green");
+    // A colour edit speaks pbrt's terms: a coated material reports and takes
+    // the base's reflectance under the coat, not the darkened diffuse term.
+    assert!(close(cd.reflectance(), Vec3::splat(0.8), 1e-6), "{}", cd.reflectance());
+    let authored = Vec3::new(1.0, 0.378676, 0.013473);
+    assert!(close(material(&s, "orange").reflectance(), authored, 1e-6));
+    assert!(close(material(&s, "cd2").reflectance(), Vec3::splat(0.5), 1e-6));
+    assert_eq!(
+        material(&s, "d").reflectance(),
+        Vec3::new(0.2, 0.4, 0.6),
+        "plain diffuse: as is"
+    );
+    let mut edited = s.clone();
+    edited.set_diffuse("cd", cd.reflectance()).unwrap();
+    assert_eq!(
+        material(&edited, "cd").diffuse,
+        cd.diffuse,
+        "setting what is reported changes nothing"
+    );
+    edited.set_diffuse("cd", Vec3::new(0.3, 0.6, 0.9)).unwrap();
+    let want = Vec3::new(
+        0.3 * coated_diffuse_factor(1.5, 0.3),
+        0.6 * coated_diffuse_factor(1.5, 0.6),
+        0.9 * coated_diffuse_factor(1.5, 0.9),
+    );
+    assert!(
+        close(material(&edited, "cd").diffuse, want, 1e-6),
+        "darkened as the loader darkens"
+    );
+    assert!(close(
+        material(&edited, "cd").reflectance(),
+        Vec3::new(0.3, 0.6, 0.9),
+        1e-6
+    ));
+    edited.set_diffuse("d", Vec3::splat(0.7)).unwrap();
+    assert_eq!(material(&edited, "d").diffuse, Vec3::splat(0.7));
     let cd2 = material(&s, "cd2");
     assert!(close(
         cd2.diffuse,
@@ -1221,4 +1256,9 @@ fn a_textured_coated_base_gets_the_inter_reflection_texel_by_texel() {
     // Exactly the constant-base factor, texel by texel.
     let white = coated.diffuse * b.texels.iter().copied().fold(Vec3::ZERO, Vec3::max);
     assert!((white.x - coated_diffuse_factor(1.5, 1.0)).abs() < 1e-5, "{white}");
+    // Its colour, as a colour edit sees it, is the texture's tint: 1 as loaded.
+    assert!(close(coated.reflectance(), Vec3::ONE, 1e-6), "{}", coated.reflectance());
+    let mut edited = s.clone();
+    edited.set_diffuse("coated", Vec3::splat(0.5)).unwrap();
+    assert!(close(material(&edited, "coated").diffuse, coated.diffuse * 0.5, 1e-6));
 }
