@@ -220,7 +220,7 @@ pub struct Shared {
 impl Shared {
     /// Load the scene of `config`, start the render thread.
     pub fn start(config: Config) -> Result<Arc<Shared>, StudioError> {
-        let session = Session::load_with(&config.scene, &config.load)?;
+        let mut session = Session::load_with(&config.scene, &config.load)?;
         let scene = Arc::new(session.scene().clone());
         let settings = Settings {
             width: config.size.map(|s| s.0),
@@ -229,6 +229,7 @@ impl Shared {
             ..Default::default()
         };
         let planner = PassPlanner::default();
+        session.keep_results(planner.kept_results);
         let resolved = session.resolve(&RenderRequest {
             method: Some(planner.fallback),
             settings: settings.clone(),
@@ -554,6 +555,7 @@ impl Shared {
         let mut stats = serde_json::to_value(&r.report).unwrap_or(Value::Null);
         if let Value::Object(m) = &mut stats {
             m.insert("ran".into(), json!(r.ran));
+            m.insert("reused".into(), json!(r.reused));
             m.insert("stage_times".into(), json!(r.times));
         }
         Ok(Rendered {

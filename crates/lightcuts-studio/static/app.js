@@ -125,7 +125,8 @@ function showStats(ev) {
   if (s.cut_size) rows.push(["Cut size (mean / max)", fmt(s.cut_size.mean, 1) + " / " + fmt(s.cut_size.max)]);
   if (s.shadow_rays !== undefined) rows.push(["Shadow rays", fmt(s.shadow_rays)]);
   if (s.lights) rows.push(["Lights", Object.entries(s.lights).map(([k, v]) => `${k} ${fmt(v)}`).join(", ")]);
-  if (s.ran) rows.push(["Stages run", s.ran.join(", ")]);
+  if (s.reused) rows.push(["Stages run", "none: this state was rendered before (times below are that render's)"]);
+  else if (s.ran) rows.push(["Stages run", s.ran.join(", ")]);
   if (s.time_s) for (const [k, v] of Object.entries(s.time_s)) if (v > 0) rows.push(["Time: " + k, fmt(v, 3) + " s"]);
   if (s.pmdlc) {
     for (const [k, v] of Object.entries(s.pmdlc)) {

@@ -329,3 +329,27 @@ async fn bad_requests_get_json_errors() {
     }
     assert_eq!(s.get_json("/api/scene").await.0, 200);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_state_seen_before_comes_back_at_once() {
+    let s = common::start(48, 48).await;
+    let a = s.render(r#"{"sockets":{"tall":"block"}}"#).await;
+    assert_eq!(s.wait(a).await["state"], "done");
+    let first = s.wait(a).await;
+    assert_eq!(first["final"]["stats"]["reused"], false, "{first}");
+    let b = s.render(r#"{"sockets":{"tall":"board"}}"#).await;
+    assert_eq!(s.wait(b).await["state"], "done");
+    let again = s.render(r#"{"sockets":{"tall":"block"}}"#).await;
+    let rec = s.wait(again).await;
+    assert_eq!(rec["state"], "done");
+    for pass in ["preview", "final"] {
+        assert_eq!(rec[pass]["stats"]["reused"], true, "{pass}: {rec}");
+        assert_eq!(rec[pass]["stats"]["ran"], serde_json::json!([]), "{pass}: nothing ran");
+    }
+    let (img_a, _) = s.image(a, "final").await;
+    let (img_again, hid) = s.image(again, "final").await;
+    assert_eq!(hid, again);
+    assert_eq!(img_a, img_again, "the same image");
+    let (img_b, _) = s.image(b, "final").await;
+    assert_ne!(img_a, img_b);
+}

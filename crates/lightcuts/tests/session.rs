@@ -430,3 +430,43 @@ fn a_coated_material_takes_its_reflectance_under_the_coat() {
         assert_ne!(edited.image.pixels, plain.image.pixels);
     });
 }
+
+/// With results kept, a request made again is answered with the earlier
+/// result (the same image and counters, nothing run), the oldest kept
+/// result goes first, and a change of cache forgets them.
+#[test]
+fn a_request_made_again_gets_the_kept_result() {
+    let pool = thread_pool(2).unwrap();
+    pool.install(|| {
+        let mut s = Session::new(cornell_box_with_sockets());
+        s.keep_results(2);
+        let a = base_request();
+        let mut b = a.clone();
+        b.sockets = vec![("short".into(), "lamp".into())];
+        let mut c = a.clone();
+        c.kd = vec![("white".into(), [0.4, 0.5, 0.6])];
+        let first = render(&mut s, &a);
+        assert!(!first.reused);
+        let second = render(&mut s, &b);
+        let again = render(&mut s, &a);
+        assert!(again.reused, "kept");
+        assert!(again.ran.is_empty(), "nothing ran: {:?}", again.ran);
+        assert_eq!(again.image.pixels, first.image.pixels);
+        assert_eq!(again.cut_size, first.cut_size);
+        assert_eq!(again.stats, first.stats);
+        assert_eq!(again.image.pixels, fresh(&a, None).image.pixels);
+        // Two kept: a, then b; c pushes out the least recently used, b.
+        render(&mut s, &c);
+        let b_again = render(&mut s, &b);
+        assert!(!b_again.reused, "b was the oldest and went");
+        assert_eq!(b_again.image.pixels, second.image.pixels);
+        assert!(render(&mut s, &b).reused);
+        // Another cache (or the same file written again) forgets them all.
+        s.set_cache(None);
+        assert!(!render(&mut s, &b).reused);
+        // Not kept at all by default.
+        let mut plain = Session::new(cornell_box_with_sockets());
+        render(&mut plain, &a);
+        assert!(!render(&mut plain, &a).reused);
+    });
+}

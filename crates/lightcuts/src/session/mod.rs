@@ -29,6 +29,10 @@
 //! | fast rays | `Accel`, `Lights`, `Trees`, `Pixels` |
 //! | nothing | `Pixels` (pmdlc: `DynamicLights`, `Pixels`) |
 //!
+//! With results kept ([`Session::keep_results`], off by default; the
+//! studio keeps eight), a request identical to one of the latest renders
+//! runs nothing: it gets that render's result ([`RenderResult::reused`]).
+//!
 //! Precomputed MDLC's cache ([`Session::set_cache`]) is opened and checked
 //! once, and its static trees built once, for as long as its view and
 //! settings stay those of the requests. Each render's [`RenderResult::ran`]
@@ -151,6 +155,11 @@ pub struct RenderResult {
     /// JSON (`time_s.write` is 0 and `time_s.total` the call's time: a front
     /// end that writes files sets them).
     pub report: Report,
+    /// True when this is the kept result of an identical earlier request
+    /// ([`Session::keep_results`]): nothing ran (`ran` is empty, `times`
+    /// holds only this call's), and `report` and the counters are the
+    /// earlier render's.
+    pub reused: bool,
 }
 
 struct Filled {
@@ -196,6 +205,18 @@ pub struct Session {
     /// Keep the cache's unconditional gather points between pmdlc renders
     /// ([`Session::keep_gather_points`]).
     keep_points: bool,
+    /// The latest results, oldest first, for requests made again
+    /// ([`Session::keep_results`]).
+    results: std::collections::VecDeque<KeptResult>,
+    keep_results: usize,
+}
+
+/// A result kept for an identical later request: the request, its pixel
+/// stride, and the result.
+struct KeptResult {
+    request: RenderRequest,
+    stride: u32,
+    result: RenderResult,
 }
 
 /// The scene named `spec`: a scene file (TOML, pbrt-v4, glTF, OBJ, PLY) or a
@@ -237,6 +258,24 @@ impl Session {
             cache_path: None,
             cache: None,
             keep_points: true,
+            results: std::collections::VecDeque::new(),
+            keep_results: 0,
+        }
+    }
+
+    /// Keep the results of the latest `n` renders (default 0: none) and
+    /// answer a request identical to one of them (the same request, and for
+    /// [`Session::render_pmdlc_strided`] the same stride) with its kept
+    /// result instead of rendering again: the same image bit for bit, since
+    /// a render is a function of its request and the scene, with
+    /// [`RenderResult::reused`] set and nothing run. A designer who toggles
+    /// between two variants gets the one seen before at once. Forgotten
+    /// whenever the cache changes ([`Session::set_cache`], a cache opened
+    /// again or precomputed over). A full result at 683×384 is about 4 MiB.
+    pub fn keep_results(&mut self, n: usize) {
+        self.keep_results = n;
+        while self.results.len() > n {
+            self.results.pop_front();
         }
     }
 
@@ -307,6 +346,8 @@ impl Session {
         if self.cache_path != path {
             self.cache = None;
         }
+        // The file may have been written again under the same name.
+        self.results.clear();
         self.cache_path = path;
     }
 
@@ -528,6 +569,46 @@ impl Session {
     ) -> Result<RenderResult> {
         let start = Instant::now();
         let ctl = Control::new(progress, cancel);
+        ctl.check()?;
+        if let Some(i) = self
+            .results
+            .iter()
+            .position(|k| k.stride == stride && &k.request == request)
+        {
+            let kept = self.results.remove(i).expect("found");
+            let mut res = kept.result.clone();
+            self.results.push_back(kept);
+            res.reused = true;
+            res.ran.clear();
+            res.times = StageTimes {
+                total: start.elapsed().as_secs_f64(),
+                ..StageTimes::default()
+            };
+            return Ok(res);
+        }
+        let res = self.render_new(request, stride, &ctl, start)?;
+        if self.keep_results > 0 {
+            if self.results.len() >= self.keep_results {
+                self.results.pop_front();
+            }
+            self.results.push_back(KeptResult {
+                request: request.clone(),
+                stride,
+                result: res.clone(),
+            });
+        }
+        Ok(res)
+    }
+
+    /// [`Session::render_impl`] of a request not kept.
+    fn render_new(
+        &mut self,
+        request: &RenderRequest,
+        stride: u32,
+        ctl: &Control,
+        start: Instant,
+    ) -> Result<RenderResult> {
+        let ctl = *ctl;
         let settings = self.resolve(request)?;
         let mut ran = Vec::new();
         let mut times = StageTimes::default();
@@ -570,6 +651,7 @@ impl Session {
                 let mut opened_now = 0.0;
                 if self.cache.as_ref().is_none_or(|c| c.key != key) {
                     self.cache = None;
+                    self.results.clear();
                     let mut cache = OpenCache::open(scene, &path, &pp)?;
                     cache.keep_points(self.keep_points);
                     opened_now = cache.trees_seconds;
@@ -606,6 +688,7 @@ impl Session {
             times,
             settings,
             report,
+            reused: false,
         })
     }
 
@@ -696,6 +779,7 @@ impl Session {
         }
         if self.cache_path.as_deref() == Some(path) {
             self.cache = None;
+            self.results.clear();
         }
         let counts = std::sync::Mutex::new(std::collections::HashMap::<String, u64>::new());
         let cumulative = |stage: &str, inc: u64, total: u64| {

@@ -62,6 +62,11 @@ pub struct PassPlanner {
     /// default grid (its regional cuts share work between neighbouring
     /// pixels; `docs/studio.md`).
     pub fallback: Method,
+    /// Results an interactive session keeps for requests made again
+    /// ([`super::Session::keep_results`]): default 8, the preview and the
+    /// final of the latest four states (about 20 MiB at 683×384), so that
+    /// toggling back to a state seen before shows it at once.
+    pub kept_results: usize,
 }
 
 impl Default for PassPlanner {
@@ -69,6 +74,7 @@ impl Default for PassPlanner {
         PassPlanner {
             preview: PreviewParams::default(),
             fallback: Method::Hybrid(HybridParams::default()),
+            kept_results: 8,
         }
     }
 }
