@@ -269,6 +269,11 @@ impl NativeSession {
         ))
     }
 
+    /// Keep the latest `n` results for identical later requests (`Session::keep_results`).
+    fn keep_results(&mut self, n: usize) {
+        self.session.keep_results(n)
+    }
+
     /// Render; returns `(rgb bytes, cut_size bytes, width, height, report JSON, ran stages)`.
     #[pyo3(signature = (method, settings, sockets, kd, progress=None, threads=None))]
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]

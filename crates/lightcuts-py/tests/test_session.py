@@ -62,6 +62,20 @@ def test_rerender_redoes_only_what_changed(session):
     assert "Lights" in img.ran and "Accel" not in img.ran
 
 
+def test_kept_results_answer_a_request_made_again():
+    s = lightcuts.Session(SCENE, width=24, height=16, spp=1, indirect=300, seed=5)
+    s.keep_results(2)
+    a = s.render(method="mdlc", sockets={"tall": "block"})
+    b = s.render(method="mdlc", sockets={"tall": "board"})
+    again = s.render(method="mdlc", sockets={"tall": "block"})
+    assert again.stats.get("reused") is True and again.ran == []
+    assert np.array_equal(again.rgb, a.rgb) and not np.array_equal(b.rgb, a.rgb)
+    assert "reused" not in a.stats  # written only when true
+    plain = lightcuts.Session(SCENE, width=24, height=16, spp=1, indirect=300, seed=5)
+    plain.render(method="mdlc", sockets={"tall": "block"})
+    assert plain.render(method="mdlc", sockets={"tall": "block"}).ran == ["Pixels"]
+
+
 def test_same_pixels_as_the_cli(tmp_path, cli):
     s = lightcuts.Session(SCENE)
     args = dict(width=32, height=24, spp=2, seed=11, indirect=3000)

@@ -263,6 +263,13 @@ class Session:
         """Render ``method="pmdlc"`` from ``cache`` (a directory or ``.lcpc`` file; ``None``: none)."""
         self._native.set_cache(None if cache is None else cache_file(cache))
 
+    def keep_results(self, n: int) -> None:
+        """Keep the latest ``n`` renders (default 0) and answer an identical later request
+        (same method, settings, sockets and colours) with its kept image at once: the same
+        pixels bit for bit, ``Image.ran`` empty and ``Image.stats["reused"]`` true. A new
+        cache (``set_cache``) forgets them."""
+        self._native.keep_results(int(n))
+
     def _merged(self, settings: Mapping[str, object]) -> Dict[str, object]:
         merged = dict(self.defaults)
         merged.update({k: v for k, v in settings.items() if v is not None})

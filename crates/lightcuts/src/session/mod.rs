@@ -579,6 +579,7 @@ impl Session {
             let mut res = kept.result.clone();
             self.results.push_back(kept);
             res.reused = true;
+            res.report.reused = true;
             res.ran.clear();
             res.times = StageTimes {
                 total: start.elapsed().as_secs_f64(),
@@ -745,6 +746,7 @@ impl Session {
             render_stats: rs.clone(),
             pmdlc,
             hybrid,
+            reused: false,
         }
     }
 

@@ -142,6 +142,11 @@ pub struct Report {
     /// Hybrid MDLC's phases (the paper's Table 4), for method `hybrid`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hybrid: Option<crate::hybrid::HybridStats>,
+    /// True (and only then written) when the result is a kept one of an
+    /// identical earlier request ([`super::Session::keep_results`]): the
+    /// figures are that render's.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub reused: bool,
 }
 
 /// Socket name → the name of the variant it is filled with (`empty` when unfilled).
