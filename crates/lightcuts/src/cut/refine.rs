@@ -25,7 +25,7 @@
 //! refinement): a pair whose cluster bound is above the threshold is bounded
 //! again by the sum of its lights' own bounds against the gather root
 //! ([`super::bound::point_bounds`], made per cut in chunks of lights as
-//! pairs first need them, four at a time). For a few lights spread over a
+//! pairs first need them, eight at a time). For a few lights spread over a
 //! room a cluster's box spans metres and its bound is many times this sum.
 //! Such a bound is a weighted mean of its members', not a maximum, so the
 //! children of such a pair do not inherit it (a subset's mean can be
@@ -55,7 +55,7 @@ use super::bound::bound_pair;
 use super::bound::CosFrame;
 use super::bound::{gather_sphere, point_bound_value};
 use super::wide_bound::{bound_pair4, wide_applies};
-use super::wide_bound::{point_bounds4, point_bounds8, point_bounds8_available, PointLanes};
+use super::wide_bound::{point_bounds8, PointLanes};
 pub use crate::accel::segment_meets_box;
 use crate::accel::{Accel, Segment};
 use crate::gather::tree::GatherTree;
@@ -214,7 +214,7 @@ pub struct CutContext<'a> {
 
 /// The lights (leaves) of a tree's nodes from [`CutContext::members_from`]
 /// on, in leaf order (depth-first, so a subtree's leaves are contiguous), in
-/// structure-of-arrays form for [`point_bounds4`]: what bounding a cluster
+/// structure-of-arrays form for [`point_bounds8`]: what bounding a cluster
 /// member by member reads.
 #[derive(Clone, Debug, Default)]
 pub struct MemberLeaves {
@@ -1058,7 +1058,7 @@ impl Refiner<'_, '_> {
     /// ([`CutContext::bound_members_from`], [`CutParams::members`]): a
     /// cluster of the member range of at most [`MEMBER_BOUND_MAX`] lights,
     /// with a gather root that reflects and transmits diffusely only
-    /// ([`point_bounds4`] needs that).
+    /// ([`point_bounds8`] needs that).
     #[inline(always)]
     fn members_apply(&self, kind: LightKind, light: u32) -> bool {
         self.members_on
@@ -1098,8 +1098,8 @@ impl Refiner<'_, '_> {
     /// than 255), with `G₀` the gather tree's root: a bound over the root
     /// bounds every gather node too (its members are among the root's). The
     /// values of the leaves are made once per refinement, in chunks of
-    /// [`MEMBER_CHUNK`] as pairs first need them, four lights at a time
-    /// ([`point_bounds4`]; a light inside the root's sphere is bounded by
+    /// [`MEMBER_CHUNK`] as pairs first need them, eight lights at a time
+    /// ([`point_bounds8`]; a light inside the root's sphere is bounded by
     /// cosines of 1 and its clamp distance, or not at all), and a node's sum
     /// is that of its contiguous range of leaves.
     fn member_sum(&mut self, kind: LightKind, light: u32) -> Vec3 {
@@ -1126,22 +1126,10 @@ impl Refiner<'_, '_> {
             let sphere = *sphere.get_or_insert_with(|| gather_sphere(g));
             let lanes = leaves.lanes();
             let end = ((c + 1) * MEMBER_CHUNK).min(n);
-            // Eight lights at a time with AVX, else four (the same bits).
-            let wide8 = point_bounds8_available();
-            let step = if wide8 { 8 } else { 4 };
-            for j in (c * MEMBER_CHUNK..end).step_by(step) {
-                let (front, back, ok): ([f32; 8], [f32; 8], [bool; 8]) = match wide8 {
-                    true => point_bounds8(g, sphere, kind, lanes, j).expect("AVX"),
-                    false => {
-                        let (f, b, o) = point_bounds4(g, sphere, kind, lanes, j);
-                        let mut out = ([0.0; 8], [0.0; 8], [false; 8]);
-                        out.0[..4].copy_from_slice(&f);
-                        out.1[..4].copy_from_slice(&b);
-                        out.2[..4].copy_from_slice(&o);
-                        out
-                    }
-                };
-                for k in 0..step.min(end - j) {
+            // Eight lights at a time (AVX, or two SSE passes; the same bits).
+            for j in (c * MEMBER_CHUNK..end).step_by(8) {
+                let (front, back, ok) = point_bounds8(g, sphere, kind, lanes, j);
+                for k in 0..8.min(end - j) {
                     mv.vals[j + k] = if ok[k] {
                         point_bound_value(g, (front[k], back[k])) * leaves.intensity[j + k]
                     } else if leaves.clamp2[j + k] > 0.0 {

@@ -462,9 +462,9 @@ pub fn point_bounds8_available() -> bool {
 }
 
 /// [`point_bounds4`] for eight lights at once (`lanes[at..at + 8]`; the
-/// arrays padded so that eight values can be read), with AVX where the CPU
-/// has it: the same operations lane by lane, so the same bits (tested
-/// equal below); `None` without AVX (use [`point_bounds4`] twice).
+/// arrays padded so that eight values can be read): with AVX where the CPU
+/// has it, the same operations lane by lane, so the same bits (tested equal
+/// below); else two [`point_bounds4`] passes.
 #[inline]
 pub fn point_bounds8(
     g: &GatherBound,
@@ -472,16 +472,23 @@ pub fn point_bounds8(
     kind: LightKind,
     lanes: PointLanes,
     at: usize,
-) -> Option<([f32; 8], [f32; 8], [bool; 8])> {
+) -> ([f32; 8], [f32; 8], [bool; 8]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx") {
+        if point_bounds8_available() {
             // SAFETY: the CPU has AVX (checked just above).
-            return Some(unsafe { avx::points8(g, sphere, kind == LightKind::Oriented, lanes, at) });
+            return unsafe { avx::points8(g, sphere, kind == LightKind::Oriented, lanes, at) };
         }
     }
-    let _ = (g, sphere, kind, lanes, at);
-    None
+    let mut out = ([0.0; 8], [0.0; 8], [false; 8]);
+    for half in 0..2 {
+        let (f, b, o) = point_bounds4(g, sphere, kind, lanes, at + 4 * half);
+        let r = 4 * half..4 * half + 4;
+        out.0[r.clone()].copy_from_slice(&f);
+        out.1[r.clone()].copy_from_slice(&b);
+        out.2[r].copy_from_slice(&o);
+    }
+    out
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -517,60 +524,8 @@ mod avx {
         }
         #[inline]
         #[target_feature(enable = "avx")]
-        fn add(self, o: F8) -> F8 {
-            F8(_mm256_add_ps(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn sub(self, o: F8) -> F8 {
-            F8(_mm256_sub_ps(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn mul(self, o: F8) -> F8 {
-            F8(_mm256_mul_ps(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn div(self, o: F8) -> F8 {
-            F8(_mm256_div_ps(self.0, o.0))
-        }
-        /// As `_mm_min_ps` (the second operand where either is NaN).
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn min(self, o: F8) -> F8 {
-            F8(_mm256_min_ps(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn max(self, o: F8) -> F8 {
-            F8(_mm256_max_ps(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
         fn sqrt(self) -> F8 {
             F8(_mm256_sqrt_ps(self.0))
-        }
-        /// As `_mm_cmplt_ps` (ordered).
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn lt(self, o: F8) -> F8 {
-            F8(_mm256_cmp_ps::<_CMP_LT_OS>(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn gt(self, o: F8) -> F8 {
-            F8(_mm256_cmp_ps::<_CMP_GT_OS>(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn ge(self, o: F8) -> F8 {
-            F8(_mm256_cmp_ps::<_CMP_GE_OS>(self.0, o.0))
-        }
-        #[inline]
-        #[target_feature(enable = "avx")]
-        fn or(self, o: F8) -> F8 {
-            F8(_mm256_or_ps(self.0, o.0))
         }
         /// Lanes of `a` where the mask `self` is set, else of `b`.
         #[inline]
@@ -578,6 +533,36 @@ mod avx {
         fn select(self, a: F8, b: F8) -> F8 {
             F8(_mm256_or_ps(_mm256_and_ps(self.0, a.0), _mm256_andnot_ps(self.0, b.0)))
         }
+    }
+
+    /// Lane-wise operations of two registers, each one intrinsic.
+    macro_rules! lanewise {
+        ($($(#[$doc:meta])* $name:ident => $op:expr;)*) => {
+            impl F8 {
+                $(
+                    $(#[$doc])*
+                    #[inline]
+                    #[target_feature(enable = "avx")]
+                    fn $name(self, o: F8) -> F8 {
+                        F8($op(self.0, o.0))
+                    }
+                )*
+            }
+        };
+    }
+    lanewise! {
+        add => _mm256_add_ps;
+        sub => _mm256_sub_ps;
+        mul => _mm256_mul_ps;
+        div => _mm256_div_ps;
+        /// As `_mm_min_ps` (the second operand where either is NaN).
+        min => _mm256_min_ps;
+        max => _mm256_max_ps;
+        /// As `_mm_cmplt_ps` (ordered); `gt` and `ge` likewise.
+        lt => _mm256_cmp_ps::<_CMP_LT_OS>;
+        gt => _mm256_cmp_ps::<_CMP_GT_OS>;
+        ge => _mm256_cmp_ps::<_CMP_GE_OS>;
+        or => _mm256_or_ps;
     }
 
     /// `sse::cos_less`, eight lanes.
@@ -736,12 +721,6 @@ mod tests {
         assert!(wide > 20_000 && nonzero > 20_000, "wide {wide}, nonzero {nonzero}");
     }
 
-    /// Every lane of [`point_bounds4`] equals the scalar
-    /// [`crate::cut::bound::point_bounds`] of its light (which `cut::bound`'s
-    /// tests check against the exact `M·G`): the Cornell box's lights, as
-    /// oriented (clamped or not) and as omni lights, against random diffuse
-    /// gather clusters in and around the box, lights inside a cluster's
-    /// sphere included.
     /// The eight-wide AVX point bounds are those of two four-wide SSE passes,
     /// bit for bit (where the CPU has AVX; else there is nothing to compare).
     #[test]
@@ -783,7 +762,7 @@ mod tests {
                 clamp2: &c2,
             };
             for kind in [LightKind::Oriented, LightKind::Omni] {
-                let (f8, b8, o8) = point_bounds8(&g, sphere, kind, lanes, 0).unwrap();
+                let (f8, b8, o8) = point_bounds8(&g, sphere, kind, lanes, 0);
                 for half in 0..2 {
                     let (f4, b4, o4) = point_bounds4(&g, sphere, kind, lanes, 4 * half);
                     for k in 0..4 {
@@ -804,6 +783,12 @@ mod tests {
         assert!(compared > 10_000, "{compared} lanes compared");
     }
 
+    /// Every lane of [`point_bounds4`] equals the scalar
+    /// [`crate::cut::bound::point_bounds`] of its light (which `cut::bound`'s
+    /// tests check against the exact `M·G`): the Cornell box's lights, as
+    /// oriented (clamped or not) and as omni lights, against random diffuse
+    /// gather clusters in and around the box, lights inside a cluster's
+    /// sphere included.
     #[test]
     fn point_bounds4_equals_scalar_point_bounds() {
         let crate::cut::refine::tests::Fixture { lights, .. } = crate::cut::refine::tests::fixture_with(2000);

@@ -406,6 +406,16 @@ pub struct Watched {
     pub log: Option<Vec<RayRecord>>,
 }
 
+impl Watched {
+    /// Watching that logs every ray meeting a box.
+    pub fn recording() -> Watched {
+        Watched {
+            crossed: false,
+            log: Some(Vec::new()),
+        }
+    }
+}
+
 /// A ray of a camera path (or of its next-event or lobe estimates) that met
 /// a socket box, and what it found: the closest hit, or for a shadow ray
 /// whether it was blocked. Content lies inside its box, so a ray that meets
@@ -775,27 +785,8 @@ pub fn points_for_pixel_watching(
     boxes: &[Aabb],
 ) -> bool {
     let mut w = Watched::default();
-    points_impl(scene, accel, pixel, sampling, out, boxes, &mut w);
+    points_for_pixel_watched(scene, accel, pixel, sampling, out, boxes, &mut w);
     w.crossed
-}
-
-/// [`points_for_pixel`], returning the materials its paths meet (as
-/// [`points_for_pixel_touching`]) and the rays that met one of `boxes`
-/// with what they found ([`RayRecord`]).
-pub fn points_for_pixel_recording(
-    scene: &Scene,
-    accel: &Accel,
-    pixel: (u32, u32),
-    sampling: &PixelSampling,
-    out: &mut Vec<GatherPoint>,
-    boxes: &[Aabb],
-) -> (u128, Vec<RayRecord>) {
-    let mut w = Watched {
-        crossed: false,
-        log: Some(Vec::new()),
-    };
-    let touched = points_impl(scene, accel, pixel, sampling, out, boxes, &mut w);
-    (touched, w.log.unwrap_or_default())
 }
 
 /// [`points_for_pixel`], returning the materials the pixel's camera paths
@@ -812,7 +803,7 @@ pub fn points_for_pixel_touching(
     sampling: &PixelSampling,
     out: &mut Vec<GatherPoint>,
 ) -> u128 {
-    points_impl(scene, accel, pixel, sampling, out, &[], &mut Watched::default())
+    points_for_pixel_watched(scene, accel, pixel, sampling, out, &[], &mut Watched::default())
 }
 
 /// The bit of material `m` in [`points_for_pixel_touching`]'s set (materials
@@ -822,7 +813,11 @@ pub fn material_bit(m: u32) -> u128 {
     1u128 << (m % 128)
 }
 
-fn points_impl(
+/// [`points_for_pixel`], returning the materials its paths meet (as
+/// [`points_for_pixel_touching`]), with its rays watched for `boxes` into
+/// `crossed` ([`Watched`]: whether one met a box, and with a log, each that
+/// did with what it found).
+pub fn points_for_pixel_watched(
     scene: &Scene,
     accel: &Accel,
     (x, y): (u32, u32),

@@ -16,7 +16,7 @@ use crate::accel::Accel;
 use crate::cut::refine::{refine_from, CutContext, CutScratch};
 use crate::error::{Error, Result};
 use crate::gather::point::{
-    emitted, material_bit, points_for_pixel_recording, points_for_pixel_touching, replay_holds, RayRecord,
+    emitted, material_bit, points_for_pixel_touching, points_for_pixel_watched, replay_holds, RayRecord, Watched,
 };
 use crate::gather::{GatherPoint, GatherTree};
 use crate::light_tree::{LightTrees, NodeId};
@@ -429,19 +429,16 @@ impl PointStore {
     /// paths met: those kept in `store` if their recorded rays find in
     /// `accel` what they found then and the sockets whose content they hit
     /// hold the same content (`fills`: each filled socket's triangles in
-    /// the scene; `contents`: [`content_keys`]), else found by `find` and
-    /// kept. The flag: the kept points were used.
+    /// the scene; `contents`: [`content_keys`]), else found by `find`, its
+    /// rays recorded, and kept. The flag: the kept points were used.
     fn conditional_points_into(
-        store: Option<&PointStore>,
+        store: &PointStore,
         pixel: usize,
         accel: &Accel,
         (fills, contents): (&[(std::ops::Range<u32>, usize)], &[u64]),
         scratch: &mut Vec<GatherPoint>,
-        find: impl FnOnce(&mut Vec<GatherPoint>) -> (u128, Vec<RayRecord>),
+        find: impl FnOnce(&mut Vec<GatherPoint>, &mut Watched) -> u128,
     ) -> (u128, bool) {
-        let Some(store) = store else {
-            return (find(scratch).0, false);
-        };
         let mut slot = store.conditional[pixel].lock().unwrap_or_else(|e| e.into_inner());
         if let Some(kept) = slot.as_deref() {
             if contents_key(contents, kept.hit_sockets) == kept.content && replay_holds(accel, &kept.rays) {
@@ -450,7 +447,9 @@ impl PointStore {
                 return (kept.touched, true);
             }
         }
-        let (touched, rays) = find(scratch);
+        let mut watched = Watched::recording();
+        let touched = find(scratch, &mut watched);
+        let rays = watched.log.unwrap_or_default();
         let mut hit_sockets = 0u64;
         for t in rays.iter().filter_map(|r| r.hit_triangle()) {
             if let Some((_, i)) = fills.iter().find(|(range, _)| range.contains(&t)) {
@@ -892,8 +891,9 @@ fn render_pixels(
                     // the edit where the pixel's paths meet no edited material.
                     let mut old_points_found = None;
                     let mut touched_now = u128::MAX;
-                    let points = match (before_edit, stores.diffuse_edit, kept) {
-                        (Some(old), Some(edited), Some(_)) => {
+                    let conditional_store = stores.new.filter(|_| !unconditional);
+                    let points = match (before_edit, stores.diffuse_edit, kept, conditional_store) {
+                        (Some(old), Some(edited), Some(_), _) => {
                             let (before, touched) =
                                 PointStore::points_of(stores.old, pixel as usize, &mut s.old_points, |o| find(old, o));
                             old_points_found = Some(before);
@@ -909,26 +909,28 @@ fn render_pixels(
                             })
                             .0
                         }
-                        _ if unconditional => {
-                            let (points, touched) =
-                                PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o));
-                            touched_now = touched;
-                            points
-                        }
-                        // A conditional pixel's points are kept too, with the
-                        // rays that met a socket box (see `KeptConditional`).
-                        _ => {
+                        // A conditional pixel's points are kept too (with a
+                        // store), with the rays that met a socket box (see
+                        // `KeptConditional`).
+                        (_, _, _, Some(store)) => {
                             let (touched, replayed) = PointStore::conditional_points_into(
-                                stores.new,
+                                store,
                                 pixel as usize,
                                 accel,
                                 (stores.fills, stores.contents),
                                 &mut s.points,
-                                |o| points_for_pixel_recording(scene, accel, (x, y), &sampling, o, stores.boxes),
+                                |o, w| points_for_pixel_watched(scene, accel, (x, y), &sampling, o, stores.boxes, w),
                             );
                             c.points_replayed += replayed as u64;
                             touched_now = touched;
                             &s.points
+                        }
+                        // Without a store, a conditional pixel's rays are not watched.
+                        _ => {
+                            let (points, touched) =
+                                PointStore::points_of(kept, pixel as usize, &mut s.points, |o| find(scene, o));
+                            touched_now = touched;
+                            points
                         }
                     };
                     s.tree.build(points);

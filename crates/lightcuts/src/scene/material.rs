@@ -258,14 +258,14 @@ impl Material {
 
     /// The index of the dielectric coat over the diffuse base of a coated
     /// diffuse material (pbrt-v4's `coateddiffuse`: a dielectric-Fresnel GGX
-    /// lobe beside the diffuse term, the rule [`SurfaceBsdf::coat_eta`]
-    /// follows), or `None`. Its `diffuse` is the base's reflectance already
+    /// lobe beside the diffuse term; [`SurfaceBsdf::coat_eta`] where the
+    /// diffuse term is not zero), or `None`. Its `diffuse` is the base's reflectance already
     /// darkened by the coat ([`coated_diffuse_factor`], channel by channel;
     /// for a textured base the factor at ρ = 0, the rest baked into the
     /// texture), as the pbrt loader makes it.
     pub fn coat_eta(&self) -> Option<f32> {
         match self.microfacet.fresnel {
-            Fresnel::Dielectric { eta } if self.microfacet.present() && !self.is_specular() && eta > 0.0 => Some(eta),
+            Fresnel::Dielectric { eta } if self.microfacet.present() => Some(eta),
             _ => None,
         }
     }

@@ -2,7 +2,7 @@
 //! normals, texture coordinates and the BSDF there (texture looked up). Used
 //! by the camera (gather points) and by the particle trace (VPLs).
 
-use super::material::{fresnel_dielectric, Fresnel, Specular, SurfaceBsdf};
+use super::material::{fresnel_dielectric, Specular, SurfaceBsdf};
 use super::Scene;
 use crate::math::{Vec2, Vec3};
 use crate::ray::{offset_ray_origin, Hit};
@@ -80,10 +80,7 @@ impl SurfacePoint {
             kt: m.transmission,
             mf,
             // A dielectric-Fresnel lobe over a diffuse term is a coat (pbrt's coateddiffuse).
-            coat_eta: match m.microfacet.fresnel {
-                Fresnel::Dielectric { eta } if m.microfacet.present() && kd.max_element() > 0.0 => eta,
-                _ => 0.0,
-            },
+            coat_eta: m.coat_eta().filter(|_| kd.max_element() > 0.0).unwrap_or(0.0),
         }
     }
 

@@ -587,7 +587,7 @@ impl Session {
             };
             return Ok(res);
         }
-        let res = self.render_new(request, stride, &ctl, start)?;
+        let res = self.render_new(request, stride, ctl, start)?;
         if self.keep_results > 0 {
             if self.results.len() >= self.keep_results {
                 self.results.pop_front();
@@ -606,10 +606,9 @@ impl Session {
         &mut self,
         request: &RenderRequest,
         stride: u32,
-        ctl: &Control,
+        ctl: Control,
         start: Instant,
     ) -> Result<RenderResult> {
-        let ctl = *ctl;
         let settings = self.resolve(request)?;
         let mut ran = Vec::new();
         let mut times = StageTimes::default();
