@@ -265,10 +265,11 @@ impl<'a> Compensator<'a> {
                 lights: ctx.lights,
                 trees: ctx.trees,
                 clamp2: ctx.clamp2,
-                nodes,
+                nodes: std::borrow::Cow::Owned(nodes),
                 record: None,
                 roots: ctx.roots.clone(),
                 unknown_boxes: ctx.unknown_boxes.clone(),
+                shadow: ctx.shadow,
                 members_from: ctx.members_from,
                 member_leaves: ctx.member_leaves.clone(),
             }

@@ -79,6 +79,11 @@ const PINNED: &[(&str, &str)] = &[
     // children inherited a rescaled member bound, gave 7c3ef6a2e31e27da,
     // 2dd9748462c4c75c, 61112dd1d1bce37a; children now inherit only the
     // cluster bound, and only trees of <= 1,024 lights take member bounds.)
+    // Socket pixels cut in two parts (issue 12: a static cut against the
+    // static scene and their own socket's content, kept while another socket
+    // changes, then the dynamic trees on top) changed pmdlc-filled and
+    // pmdlc-kd; before (2204a9f): pmdlc-filled 20eb888c83a8b5fc, pmdlc-kd
+    // bf3853fdc6e73669.
     ("brute", "38fb6e83b3c75f76"),
     ("lightcuts", "959329d38e25a90a"),
     ("mdlc", "886eb647aba99e84"),
@@ -86,7 +91,7 @@ const PINNED: &[(&str, &str)] = &[
     ("hybrid-4x3-incoherent-region", "9eb16c837b424371"),
     ("hybrid-adaptive", "27539ce67237df38"),
     ("pmdlc-empty", "1f3c0c0901f8a2fb"),
-    ("pmdlc-filled", "20eb888c83a8b5fc"),
+    ("pmdlc-filled", "ada8eb76671a4797"),
     // The kd edit of "white", static and socket content alike (since socket
     // content's materials take edits; before, only the static white took it).
     // At 0d32ca6
@@ -95,7 +100,7 @@ const PINNED: &[(&str, &str)] = &[
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "bf3853fdc6e73669"),
+    ("pmdlc-kd", "25a8f0c16d6832cf"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray

@@ -309,6 +309,7 @@ fn kept_points_match_a_cold_cache(base: Scene) {
     let mut reused = Vec::new();
     let mut before_edit = 0;
     let mut replayed = Vec::new();
+    let mut static_kept = Vec::new();
     pool.install(|| {
         let warm = precomputed::OpenCache::open(&base, &cache, &p).unwrap();
         let ctl = lightcuts::control::Control::none();
@@ -323,7 +324,22 @@ fn kept_points_match_a_cold_cache(base: Scene) {
                 .count();
             assert_eq!(differ, 0, "{name}: pixels differ");
             assert_eq!(a.output.cut_size, b.output.cut_size, "{name}: cut sizes");
-            assert_eq!(a.output.stats, b.output.stats, "{name}: counters");
+            // Shadow rays aside (a kept static cut of a socket pixel is not
+            // traced again), the counters are the cold render's.
+            let rays = |o: &precomputed::PmdlcOutput| lightcuts::render::RenderStats {
+                shadow_rays: 0,
+                ..o.output.stats.clone()
+            };
+            assert_eq!(rays(&a), rays(&b), "{name}: counters");
+            assert!(
+                a.output.stats.shadow_rays <= b.output.stats.shadow_rays,
+                "{name}: shadow rays"
+            );
+            assert_eq!(
+                b.stats.socket_static_cuts_kept_count, 0,
+                "{name}: a cold cache keeps no cuts"
+            );
+            static_kept.push(a.stats.socket_static_cuts_kept_count);
             let (sa, sb) = (&a.stats, &b.stats);
             assert_eq!(
                 (
@@ -381,4 +397,9 @@ fn kept_points_match_a_cold_cache(base: Scene) {
     // and where one socket's content stays.
     println!("conditional pixels that kept their points, by step: {replayed:?}");
     assert!(replayed.iter().filter(|&&n| n > 0).count() >= 3, "{replayed:?}");
+    // Socket pixels keep their static cut where their points and the content
+    // they lie on stay: the tall block's pixels when only the short socket
+    // changes ("short board, tall block" after "two blocks").
+    println!("socket pixels that kept their static cut, by step: {static_kept:?}");
+    assert!(static_kept[2] > 0, "{static_kept:?}");
 }

@@ -178,7 +178,14 @@ fn pmdlc_opens_its_cache_once_and_matches_fresh_sessions() {
                 got.image.pixels, f.image.pixels,
                 "{name}: image differs from a fresh session's"
             );
-            assert_eq!(got.stats, f.stats, "{name}: counters differ");
+            // Shadow rays aside: a socket pixel's static cut kept from an
+            // earlier render is not traced again.
+            let rays = |r: &RenderResult| lightcuts::render::RenderStats {
+                shadow_rays: 0,
+                ..r.stats.clone()
+            };
+            assert_eq!(rays(&got), rays(&f), "{name}: counters differ");
+            assert!(got.stats.shadow_rays <= f.stats.shadow_rays, "{name}: shadow rays");
         }
         // Another view than the cache's is refused, and the session goes on.
         let e = s.render(&moved, &|_, _, _| {}, &CancelToken::new()).err().unwrap();

@@ -192,8 +192,10 @@ impl AccelParts {
         let mut transparent = false;
         let mut bounds = Aabb::EMPTY;
         let mut alpha = Vec::new();
-        let parts = std::iter::once((&self.statics, 0u32)).chain(placed.iter().map(|(k, b)| (&self.variants[k], *b)));
-        for (part, base) in parts {
+        let mut pieces = Vec::new();
+        let parts = std::iter::once((&self.statics, 0u32, None))
+            .chain(placed.iter().map(|(k, b)| (&self.variants[k], *b, Some(k.0))));
+        for (part, base, socket) in parts {
             bounds = bounds.union(part.bounds);
             for (piece, is_opaque) in [(&part.opaque, true), (&part.clear, false)] {
                 let Some(p) = piece else { continue };
@@ -204,6 +206,7 @@ impl AccelParts {
                 };
                 all.push((p.scene, inst.clone()));
                 if is_opaque {
+                    pieces.push((socket, p.scene));
                     opaque.push((p.scene, inst));
                 } else {
                     transparent = true;
@@ -226,6 +229,8 @@ impl AccelParts {
                 alpha,
                 emitters: crate::lights::direct::EmitterSampler::new(scene),
                 content: ptr::null_mut(),
+                pieces: Some(pieces),
+                params: self.params,
             };
             let scenes: Vec<sys::RTCScene> = all.iter().map(|(s, _)| *s).collect();
             for &s in &scenes {
@@ -254,5 +259,99 @@ impl AccelParts {
             }
             Ok(accel)
         }
+    }
+}
+
+/// Shadow rays against part of a scene with sockets: its static part and
+/// the content of at most one socket ([`Accel::partial_shadow`]). Precomputed
+/// MDLC cuts a pixel that sees socket content over the static lights with
+/// this, so that the cut depends on no other socket's content (the rays that
+/// cross another socket's box are the cut's unknown pairs).
+pub struct PartialShadow {
+    device: sys::RTCDevice,
+    scene: sys::RTCScene,
+    /// Scenes released on drop (`scene` among them).
+    owned: Vec<sys::RTCScene>,
+    /// The alpha-mask data its pieces' filter functions read (the
+    /// accelerator's, kept alive as long as the scenes).
+    _alpha: Vec<Arc<AlphaFilter>>,
+}
+
+// SAFETY: committed scenes, never modified after they are built.
+unsafe impl Send for PartialShadow {}
+unsafe impl Sync for PartialShadow {}
+
+impl Drop for PartialShadow {
+    fn drop(&mut self) {
+        // SAFETY: every handle was retained or created for this value.
+        unsafe {
+            for &s in &self.owned {
+                sys::rtcReleaseScene(s);
+            }
+            sys::rtcReleaseDevice(self.device);
+        }
+    }
+}
+
+impl PartialShadow {
+    /// True if the static part or the socket's content blocks `seg`
+    /// (opaque triangles only, as [`Accel::occluded_segment`]).
+    #[inline]
+    pub fn occluded(&self, seg: &crate::ray::Segment) -> bool {
+        // SAFETY: a committed scene of this value.
+        unsafe { super::any_hit(self.scene, seg.origin, seg.dir, seg.tfar) }
+    }
+}
+
+impl Accel {
+    /// Shadow rays against the static part of `scene` (the scene this
+    /// accelerator was built over) and the content of `socket` (none:
+    /// the static part alone). An accelerator made by [`AccelParts`] instances
+    /// the pieces it already has (microseconds); one built whole by
+    /// [`Accel::build_with`] has no pieces, so parts of `scene` are built for it.
+    pub fn partial_shadow(&self, scene: &Scene, socket: Option<usize>) -> Result<PartialShadow> {
+        let Some(pieces) = &self.pieces else {
+            return AccelParts::new(scene, &self.params)?
+                .accel(scene)?
+                .partial_shadow(scene, socket);
+        };
+        let chosen: Vec<sys::RTCScene> = (pieces.iter())
+            .filter(|(s, _)| s.is_none() || *s == socket)
+            .map(|&(_, piece)| piece)
+            .collect();
+        // SAFETY: plain FFI calls on this accelerator's device and pieces;
+        // every handle `out` keeps is retained or created for it, and its
+        // Drop releases them.
+        unsafe {
+            sys::rtcRetainDevice(self.device);
+            let mut out = PartialShadow {
+                device: self.device,
+                scene: ptr::null_mut(),
+                owned: Vec::new(),
+                _alpha: self.alpha.clone(),
+            };
+            for &piece in &chosen {
+                sys::rtcRetainScene(piece);
+                out.owned.push(piece);
+            }
+            out.scene = match chosen.as_slice() {
+                [one] => *one,
+                _ => {
+                    let top = instance_scene(self.device, &chosen, build_quality(&self.params), self.params.robust);
+                    out.owned.push(top);
+                    top
+                }
+            };
+            if sys::rtcGetDeviceError(self.device) != sys::RTCError::NONE {
+                return Err(self.partial_error("building a partial shadow scene failed"));
+            }
+            Ok(out)
+        }
+    }
+
+    fn partial_error(&self, what: &str) -> Error {
+        // SAFETY: valid device handle.
+        let code = unsafe { sys::rtcGetDeviceError(self.device) };
+        Error::Accel(format!("{what} ({code:?})"))
     }
 }

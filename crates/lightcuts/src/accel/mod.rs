@@ -22,7 +22,7 @@ mod alpha;
 mod instanced;
 
 pub use crate::ray::{offset_ray_origin, Hit, Segment};
-pub use instanced::AccelParts;
+pub use instanced::{AccelParts, PartialShadow};
 
 use crate::error::{Error, Result};
 use crate::lights::direct::EmitterSampler;
@@ -138,6 +138,11 @@ pub struct Accel {
     /// empty scene when no socket is filled; `shadow` itself for a scene
     /// without sockets): see [`Accel::occluded_by_content`].
     content: sys::RTCScene,
+    /// Built from [`AccelParts`]: the opaque piece of each part (`None`: the
+    /// static part; `Some(i)`: socket `i`'s content), for [`Accel::partial_shadow`].
+    pieces: Option<Vec<(Option<usize>, sys::RTCScene)>>,
+    /// The settings it was built with.
+    params: AccelParams,
 }
 
 /// The scene triangles of an instance's primitives: `base + prims[primID]`.
@@ -163,6 +168,19 @@ impl Drop for Accel {
             sys::rtcReleaseDevice(self.device);
         }
     }
+}
+
+/// One `rtcOccluded1` query of `scene` over `t` in `(0, tfar)`.
+///
+/// # Safety
+/// `scene` must be a committed Embree scene.
+#[inline(always)]
+unsafe fn any_hit(scene: sys::RTCScene, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
+    let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
+    let mut ctx = context(false);
+    // SAFETY: the ray is 16-byte aligned and lives for the call.
+    unsafe { sys::rtcOccluded1(scene, &mut ctx, &mut r.0) };
+    r.0.tfar < 0.0
 }
 
 /// A committed scene of one triangle geometry made of triangles `tris` of
@@ -332,6 +350,8 @@ impl Accel {
                 alpha: Vec::new(),
                 emitters: EmitterSampler::new(scene),
                 content: ptr::null_mut(),
+                pieces: None,
+                params: *params,
             };
             let fail = |accel: &Accel, what: &str| accel.device_error(what);
             let all = 0..mesh.positions.len();
@@ -479,12 +499,8 @@ impl Accel {
     /// `shadow`) over `t` in `(0, tfar)`.
     #[inline(always)]
     fn any_hit(&self, scene: sys::RTCScene, origin: Vec3, dir: Vec3, tfar: f32) -> bool {
-        let mut r = AlignedRay(make_ray(origin, dir, 0.0, tfar));
-        let mut ctx = context(false);
-        // SAFETY: `scene` is one of this accelerator's committed scenes; the
-        // ray is 16-byte aligned and lives for the call.
-        unsafe { sys::rtcOccluded1(scene, &mut ctx, &mut r.0) };
-        r.0.tfar < 0.0
+        // SAFETY: `scene` is one of this accelerator's committed scenes.
+        unsafe { any_hit(scene, origin, dir, tfar) }
     }
 
     /// True if anything blocks `seg`.
@@ -760,6 +776,59 @@ mod tests {
             for (s, &o) in segs.iter().zip(&out) {
                 assert_eq!(o, a.occluded_segment(s));
             }
+        }
+    }
+
+    /// A partial shadow scene answers as an accelerator built over exactly
+    /// its triangles: the static part alone, or with one socket's content,
+    /// whether the accelerator was built whole or from parts.
+    #[test]
+    fn partial_shadows_see_the_static_part_and_one_socket() {
+        let base = crate::scene::cornell::cornell_box_with_sockets();
+        let pick = |v: &[(&str, &str)]| -> Scene {
+            let v: Vec<(String, String)> = v.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect();
+            base.with_variants(&v).unwrap()
+        };
+        let both = pick(&[("short", "block"), ("tall", "block")]);
+        let refs = [
+            (None, Accel::build(&pick(&[])).unwrap()),
+            (Some(0), Accel::build(&pick(&[("short", "block")])).unwrap()),
+            (Some(1), Accel::build(&pick(&[("tall", "block")])).unwrap()),
+        ];
+        assert_eq!(both.sockets[0].name, "short");
+        let whole = Accel::build(&both).unwrap();
+        let mut parts = AccelParts::new(&both, &AccelParams::default()).unwrap();
+        let instanced = parts.accel(&both).unwrap();
+        let mut rng = crate::math::Rng::new(11, 0, 0);
+        let segs: Vec<Segment> = (0..20_000)
+            .map(|_| {
+                let o = Vec3::new(rng.next_f32(), rng.next_f32() * 0.6, rng.next_f32()) * 556.0;
+                let d = crate::math::sample_uniform_sphere(crate::math::Vec2::new(rng.next_f32(), rng.next_f32()));
+                Segment {
+                    origin: o,
+                    dir: d,
+                    tfar: rng.next_f32() * 600.0,
+                }
+            })
+            .collect();
+        for accel in [&whole, &instanced] {
+            for (socket, reference) in &refs {
+                let partial = accel.partial_shadow(&both, *socket).unwrap();
+                let mut blocked = 0;
+                for s in &segs {
+                    let want = reference.occluded_segment(s);
+                    assert_eq!(partial.occluded(s), want, "socket {socket:?}, {s:?}");
+                    blocked += want as u32;
+                }
+                assert!(blocked > 2000, "socket {socket:?}: {blocked} blocked");
+            }
+            // The content's own: more blocked with it than without.
+            let (p0, p1) = (
+                accel.partial_shadow(&both, None).unwrap(),
+                accel.partial_shadow(&both, Some(1)).unwrap(),
+            );
+            let extra = segs.iter().filter(|s| p1.occluded(s) && !p0.occluded(s)).count();
+            assert!(extra > 200, "{extra} segments only the tall block blocks");
         }
     }
 

@@ -57,7 +57,7 @@ use super::bound::{gather_sphere, point_bound_value};
 use super::wide_bound::{bound_pair4, wide_applies};
 use super::wide_bound::{point_bounds8, PointLanes};
 pub use crate::accel::segment_meets_box;
-use crate::accel::{Accel, Segment};
+use crate::accel::{Accel, PartialShadow, Segment};
 use crate::gather::tree::GatherTree;
 use crate::gather::GatherPoint;
 use crate::light_tree::{LightTree, LightTrees, NodeId};
@@ -192,7 +192,7 @@ pub struct CutContext<'a> {
     pub clamp2: f32,
     /// Per light kind (in [`LightKind::ALL`] order), the nodes of its tree as
     /// refinement reads them (same indices as the tree's).
-    pub nodes: [Vec<CutNode>; 3],
+    pub nodes: std::borrow::Cow<'a, [Vec<CutNode>; 3]>,
     /// When set, every shadow segment traced is also appended here (for benchmarks).
     pub record: Option<&'a Mutex<Vec<Segment>>>,
     /// Per light kind (in [`LightKind::ALL`] order), the roots a cut starts
@@ -204,6 +204,10 @@ pub struct CutContext<'a> {
     /// visibility; its estimate counts it as visible. Empty: every unoccluded
     /// ray is visible.
     pub unknown_boxes: Vec<Aabb>,
+    /// When set, shadow rays ask this instead of `accel` (the static part of
+    /// a scene with sockets and one socket's content: see
+    /// [`CutContext::with_partial_shadow`]).
+    pub shadow: Option<&'a PartialShadow>,
     /// Per light kind, the first node of the trees whose small clusters are
     /// bounded member by member ([`CutContext::bound_members_from`]);
     /// `u32::MAX` (the default): none.
@@ -390,10 +394,11 @@ impl<'a> CutContext<'a> {
             lights,
             trees,
             clamp2,
-            nodes,
+            nodes: std::borrow::Cow::Owned(nodes),
             record: None,
             roots,
             unknown_boxes: Vec::new(),
+            shadow: None,
             members_from: [u32::MAX; 3],
             member_leaves: Default::default(),
         }
@@ -437,7 +442,7 @@ impl<'a> CutContext<'a> {
     /// (of the magnitude, `|I|`) still decide the refinement. Precomputed
     /// MDLC takes the lights a filling removes from the static set off this way.
     pub fn subtract_from(&mut self, from: [usize; 3]) {
-        for (nodes, from) in self.nodes.iter_mut().zip(from) {
+        for (nodes, from) in self.nodes.to_mut().iter_mut().zip(from) {
             for n in nodes.iter_mut().skip(from) {
                 n.intensity = -n.intensity;
             }
@@ -485,7 +490,37 @@ impl<'a> CutContext<'a> {
     #[inline]
     pub fn occluded(&self, seg: &Segment) -> bool {
         self.note(seg);
-        self.accel.occluded_segment(seg)
+        match self.shadow {
+            Some(s) => s.occluded(seg),
+            None => self.accel.occluded_segment(seg),
+        }
+    }
+
+    /// This context (the same lights, trees and node data, borrowed) with
+    /// shadow rays against `shadow` alone and `unknown` as its unknown boxes,
+    /// refining from `roots`, without member bounds: a cut over the static
+    /// lights that depends on the static scene and one socket's content
+    /// only, the rays that cross the other sockets' boxes left
+    /// [`PairVisibility::Unknown`] (Precomputed MDLC's socket pixels).
+    pub fn with_partial_shadow<'b>(
+        &'b self,
+        shadow: Option<&'b PartialShadow>,
+        unknown: Vec<Aabb>,
+        roots: [Vec<NodeId>; 3],
+    ) -> CutContext<'b> {
+        CutContext {
+            accel: self.accel,
+            lights: self.lights,
+            trees: self.trees,
+            clamp2: self.clamp2,
+            nodes: std::borrow::Cow::Borrowed(&*self.nodes),
+            record: self.record,
+            roots,
+            unknown_boxes: unknown,
+            shadow,
+            members_from: [u32::MAX; 3],
+            member_leaves: Default::default(),
+        }
     }
 
     /// [`CutContext::occluded`] for a segment the static scene is known not

@@ -428,35 +428,51 @@ pub struct RayRecord {
     dir: Vec3,
     /// A shadow ray's length (`NaN` for a closest-hit ray).
     tfar: f32,
-    /// Closest hit: the triangle (`u32::MAX`: none); shadow ray: 1 if blocked.
-    found: u32,
+    /// Closest hit: the triangle (`u64::MAX`: none), as recorded or as
+    /// [`RayRecord::rebase_hits`] named it; shadow ray: 1 if blocked.
+    found: u64,
     /// The closest hit's `t`, `u` and `v` bits.
     at: [u32; 3],
 }
 
 impl RayRecord {
-    /// The closest hit's triangle, if it was one.
-    pub fn hit_triangle(&self) -> Option<u32> {
-        (self.tfar.is_nan() && self.found != u32::MAX).then_some(self.found)
+    /// The closest hit's triangle as [`RayRecord::rebase_hits`] named it (as
+    /// recorded, the scene triangle), if it was one.
+    pub fn hit(&self) -> Option<u64> {
+        (self.tfar.is_nan() && self.found != u64::MAX).then_some(self.found)
+    }
+
+    /// Name each recorded closest hit's triangle `t` by `name(t)` instead
+    /// (for [`replay_holds`] with the same naming): e.g. a socket content's
+    /// triangle by its index within the content, which does not move when
+    /// another socket's content changes size.
+    pub fn rebase_hits(rays: &mut [RayRecord], name: impl Fn(u32) -> u64) {
+        for r in rays.iter_mut().filter(|r| r.tfar.is_nan() && r.found != u64::MAX) {
+            r.found = name(r.found as u32);
+        }
     }
 }
 
-/// True if every ray of `rays` finds in `accel` what it found when recorded.
-pub fn replay_holds(accel: &Accel, rays: &[RayRecord]) -> bool {
+/// True if every ray of `rays` finds in `accel` what it found when recorded,
+/// its hits named by `name` as [`RayRecord::rebase_hits`] named them
+/// (`u64::from` for rays not renamed).
+pub fn replay_holds(accel: &Accel, rays: &[RayRecord], name: impl Fn(u32) -> u64) -> bool {
     rays.iter().all(|r| {
         if r.tfar.is_nan() {
             let hit = accel.intersect(r.origin, r.dir, 0.0, f32::INFINITY);
-            hit_record(hit.as_ref()) == (r.found, r.at)
+            let (found, at) = hit_record(hit.as_ref());
+            let found = if found == u64::MAX { found } else { name(found as u32) };
+            (found, at) == (r.found, r.at)
         } else {
-            accel.blocked(r.origin, r.dir, r.tfar) as u32 == r.found
+            accel.blocked(r.origin, r.dir, r.tfar) as u64 == r.found
         }
     })
 }
 
-fn hit_record(hit: Option<&Hit>) -> (u32, [u32; 3]) {
+fn hit_record(hit: Option<&Hit>) -> (u64, [u32; 3]) {
     match hit {
-        Some(h) => (h.prim, [h.t.to_bits(), h.u.to_bits(), h.v.to_bits()]),
-        None => (u32::MAX, [0; 3]),
+        Some(h) => (u64::from(h.prim), [h.t.to_bits(), h.u.to_bits(), h.v.to_bits()]),
+        None => (u64::MAX, [0; 3]),
     }
 }
 
@@ -471,12 +487,12 @@ fn watch(boxes: &[Aabb], w: &mut Watched, origin: Vec3, dir: Vec3, hit: Option<&
 /// Note a shadow ray, the segment `origin + t·dir`, `t` in `(0, tfar)`, that
 /// was `blocked` or not.
 fn watch_shadow(boxes: &[Aabb], w: &mut Watched, origin: Vec3, dir: Vec3, tfar: f32, blocked: bool) {
-    note(boxes, w, Segment { origin, dir, tfar }, tfar, blocked as u32, [0; 3]);
+    note(boxes, w, Segment { origin, dir, tfar }, tfar, blocked as u64, [0; 3]);
 }
 
 /// The two above: `seg` (up to what the ray found) crossed `boxes` if it
 /// meets one; then, when asked for, its [`RayRecord`] (`tfar` as recorded).
-fn note(boxes: &[Aabb], w: &mut Watched, seg: Segment, tfar: f32, found: u32, at: [u32; 3]) {
+fn note(boxes: &[Aabb], w: &mut Watched, seg: Segment, tfar: f32, found: u64, at: [u32; 3]) {
     if boxes.is_empty() || (w.crossed && w.log.is_none()) || !boxes.iter().any(|b| segment_meets_box(&seg, b)) {
         return;
     }

@@ -3,8 +3,11 @@
 //! lights the filling takes away, counted negatively), then per pixel of the cache:
 //! unknown visibilities resolved, the cached cut refined against the dynamic
 //! tree with the resolved static value as the base of the threshold, and
-//! pixels that see socket content (or whose cached cut content shadows by
-//! more than `recut_drop`) cut from scratch over both trees.
+//! pixels that see socket content cut the same way over a static cut of
+//! their own (made against the static scene and the content their points
+//! lie on, kept between renders: [`SocketCut`]), or, where content shadows
+//! a cut by more than `recut_drop`, from scratch over both trees
+//! (docs/precomputed.md, stage (g)).
 
 use super::cache::{CacheReader, PixelRecord};
 use super::lights::StaticLights;
@@ -48,7 +51,9 @@ pub struct PmdlcStats {
     pub visibility_resolution: f64,
     /// Stage (f): refining cached cuts against the dynamic tree, seconds.
     pub dynamic_refinement: f64,
-    /// Stage (g): pixels cut from scratch over both trees, seconds.
+    /// Stage (g): socket pixels (their static cut, kept or made, its unknown
+    /// pairs resolved and the dynamic trees refined on top) and pixels cut
+    /// from scratch over both trees, seconds.
     pub socket_pixels: f64,
     /// The regional cuts that seed them (`PrecomputeParams::socket_regions`), seconds.
     pub socket_regional_seconds: f64,
@@ -101,6 +106,15 @@ pub struct PmdlcStats {
     /// counts above as well.
     #[serde(default)]
     pub strided_pixels_reused: u64,
+    /// Socket pixels whose static cut (over the static lights, in the static
+    /// scene and the content their points lie on) was kept from an earlier
+    /// render: the same points and the same content there (see `SocketCut`).
+    #[serde(default)]
+    pub socket_static_cuts_kept_count: u64,
+    /// Socket pixels whose static cut the other sockets' content shadowed past
+    /// `recut_drop`: cut from scratch over every tree instead.
+    #[serde(default)]
+    pub socket_recut_count: u64,
 }
 
 /// The per-channel factor by which a material edit scales the reflected light
@@ -186,6 +200,8 @@ struct Counters {
     kept: u64,
     points_before_edit: u64,
     points_replayed: u64,
+    socket_kept: u64,
+    socket_recut: u64,
 }
 
 impl Counters {
@@ -217,6 +233,8 @@ impl Counters {
         self.kept += o.kept;
         self.points_before_edit += o.points_before_edit;
         self.points_replayed += o.points_replayed;
+        self.socket_kept += o.socket_kept;
+        self.socket_recut += o.socket_recut;
     }
 }
 
@@ -335,7 +353,10 @@ fn content_keys(scene: &Scene) -> Vec<u64> {
             let Some(fill) = &socket.fill else {
                 return h.finish();
             };
-            fill.hash(&mut h);
+            // Nothing of where the content lies in the scene (an earlier
+            // socket's content moves it): the variant, and its data.
+            fill.variant.hash(&mut h);
+            fill.triangles.len().hash(&mut h);
             let variant = &socket.variants[fill.variant];
             let mesh = &scene.mesh;
             for t in fill.triangles.clone() {
@@ -346,12 +367,20 @@ fn content_keys(scene: &Scene) -> Vec<u64> {
                         f.to_bits().hash(&mut h);
                     }
                 }
-                mesh.material[t].0.hash(&mut h);
+                (mesh.material[t].0 as usize)
+                    .wrapping_sub(fill.materials_start)
+                    .hash(&mut h);
             }
+            // The materials, naming the variant's own textures from its first.
             let materials = fill.materials_start..fill.materials_start + variant.materials.len();
-            format!("{:?}", scene.materials.get(materials)).hash(&mut h);
-            let textures = fill.textures_start..fill.textures_start + variant.textures.len();
-            textures.hash(&mut h);
+            for m in scene.materials.get(materials).unwrap_or_default() {
+                let mut m = m.clone();
+                for t in m.texture_refs_mut().into_iter().flatten() {
+                    t.0 = t.0.wrapping_sub(fill.textures_start as u32);
+                }
+                format!("{m:?}").hash(&mut h);
+            }
+            variant.textures.len().hash(&mut h);
             let lights = fill.lights_start..fill.lights_start + variant.lights.len();
             format!("{:?}", scene.lights.get(lights)).hash(&mut h);
             h.finish()
@@ -385,6 +414,30 @@ struct PointStore {
     /// `Recompute`: their rays may meet socket content), the latest found for
     /// each, with the rays that met a socket box ([`KeptConditional`]).
     conditional: Vec<std::sync::Mutex<Option<Box<KeptConditional>>>>,
+    /// The socket pixels' static cuts, the latest made for each ([`SocketCut`]).
+    socket_cuts: Vec<std::sync::Mutex<Option<Box<SocketCut>>>>,
+}
+
+/// A socket pixel's cut over the static lights, made with shadow rays
+/// against the static scene and the content of the sockets its gather points
+/// lie in (`sockets`), the rays that cross the other sockets' boxes left
+/// unknown: a function of the points, the static lights and that content
+/// alone, so a later render whose points and content there are the same
+/// (another socket changed) takes it and only resolves its unknown pairs
+/// against the content of the moment (and refines the dynamic lights on top).
+struct SocketCut {
+    /// [`points_hash`] and count of the points it was cut for.
+    points: (u64, usize),
+    /// The sockets whose content its rays saw, and [`contents_key`] of it.
+    sockets: u64,
+    content: u64,
+    /// The known pairs' sum.
+    known: Vec3,
+    /// The unknown pairs' estimates and shadow segments.
+    unknown: Box<[(Vec3, crate::accel::Segment)]>,
+    /// Its size (pairs) and the shadow rays it took.
+    cut: u32,
+    rays: u32,
 }
 
 /// A conditional pixel's gather points with what they depend on beyond a
@@ -402,6 +455,19 @@ struct KeptConditional {
     /// from the 64th on bit 63), and [`contents_key`] of their content then.
     hit_sockets: u64,
     content: u64,
+}
+
+/// Triangle `t` of a filled scene named independently of where the content
+/// lies in the scene's mesh: a static triangle by its index, socket `i`'s
+/// content's by `(i + 1) << 32` plus its index within the content (`fills`:
+/// each filled socket's triangles and index). A socket's content moves in
+/// the mesh when an earlier socket's changes size; named so, a ray that hit
+/// it hits the same triangle again.
+fn content_triangle(fills: &[(std::ops::Range<u32>, usize)], t: u32) -> u64 {
+    match fills.iter().find(|(range, _)| range.contains(&t)) {
+        Some((range, i)) => ((*i as u64 + 1) << 32) | u64::from(t - range.start),
+        None => u64::from(t),
+    }
 }
 
 /// Hash of the content keys of the sockets of `mask` (bit 63 stands for
@@ -441,7 +507,9 @@ impl PointStore {
     ) -> (u128, bool) {
         let mut slot = store.conditional[pixel].lock().unwrap_or_else(|e| e.into_inner());
         if let Some(kept) = slot.as_deref() {
-            if contents_key(contents, kept.hit_sockets) == kept.content && replay_holds(accel, &kept.rays) {
+            if contents_key(contents, kept.hit_sockets) == kept.content
+                && replay_holds(accel, &kept.rays, |t| content_triangle(fills, t))
+            {
                 scratch.clear();
                 scratch.extend_from_slice(&kept.points);
                 return (kept.touched, true);
@@ -449,13 +517,12 @@ impl PointStore {
         }
         let mut watched = Watched::recording();
         let touched = find(scratch, &mut watched);
-        let rays = watched.log.unwrap_or_default();
-        let mut hit_sockets = 0u64;
-        for t in rays.iter().filter_map(|r| r.hit_triangle()) {
-            if let Some((_, i)) = fills.iter().find(|(range, _)| range.contains(&t)) {
-                hit_sockets |= 1u64 << (*i).min(63);
-            }
-        }
+        let mut rays = watched.log.unwrap_or_default();
+        RayRecord::rebase_hits(&mut rays, |t| content_triangle(fills, t));
+        // Content triangles are named from `1 << 32` on (socket + 1 above).
+        let hit_sockets = (rays.iter().filter_map(|r| r.hit()))
+            .filter(|&name| name >> 32 != 0)
+            .fold(0u64, |m, name| m | 1u64 << ((name >> 32) - 1).min(63));
         *slot = Some(Box::new(KeptConditional {
             points: scratch.as_slice().into(),
             touched,
@@ -553,6 +620,7 @@ impl OpenCache {
                 emitters: emitters.to_vec(),
                 pixels: (0..pixels).map(|_| std::sync::OnceLock::new()).collect(),
                 conditional: (0..pixels).map(|_| std::sync::Mutex::new(None)).collect(),
+                socket_cuts: (0..pixels).map(|_| std::sync::Mutex::new(None)).collect(),
             }),
         };
         let new = take(materials);
@@ -796,6 +864,159 @@ impl OpenCache {
     }
 }
 
+/// The partial shadow scenes of one render ([`Accel::partial_shadow`]),
+/// each built when a socket pixel first needs it: index 0 the static part
+/// alone, `1 + i` with socket `i`'s content.
+struct Partials<'a> {
+    scene: &'a Scene,
+    accel: &'a Accel,
+    scenes: Vec<std::sync::OnceLock<std::result::Result<crate::accel::PartialShadow, String>>>,
+}
+
+impl<'a> Partials<'a> {
+    fn new(scene: &'a Scene, accel: &'a Accel) -> Self {
+        Partials {
+            scene,
+            accel,
+            scenes: (0..=scene.sockets.len()).map(|_| std::sync::OnceLock::new()).collect(),
+        }
+    }
+
+    fn get(&self, socket: Option<usize>) -> Result<&crate::accel::PartialShadow> {
+        let i = socket.map_or(0, |i| i + 1);
+        self.scenes[i]
+            .get_or_init(|| self.accel.partial_shadow(self.scene, socket).map_err(|e| e.to_string()))
+            .as_ref()
+            .map_err(|e| Error::Accel(e.clone()))
+    }
+}
+
+/// What a socket pixel's static cut gives this render: the estimate with
+/// its unknown pairs counted visible (`pre`) and resolved against the
+/// content of the moment, its size, and the shadow rays traced for it now
+/// (none when kept).
+#[derive(Clone, Copy)]
+struct SocketStatic {
+    pre: Vec3,
+    resolved: Vec3,
+    cut: u32,
+    rays: u32,
+}
+
+/// A socket pixel's static cut ([`SocketCut`]): kept in `store` from an
+/// earlier render when it holds for these points and content, else cut over
+/// the static lights (`static_roots`) with shadow rays against the static
+/// scene and the content of the sockets whose boxes hold a gather point
+/// (every socket when two or more do), the rays crossing the other sockets'
+/// boxes unknown; then its unknown pairs resolved against the content.
+#[allow(clippy::too_many_arguments)]
+fn socket_static_cut(
+    ctx: &CutContext,
+    partials: &Partials,
+    static_roots: &[Vec<NodeId>; 3],
+    (boxes, contents): (&[Aabb], &[u64]),
+    gt: &GatherTree,
+    points: &[GatherPoint],
+    cut_params: &crate::cut::CutParams,
+    scratch: &mut CutScratch,
+    (seed, pixel): (u64, u64),
+    store: Option<&PointStore>,
+    c: &mut Counters,
+) -> Result<SocketStatic> {
+    let n = boxes.len();
+    let inside = (boxes.iter().enumerate())
+        .filter(|(_, b)| points.iter().any(|p| b.contains_point(p.position, 0.0)))
+        .fold(0u64, |m, (i, _)| m | 1u64 << i.min(63));
+    // One socket's content (or none: points in no box, of paths that met
+    // content and went on, e.g. reflections in the microwave's door) with
+    // the others unknown, or every socket's. (Points in no box taking every
+    // socket's content instead, to spare the 2,232 kitchen pixels whose
+    // static cut content then shadows by more than `recut_drop`, measured:
+    // the 5,146 kept static cuts of a table change were lost.)
+    let one =
+        (inside.count_ones() <= 1 && n > 1 && n < 64).then(|| (inside != 0).then(|| inside.trailing_zeros() as usize));
+    let sockets = match one {
+        Some(_) => inside,
+        None => u64::MAX,
+    };
+    let key = (points_hash(points), points.len());
+    let content = contents_key(contents, sockets);
+    let mut slot = store.map(|s| s.socket_cuts[pixel as usize].lock().unwrap_or_else(|e| e.into_inner()));
+    let kept = slot
+        .as_deref()
+        .and_then(|s| s.as_deref())
+        .filter(|k| k.points == key && k.sockets == sockets && k.content == content)
+        .is_some();
+    if !kept {
+        let partial = match one {
+            Some(socket) => Some(partials.get(socket)?),
+            None => None,
+        };
+        let unknown: Vec<Aabb> = match one {
+            Some(socket) => (boxes.iter().enumerate())
+                .filter(|(i, _)| Some(*i) != socket)
+                .map(|(_, b)| *b)
+                .collect(),
+            None => Vec::new(),
+        };
+        let sctx = ctx.with_partial_shadow(partial, unknown, static_roots.clone());
+        let mut rng = Rng::new(seed, crate::render::STREAM_GATHER_TREE, pixel);
+        let res = refine_from(&sctx, gt, cut_params, scratch, &mut rng, Vec3::ZERO, static_roots);
+        let mut known = Vec3::ZERO;
+        let mut unknown = Vec::new();
+        for p in scratch.live_pairs(&sctx, gt) {
+            if p.visibility == crate::cut::refine::PairVisibility::Unknown {
+                let ln = ctx.light_tree(p.kind).node(NodeId(p.light));
+                let (_, seg) = ctx.eval_pair(p.kind, &gt.points[p.grep as usize], ln.representative.0);
+                unknown.push((p.estimate, seg));
+            } else {
+                known += p.estimate;
+            }
+        }
+        let cut = SocketCut {
+            points: key,
+            sockets,
+            content,
+            known: known.max(Vec3::ZERO),
+            unknown: unknown.into(),
+            cut: res.cut_size,
+            rays: res.shadow_rays,
+        };
+        match slot.as_mut() {
+            Some(guard) => **guard = Some(Box::new(cut)),
+            None => return Ok(resolve_socket_cut(ctx, &cut, false, c)),
+        }
+    }
+    let cut = slot
+        .as_deref()
+        .and_then(|s| s.as_deref())
+        .expect("a kept or new socket cut");
+    if kept {
+        c.socket_kept += 1;
+    }
+    Ok(resolve_socket_cut(ctx, cut, kept, c))
+}
+
+/// [`SocketStatic`] of `cut`: its unknown pairs traced against the content.
+fn resolve_socket_cut(ctx: &CutContext, cut: &SocketCut, kept: bool, c: &mut Counters) -> SocketStatic {
+    let (mut pre, mut resolved) = (cut.known, cut.known);
+    for (value, seg) in cut.unknown.iter() {
+        pre += *value;
+        c.unknown += 1;
+        if ctx.occluded_by_content(seg) {
+            c.blocked += 1;
+        } else {
+            resolved += *value;
+        }
+    }
+    SocketStatic {
+        pre,
+        resolved,
+        cut: cut.cut,
+        rays: if kept { 0 } else { cut.rays },
+    }
+}
+
 /// Stages (e)–(g) over every tile of the cache.
 #[allow(clippy::too_many_arguments)]
 fn render_pixels(
@@ -846,6 +1067,16 @@ fn render_pixels(
         let n = |a: u32, b: u32| (b.div_ceil(stride) - a.div_ceil(stride)) as u64;
         n(x0, x1) * n(y0, y1)
     };
+    // The socket pixels' static cuts: over the static trees' roots, with
+    // shadow rays against partial scenes.
+    let static_roots: [Vec<NodeId>; 3] = std::array::from_fn(|k| {
+        ctx.roots[k]
+            .iter()
+            .copied()
+            .filter(|n| (n.0 as usize) < static_len[k])
+            .collect()
+    });
+    let partials = Partials::new(scene, accel);
     let pixel_count = ctl.stage("pixels", w as u64 * h as u64);
     let t_pixels = Instant::now();
     type TileOut = (Vec<(u32, u32, PixelResult)>, Counters);
@@ -952,6 +1183,7 @@ fn render_pixels(
                     };
                     // A material edit: the factor the cached value scales by, or None to cut again.
                     let mut factor = Some(Vec3::ONE);
+                    let mut socket_static: Option<SocketStatic> = None;
                     if let (Some(old), false) = (&before_edit, matches!(rec, PixelRecord::Recompute)) {
                         let kept = stores.old.filter(|_| unconditional);
                         // Paths that meet no edited material (points kept, so a
@@ -977,9 +1209,32 @@ fn render_pixels(
                     // The resolved static value, or None to cut from scratch.
                     let base = match (factor, rec) {
                         (None, _) => None,
+                        // A socket pixel: its static cut (kept or made now,
+                        // see `SocketCut`), resolved against the content.
                         (Some(_), PixelRecord::Recompute | PixelRecord::Conditional { .. }) => {
                             c.socket += 1;
-                            None
+                            c.t_gather += lap(&mut clock);
+                            let st = socket_static_cut(
+                                ctx,
+                                &partials,
+                                &static_roots,
+                                (stores.boxes, stores.contents),
+                                &s.tree,
+                                points,
+                                &cut_params,
+                                &mut s.cut,
+                                (r.seed, pixel),
+                                conditional_store,
+                                &mut c,
+                            )?;
+                            c.t_socket += lap(&mut clock);
+                            if luminance(st.resolved) < keep * luminance(st.pre) {
+                                c.socket_recut += 1;
+                                None
+                            } else {
+                                socket_static = Some(st);
+                                Some(st.resolved)
+                            }
                         }
                         (Some(f), PixelRecord::Resolved(b)) => {
                             c.resolved += 1;
@@ -1034,8 +1289,22 @@ fn render_pixels(
                     let mut clock = Instant::now();
                     let res = match base {
                         Some(b) => {
-                            let res = refine_from(ctx, &s.tree, &dyn_params, &mut s.cut, &mut rng, b, dyn_roots);
-                            c.t_dyn += lap(&mut clock);
+                            // A socket pixel's dynamic lights lie on the content its
+                            // points lie on, mostly hidden from them: member bounds
+                            // (tighter, so fewer pairs and so fewer shadow rays)
+                            // left 15% of a block face's light out on the Cornell
+                            // box (`a_static_material_edit_is_reshaded_from_the_old_cache`).
+                            let params = if socket_static.is_some() { &cut_params } else { &dyn_params };
+                            let mut res = refine_from(ctx, &s.tree, params, &mut s.cut, &mut rng, b, dyn_roots);
+                            match socket_static {
+                                // A socket pixel's cut: the static and the dynamic pairs.
+                                Some(st) => {
+                                    c.t_socket += lap(&mut clock);
+                                    res.cut_size += st.cut;
+                                    res.shadow_rays += st.rays;
+                                }
+                                None => c.t_dyn += lap(&mut clock),
+                            }
                             res
                         }
                         None => {
@@ -1065,7 +1334,9 @@ fn render_pixels(
                         cut: res.cut_size,
                         rays: res.shadow_rays,
                         gather,
-                        capped: (res.cut_size >= cut_params.max_cut) as u32,
+                        // A socket pixel's two parts are capped each on its own.
+                        capped: (socket_static.is_some_and(|st| st.cut >= cut_params.max_cut)
+                            || res.cut_size >= cut_params.max_cut) as u32,
                     }));
                 }
             }
@@ -1116,6 +1387,8 @@ fn render_pixels(
     stats.material_recut_pixel_count = c.material_recut;
     stats.points_before_edit_count = c.points_before_edit;
     stats.conditional_points_kept_count = c.points_replayed;
+    stats.socket_static_cuts_kept_count = c.socket_kept;
+    stats.socket_recut_count = c.socket_recut;
     Ok((output, stats, sampled))
 }
 
