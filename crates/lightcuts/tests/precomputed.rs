@@ -403,3 +403,39 @@ fn kept_points_match_a_cold_cache(base: Scene) {
     println!("socket pixels that kept their static cut, by step: {static_kept:?}");
     assert!(static_kept[2] > 0, "{static_kept:?}");
 }
+
+/// A socket pixel whose static cut reached the cut size cap and which the
+/// other socket's content shadows past `recut_drop` keeps its resolved
+/// static cut (a cut from scratch would reach the cap too): the image stays
+/// as close to brute force as a from-scratch MDLC render at the same cap.
+#[test]
+fn capped_socket_pixels_shadowed_past_the_drop_are_not_cut_again() {
+    let base = cornell_box_with_sockets();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.lcpc");
+    // A small cap, so that socket pixels' static cuts reach it.
+    let p = params(32, 4, 0.01, 60, 3000);
+    precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
+    let scene = filled(&base, VARIANTS[1].1);
+    let accel = Accel::build(&scene).unwrap();
+    let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
+    let brute = scratch(&scene, &accel, &p, Method::Brute);
+    let mdlc = scratch(&scene, &accel, &p, Method::Mdlc);
+    let (pm, pp, _) = relative_error(&out.output, &brute);
+    let (mm, mp, _) = relative_error(&mdlc, &brute);
+    println!(
+        "two blocks, cap 60 (32x32, 4 spp, eps 1%) vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%; {:?}",
+        pm * 100.0,
+        pp * 100.0,
+        mm * 100.0,
+        mp * 100.0,
+        out.stats
+    );
+    assert!(out.stats.socket_capped_resolved_count > 0, "{:?}", out.stats);
+    // Measured: mean 6.94% and p99 54.0% (cut again from scratch: 7.29%, 54.0%),
+    // MDLC from scratch 7.24% and 48.1%.
+    assert!(
+        pm <= mm * 1.05 && pp <= mp * 1.25,
+        "pmdlc mean {pm} p99 {pp}, MDLC mean {mm} p99 {mp}"
+    );
+}

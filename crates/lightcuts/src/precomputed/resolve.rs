@@ -115,6 +115,11 @@ pub struct PmdlcStats {
     /// `recut_drop`: cut from scratch over every tree instead.
     #[serde(default)]
     pub socket_recut_count: u64,
+    /// Socket pixels shadowed past `recut_drop` whose static cut had reached
+    /// the cut size cap: resolved and refined on with the dynamic lights, not
+    /// cut again (a cut from scratch would reach the cap as well).
+    #[serde(default)]
+    pub socket_capped_resolved_count: u64,
 }
 
 /// The per-channel factor by which a material edit scales the reflected light
@@ -202,6 +207,7 @@ struct Counters {
     points_replayed: u64,
     socket_kept: u64,
     socket_recut: u64,
+    socket_capped_resolved: u64,
 }
 
 impl Counters {
@@ -235,6 +241,7 @@ impl Counters {
         self.points_replayed += o.points_replayed;
         self.socket_kept += o.socket_kept;
         self.socket_recut += o.socket_recut;
+        self.socket_capped_resolved += o.socket_capped_resolved;
     }
 }
 
@@ -1228,10 +1235,19 @@ fn render_pixels(
                                 &mut c,
                             )?;
                             c.t_socket += lap(&mut clock);
-                            if luminance(st.resolved) < keep * luminance(st.pre) {
+                            // Shadowed past the drop, a static cut is cut again
+                            // from scratch, unless it reached the cap: then
+                            // no bound met the threshold anyway, and a cut
+                            // from scratch would reach the cap too, through
+                            // much the same pairs (refinement takes them in
+                            // the order of their bounds, which no shadow
+                            // changes), at the cost of ~1,000 more pairs.
+                            let dropped = luminance(st.resolved) < keep * luminance(st.pre);
+                            if dropped && st.cut < cut_params.max_cut {
                                 c.socket_recut += 1;
                                 None
                             } else {
+                                c.socket_capped_resolved += dropped as u64;
                                 socket_static = Some(st);
                                 Some(st.resolved)
                             }
@@ -1389,6 +1405,7 @@ fn render_pixels(
     stats.conditional_points_kept_count = c.points_replayed;
     stats.socket_static_cuts_kept_count = c.socket_kept;
     stats.socket_recut_count = c.socket_recut;
+    stats.socket_capped_resolved_count = c.socket_capped_resolved;
     Ok((output, stats, sampled))
 }
 
