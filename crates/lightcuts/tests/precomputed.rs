@@ -406,14 +406,16 @@ fn kept_points_match_a_cold_cache(base: Scene) {
 
 /// A socket pixel whose static cut reached the cut size cap and which the
 /// other socket's content shadows past `recut_drop` keeps its resolved
-/// static cut (a cut from scratch would reach the cap too): the image stays
-/// as close to brute force as a from-scratch MDLC render at the same cap.
+/// static cut, and so does a cached pixel whose precomputed cut reached it (a
+/// cut from scratch would reach the cap too, with the dynamic lights inside
+/// the same cap): the image is closer to brute force than a from-scratch
+/// MDLC render at the same cap.
 #[test]
-fn capped_socket_pixels_shadowed_past_the_drop_are_not_cut_again() {
+fn capped_cuts_shadowed_past_the_drop_are_not_cut_again() {
     let base = cornell_box_with_sockets();
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("c.lcpc");
-    // A small cap, so that socket pixels' static cuts reach it.
+    // A small cap, so that cuts reach it.
     let p = params(32, 4, 0.01, 60, 3000);
     precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
     let scene = filled(&base, VARIANTS[1].1);
@@ -431,11 +433,16 @@ fn capped_socket_pixels_shadowed_past_the_drop_are_not_cut_again() {
         mp * 100.0,
         out.stats
     );
-    assert!(out.stats.socket_capped_resolved_count > 0, "{:?}", out.stats);
-    // Measured: mean 6.94% and p99 54.0% (cut again from scratch: 7.29%, 54.0%),
-    // MDLC from scratch 7.24% and 48.1%.
+    let s = &out.stats;
     assert!(
-        pm <= mm * 1.05 && pp <= mp * 1.25,
+        s.socket_capped_resolved_count > 0 && s.capped_resolved_pixel_count > 0,
+        "{s:?}"
+    );
+    // Measured: mean 4.73% and p99 33.1%; with capped cuts cut again from
+    // scratch 7.29% and 54.0% (the socket pixels' rule alone 6.94%, 54.0%); MDLC from
+    // scratch 7.24% and 48.1%.
+    assert!(
+        pm <= mm && pp <= mp,
         "pmdlc mean {pm} p99 {pp}, MDLC mean {mm} p99 {mp}"
     );
 }

@@ -32,7 +32,10 @@
 //!   total, the bounds of the remaining pairs may exceed ε times the new
 //!   total: the pixel is cut again from scratch, like a socket pixel (counted
 //!   in `RenderStats`' `recut_pixels`). Below that drop each pair's bound is
-//!   within `ε / (1 − recut_drop)` of the new total.
+//!   within `ε / (1 − recut_drop)` of the new total. A cut that reached the
+//!   cut size cap (flagged in its record) is not cut again: its bounds did
+//!   not meet the threshold before the shadow either, and a cut from scratch
+//!   would reach the cap as well, through much the same pairs.
 //!
 //! Either way the pixel's cut is then extended with the dynamic lights by
 //! refinement from their roots on top of the resolved static value

@@ -168,6 +168,7 @@ impl TileWorker {
                             records.push(super::precompute::pixel_record(
                                 scratch.live_pairs(ctx, gt),
                                 conditional,
+                                res.cut_size >= cut_params.max_cut,
                                 &mut c,
                             )?);
                         }
@@ -206,8 +207,8 @@ fn encode(r: &PixelRecord, out: &mut Vec<u8>) {
             out.push(1);
             put_rgb(out, c);
         }
-        PixelRecord::Cut { base, nodes } => {
-            out.push(2);
+        PixelRecord::Cut { base, nodes, capped } => {
+            out.push(if *capped { 4 } else { 2 });
             put_rgb(out, base);
             put_u64(out, nodes.len() as u64);
             nodes.iter().for_each(|n| out.extend_from_slice(&n.to_bytes()));
@@ -246,7 +247,8 @@ impl Reader<'_> {
         Some(match self.u8()? {
             0 if !nested => PixelRecord::Recompute,
             1 => PixelRecord::Resolved(self.rgb()?),
-            2 => {
+            tag @ (2 | 4) => {
+                let capped = tag == 4;
                 let base = self.rgb()?;
                 let n = usize::try_from(self.u64()?).ok()?;
                 let bytes = self.take(n.checked_mul(8)?)?;
@@ -254,7 +256,7 @@ impl Reader<'_> {
                     .chunks_exact(8)
                     .map(|b| b.try_into().ok().and_then(CutNode::from_bytes))
                     .collect::<Option<Vec<_>>>()?;
-                PixelRecord::Cut { base, nodes }
+                PixelRecord::Cut { base, nodes, capped }
             }
             3 if !nested => PixelRecord::Conditional {
                 points: self.u64()?,

@@ -129,7 +129,8 @@ pub fn precompute(
                         let res = refine(&ctx, gt, &cut_params, scratch, &mut rng);
                         c[4] += res.cut_size as u64;
                         c[5] += res.shadow_rays as u64;
-                        records.push(pixel_record(scratch.live_pairs(&ctx, gt), conditional, &mut c)?);
+                        let capped = res.cut_size >= cut_params.max_cut;
+                        records.push(pixel_record(scratch.live_pairs(&ctx, gt), conditional, capped, &mut c)?);
                     }
                 }
                 progress("static cuts", 1, tiles);
@@ -168,12 +169,14 @@ pub fn precompute(
 
 /// Stage (c)'s record of one pixel from its finished cut: known pairs summed
 /// into the base colour, unknown ones kept; `conditional` wraps it with the
-/// hash of the gather points. Counts go into `c` (resolved, cut, conditional,
+/// hash of the gather points; `capped`: the cut reached the cut size cap.
+/// Counts go into `c` (resolved, cut, conditional,
 /// unknown pairs). Shared with [`super::partial`], whose caches must be
 /// byte-identical to [`precompute`]'s.
 pub(crate) fn pixel_record(
     pairs: impl Iterator<Item = crate::cut::refine::CutPair>,
     conditional: Option<u64>,
+    capped: bool,
     c: &mut [u64; 6],
 ) -> Result<PixelRecord> {
     let mut base = Vec3::ZERO;
@@ -197,7 +200,7 @@ pub(crate) fn pixel_record(
     let record = if nodes.is_empty() {
         PixelRecord::Resolved(base)
     } else {
-        PixelRecord::Cut { base, nodes }
+        PixelRecord::Cut { base, nodes, capped }
     };
     Ok(match conditional {
         Some(points) => {

@@ -120,6 +120,10 @@ pub struct PmdlcStats {
     /// cut again (a cut from scratch would reach the cap as well).
     #[serde(default)]
     pub socket_capped_resolved_count: u64,
+    /// Cached pixels shadowed past `recut_drop` whose cut had reached the cut
+    /// size cap when it was precomputed: resolved, not cut again.
+    #[serde(default)]
+    pub capped_resolved_pixel_count: u64,
 }
 
 /// The per-channel factor by which a material edit scales the reflected light
@@ -208,6 +212,7 @@ struct Counters {
     socket_kept: u64,
     socket_recut: u64,
     socket_capped_resolved: u64,
+    capped_resolved: u64,
 }
 
 impl Counters {
@@ -242,6 +247,7 @@ impl Counters {
         self.socket_kept += o.socket_kept;
         self.socket_recut += o.socket_recut;
         self.socket_capped_resolved += o.socket_capped_resolved;
+        self.capped_resolved += o.capped_resolved;
     }
 }
 
@@ -1256,7 +1262,7 @@ fn render_pixels(
                             c.resolved += 1;
                             Some(Vec3::from_array(b) * f)
                         }
-                        (Some(f), PixelRecord::Cut { base, nodes }) => {
+                        (Some(f), PixelRecord::Cut { base, nodes, capped }) => {
                             c.cut += 1;
                             let gt = &s.tree;
                             let mut resolved = Vec3::from_array(base) * f;
@@ -1294,10 +1300,14 @@ fn render_pixels(
                                 }
                             }
                             c.t_vis += lap(&mut clock);
-                            if luminance(resolved) < keep * luminance(pre) {
+                            // As a socket pixel's static cut: a cut that
+                            // reached the cap is not cut again.
+                            let dropped = luminance(resolved) < keep * luminance(pre);
+                            if dropped && !capped {
                                 c.recut += 1;
                                 None
                             } else {
+                                c.capped_resolved += dropped as u64;
                                 Some(resolved)
                             }
                         }
@@ -1406,6 +1416,7 @@ fn render_pixels(
     stats.socket_static_cuts_kept_count = c.socket_kept;
     stats.socket_recut_count = c.socket_recut;
     stats.socket_capped_resolved_count = c.socket_capped_resolved;
+    stats.capped_resolved_pixel_count = c.capped_resolved;
     Ok((output, stats, sampled))
 }
 

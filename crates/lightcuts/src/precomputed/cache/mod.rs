@@ -27,7 +27,7 @@
 //! |--------|------:|--------|
 //! | [`PixelRecord::Recompute`] | 4 | u32 `0xFFFF_FFFE` |
 //! | [`PixelRecord::Resolved`] | 16 | u32 `0xFFFF_FFFF`, rgb f32×3 |
-//! | [`PixelRecord::Cut`] with n nodes | 16 + 8n | u32 n, base rgb f32×3, n × [`CutNode`] (u32 light, u32 packed) |
+//! | [`PixelRecord::Cut`] with n nodes | 16 + 8n | u32 n (bit 30 set when the cut reached the cut size cap), base rgb f32×3, n × [`CutNode`] (u32 light, u32 packed) |
 //! | [`PixelRecord::Conditional`] | 12 + inner | u32 `0xFFFF_FFFD`, u64 hash of the gather points, then a `Resolved` or `Cut` record |
 //!
 //! A [`CutNode`] is 8 bytes: the light-tree node (32 bits; Precomputed MDLC
@@ -60,7 +60,7 @@ pub use write::CacheWriter;
 /// The first 8 bytes of every cache file.
 pub const MAGIC: [u8; 8] = *b"LCPMDLC\0";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Largest gather-tree node index a [`CutNode`] can hold (15 bits).
 pub const MAX_GATHER_NODE: u32 = (1 << 15) - 1;
 /// Largest representative index a [`CutNode`] can hold (15 bits).
@@ -72,7 +72,9 @@ const TAG_RESOLVED: u32 = 0xFFFF_FFFF;
 const TAG_RECOMPUTE: u32 = 0xFFFF_FFFE;
 const TAG_CONDITIONAL: u32 = 0xFFFF_FFFD;
 /// Largest node count of one cut (the next values are record tags).
-const MAX_CUT_NODES: usize = 0xFFFF_FFFC;
+const MAX_CUT_NODES: usize = (CUT_CAPPED - 1) as usize;
+/// Bit of a `Cut` record's node count that says the cut reached the cut size cap.
+const CUT_CAPPED: u32 = 1 << 30;
 
 /// Whether the reader checks checksums and the fingerprint. Fuzz builds
 /// (`--cfg fuzzing`) skip them, so that the fuzzer reaches the parsing behind
@@ -421,6 +423,9 @@ pub enum PixelRecord {
         base: [f32; 3],
         /// The nodes.
         nodes: Vec<CutNode>,
+        /// The cut reached the cut size cap (its bounds did not all meet the
+        /// threshold): a render does not cut it again when content shadows it.
+        capped: bool,
     },
     /// Nothing cached (the pixel sees socket content): cut from scratch.
     Recompute,
@@ -453,14 +458,15 @@ impl PixelRecord {
                 out.extend_from_slice(&TAG_RESOLVED.to_le_bytes());
                 rgb(out, c);
             }
-            PixelRecord::Cut { base, nodes } => {
+            PixelRecord::Cut { base, nodes, capped } => {
                 if nodes.len() > MAX_CUT_NODES {
                     return Err(Error::InvalidParam(format!(
                         "a cut of {} nodes is too large",
                         nodes.len()
                     )));
                 }
-                out.extend_from_slice(&(nodes.len() as u32).to_le_bytes());
+                let flag = if *capped { CUT_CAPPED } else { 0 };
+                out.extend_from_slice(&(nodes.len() as u32 | flag).to_le_bytes());
                 rgb(out, base);
                 for n in nodes {
                     out.extend_from_slice(&n.to_bytes());

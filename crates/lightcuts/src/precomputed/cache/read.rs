@@ -284,7 +284,11 @@ impl CacheReader {
             let record = match tag {
                 TAG_RECOMPUTE => PixelRecord::Recompute,
                 TAG_RESOLVED => PixelRecord::Resolved(c.f32x3().ok_or_else(corrupt)?),
-                count => {
+                tag => {
+                    let (count, capped) = (tag & !CUT_CAPPED, tag & CUT_CAPPED != 0);
+                    if count as usize > MAX_CUT_NODES {
+                        return Err(corrupt());
+                    }
                     let base = c.f32x3().ok_or_else(corrupt)?;
                     let bytes = c.take((count as usize).checked_mul(8).ok_or_else(corrupt)?);
                     let bytes = bytes.ok_or_else(corrupt)?;
@@ -293,7 +297,7 @@ impl CacheReader {
                         .map(|b| b.try_into().ok().and_then(CutNode::from_bytes))
                         .collect::<Option<Vec<_>>>()
                         .ok_or_else(corrupt)?;
-                    PixelRecord::Cut { base, nodes }
+                    PixelRecord::Cut { base, nodes, capped }
                 }
             };
             out.push(match conditional {

@@ -42,6 +42,7 @@ fn random_records(rng: &mut rand_pcg::Pcg64, n: usize) -> Vec<PixelRecord> {
                 PixelRecord::Cut {
                     base: [f(rng), f(rng), f(rng)],
                     nodes,
+                    capped: rng.next_u32() & 1 == 1,
                 }
             }
         })
@@ -276,6 +277,7 @@ fn node_packing_and_limits() {
     let cut = PixelRecord::Cut {
         base: [0.0; 3],
         nodes: vec![m; 10],
+        capped: true,
     };
     assert_eq!(cut.encoded_len(), 16 + 80);
 }
