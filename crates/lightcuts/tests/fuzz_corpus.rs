@@ -79,6 +79,7 @@ fn write_binary_seeds() {
             PixelRecord::Cut {
                 base: [0.5, 0.5, 0.5],
                 nodes: vec![node(3, Visibility::Visible), node(4, Visibility::Unknown)],
+                capped: true,
             },
             PixelRecord::Conditional {
                 points: 99,
