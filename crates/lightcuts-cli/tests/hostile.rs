@@ -128,11 +128,11 @@ fn a_scene_file_that_is_a_fifo_or_dev_zero() {
 fn a_cache_whose_header_claims_an_overflowing_tile_count() {
     let dir = Dir::new();
     std::fs::create_dir(dir.path("cache")).unwrap();
-    // The prefix of a version-2 cache: magic, version, reserved, total length,
+    // The prefix of a cache of this build's format: magic, version, reserved, total length,
     // header length, fingerprint, then width, height, tile size 1 (4 billion
     // tiles of a 65536 x 65536 image) and a tile count of u32::MAX.
     let mut b = b"LCPMDLC\0".to_vec();
-    b.extend(2u32.to_le_bytes());
+    b.extend(lightcuts::precomputed::cache::FORMAT_VERSION.to_le_bytes());
     b.extend(0u32.to_le_bytes());
     let total = 200u64;
     b.extend(total.to_le_bytes());
