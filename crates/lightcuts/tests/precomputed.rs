@@ -58,6 +58,25 @@ fn scratch(scene: &Scene, accel: &Accel, p: &PrecomputeParams, method: Method) -
     render(scene, accel, &lights, &trees, &rp, &|_| {}).unwrap()
 }
 
+/// Precomputed MDLC of `base` filled with `choice` (from the cache at
+/// `cache`) and MDLC from scratch of the filled scene: the pmdlc render, and
+/// the (mean, p99) relative errors of both against brute force.
+fn pmdlc_and_mdlc_against_brute(
+    base: &Scene,
+    cache: &std::path::Path,
+    p: &PrecomputeParams,
+    choice: &[(&str, &str)],
+) -> (precomputed::PmdlcOutput, (f64, f64), (f64, f64)) {
+    let scene = filled(base, choice);
+    let accel = Accel::build(&scene).unwrap();
+    let out = precomputed::render(&scene, &accel, cache, p, &|_, _, _| {}).unwrap();
+    let brute = scratch(&scene, &accel, p, Method::Brute);
+    let mdlc = scratch(&scene, &accel, p, Method::Mdlc);
+    let (pm, pp, _) = relative_error(&out.output, &brute);
+    let (mm, mp, _) = relative_error(&mdlc, &brute);
+    (out, (pm, pp), (mm, mp))
+}
+
 const VARIANTS: [(&str, &[(&str, &str)]); 4] = [
     ("empty", &[]),
     ("two blocks", &[("short", "block"), ("tall", "block")]),
@@ -106,13 +125,7 @@ fn pmdlc_and_mdlc_match_brute_force_at_small_size() {
     let p = params(24, 4, 0.005, 16_000, 3000);
     precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
     for (name, choice) in [VARIANTS[1], VARIANTS[3]] {
-        let scene = filled(&base, choice);
-        let accel = Accel::build(&scene).unwrap();
-        let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
-        let brute = scratch(&scene, &accel, &p, Method::Brute);
-        let mdlc = scratch(&scene, &accel, &p, Method::Mdlc);
-        let (pm, pp, _) = relative_error(&out.output, &brute);
-        let (mm, mp, _) = relative_error(&mdlc, &brute);
+        let (_, (pm, pp), (mm, mp)) = pmdlc_and_mdlc_against_brute(&base, &cache, &p, choice);
         println!(
             "{name} (24x24, 4 spp, eps 0.5%) vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%",
             pm * 100.0,
@@ -418,13 +431,7 @@ fn capped_cuts_shadowed_past_the_drop_are_not_cut_again() {
     // A small cap, so that cuts reach it.
     let p = params(32, 4, 0.01, 60, 3000);
     precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
-    let scene = filled(&base, VARIANTS[1].1);
-    let accel = Accel::build(&scene).unwrap();
-    let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
-    let brute = scratch(&scene, &accel, &p, Method::Brute);
-    let mdlc = scratch(&scene, &accel, &p, Method::Mdlc);
-    let (pm, pp, _) = relative_error(&out.output, &brute);
-    let (mm, mp, _) = relative_error(&mdlc, &brute);
+    let (out, (pm, pp), (mm, mp)) = pmdlc_and_mdlc_against_brute(&base, &cache, &p, VARIANTS[1].1);
     println!(
         "two blocks, cap 60 (32x32, 4 spp, eps 1%) vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%; {:?}",
         pm * 100.0,

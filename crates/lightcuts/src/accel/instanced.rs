@@ -188,10 +188,10 @@ impl AccelParts {
         }
         // Instances: the static part (base 0), then each filled socket's.
         let mut all: Vec<(sys::RTCScene, InstancePrims)> = Vec::new();
-        let mut opaque: Vec<(sys::RTCScene, InstancePrims)> = Vec::new();
         let mut transparent = false;
         let mut bounds = Aabb::EMPTY;
         let mut alpha = Vec::new();
+        // The opaque pieces (shadow rays), with the socket each is the content of.
         let mut pieces = Vec::new();
         let parts = std::iter::once((&self.statics, 0u32, None))
             .chain(placed.iter().map(|(k, b)| (&self.variants[k], *b, Some(k.0))));
@@ -204,10 +204,9 @@ impl AccelParts {
                     base,
                     prims: p.prims.clone(),
                 };
-                all.push((p.scene, inst.clone()));
+                all.push((p.scene, inst));
                 if is_opaque {
                     pieces.push((socket, p.scene));
-                    opaque.push((p.scene, inst));
                 } else {
                     transparent = true;
                 }
@@ -229,7 +228,7 @@ impl AccelParts {
                 alpha,
                 emitters: crate::lights::direct::EmitterSampler::new(scene),
                 content: ptr::null_mut(),
-                pieces: Some(pieces),
+                pieces: None,
                 params: self.params,
             };
             let scenes: Vec<sys::RTCScene> = all.iter().map(|(s, _)| *s).collect();
@@ -239,21 +238,12 @@ impl AccelParts {
             }
             accel.scene = instance_scene(self.device, &scenes, q, self.params.robust);
             accel.prim_map = Some(all.into_iter().map(|(_, m)| m).collect());
-            // Pieces as one scene: instanced under a new top level unless there is one.
-            let top_of = |pieces: &[sys::RTCScene], owned: &mut Vec<sys::RTCScene>| match pieces {
-                [one] => *one,
-                _ => {
-                    let top = instance_scene(self.device, pieces, q, self.params.robust);
-                    owned.push(top);
-                    top
-                }
-            };
-            // Shadow rays: the opaque pieces; for the content alone, those
-            // after the static part's (which comes first when it has one).
-            let shadows: Vec<sys::RTCScene> = opaque.iter().map(|(s, _)| *s).collect();
-            accel.shadow = top_of(&shadows, &mut accel.owned);
-            let content = &shadows[usize::from(self.statics.opaque.is_some())..];
-            accel.content = top_of(content, &mut accel.owned);
+            // Shadow rays: the opaque pieces; for the content alone, the sockets'.
+            let shadows: Vec<sys::RTCScene> = pieces.iter().map(|&(_, s)| s).collect();
+            accel.shadow = top_level(self.device, &shadows, &self.params, &mut accel.owned);
+            let content: Vec<sys::RTCScene> = (pieces.iter()).filter(|(s, _)| s.is_some()).map(|&(_, s)| s).collect();
+            accel.content = top_level(self.device, &content, &self.params, &mut accel.owned);
+            accel.pieces = Some(pieces);
             if sys::rtcGetDeviceError(self.device) != sys::RTCError::NONE {
                 return Err(accel.device_error("building the top-level BVH failed"));
             }
@@ -334,24 +324,33 @@ impl Accel {
                 sys::rtcRetainScene(piece);
                 out.owned.push(piece);
             }
-            out.scene = match chosen.as_slice() {
-                [one] => *one,
-                _ => {
-                    let top = instance_scene(self.device, &chosen, build_quality(&self.params), self.params.robust);
-                    out.owned.push(top);
-                    top
-                }
-            };
+            out.scene = top_level(self.device, &chosen, &self.params, &mut out.owned);
             if sys::rtcGetDeviceError(self.device) != sys::RTCError::NONE {
-                return Err(self.partial_error("building a partial shadow scene failed"));
+                return Err(self.device_error("building a partial shadow scene failed"));
             }
             Ok(out)
         }
     }
+}
 
-    fn partial_error(&self, what: &str) -> Error {
-        // SAFETY: valid device handle.
-        let code = unsafe { sys::rtcGetDeviceError(self.device) };
-        Error::Accel(format!("{what} ({code:?})"))
+/// Committed scenes `pieces` of `device` as one scene: the piece itself when
+/// there is one, else a new top level instancing them (pushed to `owned`).
+///
+/// # Safety
+/// `pieces` must be committed scenes of `device`.
+unsafe fn top_level(
+    device: sys::RTCDevice,
+    pieces: &[sys::RTCScene],
+    params: &AccelParams,
+    owned: &mut Vec<sys::RTCScene>,
+) -> sys::RTCScene {
+    match pieces {
+        [one] => *one,
+        _ => {
+            // SAFETY: as the caller promises.
+            let top = unsafe { instance_scene(device, pieces, build_quality(params), params.robust) };
+            owned.push(top);
+            top
+        }
     }
 }

@@ -198,7 +198,7 @@ pub struct CutContext<'a> {
     /// Per light kind (in [`LightKind::ALL`] order), the roots a cut starts
     /// from: each tree's root, or several for concatenated trees
     /// ([`LightTrees::concat`]).
-    pub roots: [Vec<NodeId>; 3],
+    pub roots: std::borrow::Cow<'a, [Vec<NodeId>; 3]>,
     /// Boxes whose content is unknown (precomputation's sockets): a shadow ray
     /// that is not occluded but crosses one has [`PairVisibility::Unknown`]
     /// visibility; its estimate counts it as visible. Empty: every unoccluded
@@ -396,7 +396,7 @@ impl<'a> CutContext<'a> {
             clamp2,
             nodes: std::borrow::Cow::Owned(nodes),
             record: None,
-            roots,
+            roots: std::borrow::Cow::Owned(roots),
             unknown_boxes: Vec::new(),
             shadow: None,
             members_from: [u32::MAX; 3],
@@ -411,6 +411,13 @@ impl<'a> CutContext<'a> {
         let light = &self.lights.of(kind)[index as usize];
         let (mg, _) = eval_mg(gp.position, gp.ns, gp.wo, &gp.bsdf, light, kind, self.clamp2);
         (mg, shadow_segment(gp.position, gp.ng, light, kind))
+    }
+
+    /// The shadow segment of light `index` of `kind` at gather point `gp`
+    /// ([`CutContext::eval_pair`]'s, without the `M·G`).
+    #[inline]
+    pub fn pair_segment(&self, kind: LightKind, gp: &GatherPoint, index: u32) -> Segment {
+        shadow_segment(gp.position, gp.ng, &self.lights.of(kind)[index as usize], kind)
     }
 
     /// `M·G` of light `index` of `kind` at gather point `gp`, clamped and
@@ -498,7 +505,7 @@ impl<'a> CutContext<'a> {
 
     /// This context (the same lights, trees and node data, borrowed) with
     /// shadow rays against `shadow` alone and `unknown` as its unknown boxes,
-    /// refining from `roots`, without member bounds: a cut over the static
+    /// refining from `roots` (borrowed), without member bounds: a cut over the static
     /// lights that depends on the static scene and one socket's content
     /// only, the rays that cross the other sockets' boxes left
     /// [`PairVisibility::Unknown`] (Precomputed MDLC's socket pixels).
@@ -506,7 +513,7 @@ impl<'a> CutContext<'a> {
         &'b self,
         shadow: Option<&'b PartialShadow>,
         unknown: Vec<Aabb>,
-        roots: [Vec<NodeId>; 3],
+        roots: &'b [Vec<NodeId>; 3],
     ) -> CutContext<'b> {
         CutContext {
             accel: self.accel,
@@ -515,7 +522,7 @@ impl<'a> CutContext<'a> {
             clamp2: self.clamp2,
             nodes: std::borrow::Cow::Borrowed(&*self.nodes),
             record: self.record,
-            roots,
+            roots: std::borrow::Cow::Borrowed(roots),
             unknown_boxes: unknown,
             shadow,
             members_from: [u32::MAX; 3],

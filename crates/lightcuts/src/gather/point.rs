@@ -447,8 +447,10 @@ impl RayRecord {
     /// triangle by its index within the content, which does not move when
     /// another socket's content changes size.
     pub fn rebase_hits(rays: &mut [RayRecord], name: impl Fn(u32) -> u64) {
-        for r in rays.iter_mut().filter(|r| r.tfar.is_nan() && r.found != u64::MAX) {
-            r.found = name(r.found as u32);
+        for r in rays.iter_mut() {
+            if let Some(t) = r.hit() {
+                r.found = name(t as u32);
+            }
         }
     }
 }

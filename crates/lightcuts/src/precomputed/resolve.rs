@@ -448,9 +448,8 @@ struct SocketCut {
     known: Vec3,
     /// The unknown pairs' estimates and shadow segments.
     unknown: Box<[(Vec3, crate::accel::Segment)]>,
-    /// Its size (pairs) and the shadow rays it took.
+    /// Its size (pairs).
     cut: u32,
-    rays: u32,
 }
 
 /// A conditional pixel's gather points with what they depend on beyond a
@@ -797,7 +796,7 @@ impl OpenCache {
                 .collect()
         });
         let mut ctx = CutContext::new(accel, &lights, &trees);
-        ctx.roots = roots;
+        ctx.roots = std::borrow::Cow::Owned(roots);
         // The removed lights count negatively: their contribution is taken
         // off what the cached cuts, which include them, estimate.
         ctx.subtract_from(removed_from);
@@ -946,6 +945,8 @@ fn socket_static_cut(
     // socket's content instead, to spare the 2,232 kitchen pixels whose
     // static cut content then shadows by more than `recut_drop`, measured:
     // the 5,146 kept static cuts of a table change were lost.)
+    // The socket whose content the rays see (`Some(None)`: none), or every
+    // socket's (`None`: the full accelerator, no box unknown).
     let one =
         (inside.count_ones() <= 1 && n > 1 && n < 64).then(|| (inside != 0).then(|| inside.trailing_zeros() as usize));
     let sockets = match one {
@@ -955,79 +956,80 @@ fn socket_static_cut(
     let key = (points_hash(points), points.len());
     let content = contents_key(contents, sockets);
     let mut slot = store.map(|s| s.socket_cuts[pixel as usize].lock().unwrap_or_else(|e| e.into_inner()));
-    let kept = slot
-        .as_deref()
-        .and_then(|s| s.as_deref())
+    if let Some(kept) = (slot.as_deref().and_then(|s| s.as_deref()))
         .filter(|k| k.points == key && k.sockets == sockets && k.content == content)
-        .is_some();
-    if !kept {
-        let partial = match one {
-            Some(socket) => Some(partials.get(socket)?),
-            None => None,
-        };
-        let unknown: Vec<Aabb> = match one {
-            Some(socket) => (boxes.iter().enumerate())
-                .filter(|(i, _)| Some(*i) != socket)
-                .map(|(_, b)| *b)
-                .collect(),
-            None => Vec::new(),
-        };
-        let sctx = ctx.with_partial_shadow(partial, unknown, static_roots.clone());
-        let mut rng = Rng::new(seed, crate::render::STREAM_GATHER_TREE, pixel);
-        let res = refine_from(&sctx, gt, cut_params, scratch, &mut rng, Vec3::ZERO, static_roots);
-        let mut known = Vec3::ZERO;
-        let mut unknown = Vec::new();
-        for p in scratch.live_pairs(&sctx, gt) {
-            if p.visibility == crate::cut::refine::PairVisibility::Unknown {
-                let ln = ctx.light_tree(p.kind).node(NodeId(p.light));
-                let (_, seg) = ctx.eval_pair(p.kind, &gt.points[p.grep as usize], ln.representative.0);
-                unknown.push((p.estimate, seg));
-            } else {
-                known += p.estimate;
-            }
+    {
+        c.socket_kept += 1;
+        let (pre, resolved) = resolve_against_content(ctx, kept.known, kept.unknown.iter().copied(), c);
+        return Ok(SocketStatic {
+            pre,
+            resolved,
+            cut: kept.cut,
+            rays: 0,
+        });
+    }
+    let (partial, unknown) = match one {
+        Some(socket) => {
+            let others = (boxes.iter().enumerate()).filter(|&(i, _)| Some(i) != socket);
+            (Some(partials.get(socket)?), others.map(|(_, b)| *b).collect())
         }
-        let cut = SocketCut {
+        None => (None, Vec::new()),
+    };
+    let sctx = ctx.with_partial_shadow(partial, unknown, static_roots);
+    let mut rng = Rng::new(seed, crate::render::STREAM_GATHER_TREE, pixel);
+    let res = crate::cut::refine::refine(&sctx, gt, cut_params, scratch, &mut rng);
+    let mut known = Vec3::ZERO;
+    let mut unknown = Vec::new();
+    for p in scratch.live_pairs(&sctx, gt) {
+        if p.visibility == crate::cut::refine::PairVisibility::Unknown {
+            let ln = ctx.light_tree(p.kind).node(NodeId(p.light));
+            let seg = ctx.pair_segment(p.kind, &gt.points[p.grep as usize], ln.representative.0);
+            unknown.push((p.estimate, seg));
+        } else {
+            known += p.estimate;
+        }
+    }
+    let known = known.max(Vec3::ZERO);
+    let (pre, resolved) = resolve_against_content(ctx, known, unknown.iter().copied(), c);
+    if let Some(guard) = slot.as_mut() {
+        **guard = Some(Box::new(SocketCut {
             points: key,
             sockets,
             content,
-            known: known.max(Vec3::ZERO),
+            known,
             unknown: unknown.into(),
             cut: res.cut_size,
-            rays: res.shadow_rays,
-        };
-        match slot.as_mut() {
-            Some(guard) => **guard = Some(Box::new(cut)),
-            None => return Ok(resolve_socket_cut(ctx, &cut, false, c)),
-        }
+        }));
     }
-    let cut = slot
-        .as_deref()
-        .and_then(|s| s.as_deref())
-        .expect("a kept or new socket cut");
-    if kept {
-        c.socket_kept += 1;
-    }
-    Ok(resolve_socket_cut(ctx, cut, kept, c))
-}
-
-/// [`SocketStatic`] of `cut`: its unknown pairs traced against the content.
-fn resolve_socket_cut(ctx: &CutContext, cut: &SocketCut, kept: bool, c: &mut Counters) -> SocketStatic {
-    let (mut pre, mut resolved) = (cut.known, cut.known);
-    for (value, seg) in cut.unknown.iter() {
-        pre += *value;
-        c.unknown += 1;
-        if ctx.occluded_by_content(seg) {
-            c.blocked += 1;
-        } else {
-            resolved += *value;
-        }
-    }
-    SocketStatic {
+    Ok(SocketStatic {
         pre,
         resolved,
-        cut: cut.cut,
-        rays: if kept { 0 } else { cut.rays },
+        cut: res.cut_size,
+        rays: res.shadow_rays,
+    })
+}
+
+/// A cut's value before and after its unknown pairs (estimate and shadow
+/// segment) are traced against the content (`known`: the other pairs' sum).
+/// An unknown pair's segment meets a socket box and nothing of the static
+/// scene, so only the content can block it.
+fn resolve_against_content(
+    ctx: &CutContext,
+    known: Vec3,
+    unknown: impl Iterator<Item = (Vec3, crate::accel::Segment)>,
+    c: &mut Counters,
+) -> (Vec3, Vec3) {
+    let (mut pre, mut resolved) = (known, known);
+    for (value, seg) in unknown {
+        pre += value;
+        c.unknown += 1;
+        if ctx.occluded_by_content(&seg) {
+            c.blocked += 1;
+        } else {
+            resolved += value;
+        }
     }
+    (pre, resolved)
 }
 
 /// Stages (e)–(g) over every tile of the cache.
@@ -1265,8 +1267,7 @@ fn render_pixels(
                         (Some(f), PixelRecord::Cut { base, nodes, capped }) => {
                             c.cut += 1;
                             let gt = &s.tree;
-                            let mut resolved = Vec3::from_array(base) * f;
-                            let mut pre = resolved;
+                            let known = Vec3::from_array(base) * f;
                             let pairs = &mut s.pairs;
                             pairs.clear();
                             for n in &nodes {
@@ -1283,22 +1284,12 @@ fn render_pixels(
                                 }
                                 let ln = ctx.light_tree(kind).node(NodeId(node));
                                 let (mg, seg) = ctx.eval_pair(kind, &gt.points[rep], ln.representative.0);
-                                let value = mg * ln.intensity * gt.nodes[g].strength;
-                                pre += value;
-                                pairs.push((value, seg));
+                                pairs.push((mg * ln.intensity * gt.nodes[g].strength, seg));
                             }
                             c.t_recon += lap(&mut clock);
-                            // An unknown pair's segment meets a socket box
-                            // and nothing of the static scene (precompute
-                            // traced it there): only the content can block it.
-                            for (value, seg) in pairs.iter() {
-                                c.unknown += 1;
-                                if ctx.occluded_by_content(seg) {
-                                    c.blocked += 1;
-                                } else {
-                                    resolved += *value;
-                                }
-                            }
+                            // Precompute traced the unknown pairs' segments
+                            // against the static scene.
+                            let (pre, resolved) = resolve_against_content(ctx, known, pairs.iter().copied(), &mut c);
                             c.t_vis += lap(&mut clock);
                             // As a socket pixel's static cut: a cut that
                             // reached the cap is not cut again.
