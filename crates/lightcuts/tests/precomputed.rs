@@ -60,8 +60,10 @@ fn scratch(scene: &Scene, accel: &Accel, p: &PrecomputeParams, method: Method) -
 
 /// Precomputed MDLC of `base` filled with `choice` (from the cache at
 /// `cache`) and MDLC from scratch of the filled scene: the pmdlc render, and
-/// the (mean, p99) relative errors of both against brute force.
+/// the (mean, p99) relative errors of both against brute force, printed
+/// under `label`.
 fn pmdlc_and_mdlc_against_brute(
+    label: &str,
     base: &Scene,
     cache: &std::path::Path,
     p: &PrecomputeParams,
@@ -74,6 +76,14 @@ fn pmdlc_and_mdlc_against_brute(
     let mdlc = scratch(&scene, &accel, p, Method::Mdlc);
     let (pm, pp, _) = relative_error(&out.output, &brute);
     let (mm, mp, _) = relative_error(&mdlc, &brute);
+    println!(
+        "{label} vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%; {:?}",
+        pm * 100.0,
+        pp * 100.0,
+        mm * 100.0,
+        mp * 100.0,
+        out.stats
+    );
     (out, (pm, pp), (mm, mp))
 }
 
@@ -125,14 +135,8 @@ fn pmdlc_and_mdlc_match_brute_force_at_small_size() {
     let p = params(24, 4, 0.005, 16_000, 3000);
     precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
     for (name, choice) in [VARIANTS[1], VARIANTS[3]] {
-        let (_, (pm, pp), (mm, mp)) = pmdlc_and_mdlc_against_brute(&base, &cache, &p, choice);
-        println!(
-            "{name} (24x24, 4 spp, eps 0.5%) vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%",
-            pm * 100.0,
-            pp * 100.0,
-            mm * 100.0,
-            mp * 100.0
-        );
+        let label = format!("{name} (24x24, 4 spp, eps 0.5%)");
+        let (_, (pm, pp), _) = pmdlc_and_mdlc_against_brute(&label, &base, &cache, &p, choice);
         assert!(pm <= 0.01 && pp <= 0.05, "{name}: pmdlc vs brute mean {pm}, p99 {pp}");
     }
 }
@@ -431,15 +435,8 @@ fn capped_cuts_shadowed_past_the_drop_are_not_cut_again() {
     // A small cap, so that cuts reach it.
     let p = params(32, 4, 0.01, 60, 3000);
     precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
-    let (out, (pm, pp), (mm, mp)) = pmdlc_and_mdlc_against_brute(&base, &cache, &p, VARIANTS[1].1);
-    println!(
-        "two blocks, cap 60 (32x32, 4 spp, eps 1%) vs brute: pmdlc mean {:.3}% p99 {:.3}%, MDLC mean {:.3}% p99 {:.3}%; {:?}",
-        pm * 100.0,
-        pp * 100.0,
-        mm * 100.0,
-        mp * 100.0,
-        out.stats
-    );
+    let label = "two blocks, cap 60 (32x32, 4 spp, eps 1%)";
+    let (out, (pm, pp), (mm, mp)) = pmdlc_and_mdlc_against_brute(label, &base, &cache, &p, VARIANTS[1].1);
     let s = &out.stats;
     assert!(
         s.socket_capped_resolved_count > 0 && s.capped_resolved_pixel_count > 0,

@@ -1032,6 +1032,19 @@ fn resolve_against_content(
     (pre, resolved)
 }
 
+/// True when a static cut whose value the content takes from `pre` to
+/// `resolved` must be cut again from scratch: shadowed past the drop
+/// (`keep` = 1 − `recut_drop`), unless it reached the cut size cap (`capped`).
+/// A capped cut's bounds did not meet the threshold anyway, and a cut from
+/// scratch would reach the cap too, through much the same pairs (refinement
+/// takes them in the order of their bounds, which no shadow changes), at the
+/// cost of ~1,000 more pairs; such a cut is counted in `capped_resolved`.
+fn cut_again(pre: Vec3, resolved: Vec3, keep: f32, capped: bool, capped_resolved: &mut u64) -> bool {
+    let dropped = luminance(resolved) < keep * luminance(pre);
+    *capped_resolved += (dropped && capped) as u64;
+    dropped && !capped
+}
+
 /// Stages (e)–(g) over every tile of the cache.
 #[allow(clippy::too_many_arguments)]
 fn render_pixels(
@@ -1243,19 +1256,11 @@ fn render_pixels(
                                 &mut c,
                             )?;
                             c.t_socket += lap(&mut clock);
-                            // Shadowed past the drop, a static cut is cut again
-                            // from scratch, unless it reached the cap: then
-                            // no bound met the threshold anyway, and a cut
-                            // from scratch would reach the cap too, through
-                            // much the same pairs (refinement takes them in
-                            // the order of their bounds, which no shadow
-                            // changes), at the cost of ~1,000 more pairs.
-                            let dropped = luminance(st.resolved) < keep * luminance(st.pre);
-                            if dropped && st.cut < cut_params.max_cut {
+                            let capped = st.cut >= cut_params.max_cut;
+                            if cut_again(st.pre, st.resolved, keep, capped, &mut c.socket_capped_resolved) {
                                 c.socket_recut += 1;
                                 None
                             } else {
-                                c.socket_capped_resolved += dropped as u64;
                                 socket_static = Some(st);
                                 Some(st.resolved)
                             }
@@ -1291,14 +1296,10 @@ fn render_pixels(
                             // against the static scene.
                             let (pre, resolved) = resolve_against_content(ctx, known, pairs.iter().copied(), &mut c);
                             c.t_vis += lap(&mut clock);
-                            // As a socket pixel's static cut: a cut that
-                            // reached the cap is not cut again.
-                            let dropped = luminance(resolved) < keep * luminance(pre);
-                            if dropped && !capped {
+                            if cut_again(pre, resolved, keep, capped, &mut c.capped_resolved) {
                                 c.recut += 1;
                                 None
                             } else {
-                                c.capped_resolved += dropped as u64;
                                 Some(resolved)
                             }
                         }
