@@ -450,3 +450,26 @@ fn capped_cuts_shadowed_past_the_drop_are_not_cut_again() {
         "pmdlc mean {pm} p99 {pp}, MDLC mean {mm} p99 {mp}"
     );
 }
+
+/// A socket pixel's cut is two cuts, the static one and the dynamic one on
+/// top, each under the cap on its own: their sum may pass the cap while
+/// neither part reaches it, and such a pixel is not counted as capped (its
+/// two refinements stopped at the error bound). Every capped pixel has a
+/// part, so a sum, at the cap.
+#[test]
+fn a_socket_pixel_is_capped_only_where_a_part_of_its_cut_is() {
+    let base = cornell_box_with_sockets();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.lcpc");
+    // Measured at 32×32: capped pixels / pixels of cuts at the cap or more
+    // 740/740 at cap 100, 298/318 at 200, 336/458 at 300 (222 socket pixels).
+    let p = params(32, 4, 0.01, 300, 3000);
+    precomputed::precompute(&base, &p, &cache, &|_, _, _| {}).unwrap();
+    let scene = filled(&base, VARIANTS[1].1);
+    let accel = Accel::build(&scene).unwrap();
+    let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
+    let at_cap = out.output.cut_size.iter().filter(|&&c| c >= 300.0).count() as u64;
+    let capped = out.output.stats.cut_capped;
+    println!("{capped} capped pixels, {at_cap} with cuts of the cap or more");
+    assert!(capped > 0 && capped < at_cap, "{capped} capped, {at_cap} at the cap");
+}

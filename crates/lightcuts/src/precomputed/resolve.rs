@@ -1305,6 +1305,10 @@ fn render_pixels(
                         }
                     };
                     let mut clock = Instant::now();
+                    // Whether a part of the pixel's cut reached the cap (a socket
+                    // pixel's two parts are capped each on its own: their sum
+                    // may pass the cap while neither does).
+                    let mut capped;
                     let res = match base {
                         Some(b) => {
                             // A socket pixel's dynamic lights lie on the content its
@@ -1314,10 +1318,12 @@ fn render_pixels(
                             // box (`a_static_material_edit_is_reshaded_from_the_old_cache`).
                             let params = if socket_static.is_some() { &cut_params } else { &dyn_params };
                             let mut res = refine_from(ctx, &s.tree, params, &mut s.cut, &mut rng, b, dyn_roots);
+                            capped = res.cut_size >= cut_params.max_cut;
                             match socket_static {
                                 // A socket pixel's cut: the static and the dynamic pairs.
                                 Some(st) => {
                                     c.t_socket += lap(&mut clock);
+                                    capped |= st.cut >= cut_params.max_cut;
                                     res.cut_size += st.cut;
                                     res.shadow_rays += st.rays;
                                 }
@@ -1340,6 +1346,7 @@ fn render_pixels(
                                 }
                             };
                             c.t_socket += lap(&mut clock);
+                            capped = res.cut_size >= cut_params.max_cut;
                             res
                         }
                     };
@@ -1352,9 +1359,7 @@ fn render_pixels(
                         cut: res.cut_size,
                         rays: res.shadow_rays,
                         gather,
-                        // A socket pixel's two parts are capped each on its own.
-                        capped: (socket_static.is_some_and(|st| st.cut >= cut_params.max_cut)
-                            || res.cut_size >= cut_params.max_cut) as u32,
+                        capped: capped as u32,
                     }));
                 }
             }
