@@ -88,10 +88,55 @@ pub struct CutParams {
     /// do while the context names no such nodes).
     #[serde(default)]
     pub members: bool,
+    /// How the loop picks the next pair to refine ([`RefineOrder`]).
+    #[serde(default)]
+    pub order: RefineOrder,
 }
 
 fn yes() -> bool {
     true
+}
+
+/// How a refinement picks the pairs it refines. Every order stops at the
+/// same criterion: no pair of the cut has a bound above the threshold
+/// `ε × total` of the final total (or the cut reached `max_cut`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RefineOrder {
+    /// The pair of largest bound first, off a 4-ary max-heap ([`MaxHeap`]).
+    #[default]
+    Heap,
+    /// A threshold worklist (no ordering), last in first out: a pair taken
+    /// off it whose bound is above the current threshold is refined, one at
+    /// or below it is set aside; when the worklist is empty the set-aside
+    /// pairs are checked again against the threshold of the current total
+    /// and those above it go back. A cut that reaches
+    /// [`WORKLIST_HEAP_FROM`] `× max_cut` pairs moves its pairs onto the heap
+    /// and goes on largest bound first (so a capped cut refines its largest
+    /// bounds last, as with the heap).
+    Stack,
+    /// [`RefineOrder::Stack`], first in first out.
+    Fifo,
+}
+
+/// A worklist refinement ([`RefineOrder::Stack`], [`RefineOrder::Fifo`])
+/// moves onto the heap once its cut holds this fraction of `max_cut` pairs.
+pub const WORKLIST_HEAP_FROM: f32 = 0.5;
+
+/// Measurement hook (temporary): `LIGHTCUTS_REFINE=heap|stack|fifo[:FRACTION]`
+/// overrides the default order and the fallback fraction.
+fn refine_override() -> Option<(RefineOrder, f32)> {
+    static O: std::sync::OnceLock<Option<(RefineOrder, f32)>> = std::sync::OnceLock::new();
+    *O.get_or_init(|| {
+        let v = std::env::var("LIGHTCUTS_REFINE").ok()?;
+        let (o, f) = v.split_once(':').unwrap_or((&v, ""));
+        let order = match o {
+            "heap" => RefineOrder::Heap,
+            "stack" => RefineOrder::Stack,
+            "fifo" => RefineOrder::Fifo,
+            _ => return None,
+        };
+        Some((order, f.parse().unwrap_or(WORKLIST_HEAP_FROM)))
+    })
 }
 
 impl Default for CutParams {
@@ -101,6 +146,7 @@ impl Default for CutParams {
             max_cut: 1000,
             wide: true,
             members: false,
+            order: refine_override().map_or(RefineOrder::default(), |o| o.0),
         }
     }
 }
@@ -742,6 +788,10 @@ enum Start<'s> {
 pub struct CutScratch {
     entries: Vec<Entry>,
     heap: MaxHeap,
+    /// A worklist refinement's pairs to take ([`RefineOrder::Stack`]).
+    work: Vec<u64>,
+    /// Its pairs set aside, their bounds at most the threshold when they were.
+    aside: Vec<u64>,
     /// Per kind, the member lights' `|I_l| ⊙ bound(G₀, l)` against the
     /// gather root, once the current refinement needed them.
     members: [MemberValues; 3],
@@ -835,16 +885,25 @@ fn refine_impl(
     let CutScratch {
         entries,
         heap,
+        work,
+        aside,
         members,
         generation,
     } = scratch;
     entries.clear();
     heap.clear();
+    work.clear();
+    aside.clear();
     let mut r = Refiner {
         ctx,
         gt,
         entries,
         heap,
+        work,
+        aside,
+        head: 0,
+        on_heap: params.order == RefineOrder::Heap,
+        lifo: params.order == RefineOrder::Stack,
         members,
         generation: *generation,
         res,
@@ -890,9 +949,16 @@ fn refine_impl(
         }
     }
 
+    // A worklist refinement goes on from the heap once its cut is this large.
+    let heap_from = refine_override().map_or(WORKLIST_HEAP_FROM, |o| o.1);
+    let heap_at = (params.max_cut as f32 * heap_from).min(u32::MAX as f32) as u32;
     loop {
         let t = params.error * luminance(r.res.radiance);
-        let Some((b, idx)) = r.take_bounded(t) else {
+        if !r.on_heap && r.live >= heap_at {
+            r.to_heap();
+        }
+        let taken = if r.on_heap { r.take_bounded(t) } else { r.take_listed(t) };
+        let Some((b, idx)) = taken else {
             break;
         };
         if b <= t || r.live >= params.max_cut {
@@ -918,6 +984,14 @@ struct Refiner<'r, 'a> {
     gt: &'r GatherTree,
     entries: &'r mut Vec<Entry>,
     heap: &'r mut MaxHeap,
+    work: &'r mut Vec<u64>,
+    aside: &'r mut Vec<u64>,
+    /// The next pair of a first-in-first-out worklist (`work[head]`).
+    head: usize,
+    /// New pairs go on the heap (else on the worklist).
+    on_heap: bool,
+    /// The worklist is last in first out.
+    lifo: bool,
     members: &'r mut [MemberValues; 3],
     generation: u64,
     res: CutResult,
@@ -1035,7 +1109,12 @@ impl Refiner<'_, '_> {
         if !exact {
             let b = luminance(bmg * scale.abs());
             if b > 0.0 {
-                self.heap.push(key(b, self.entries.len()));
+                let k = key(b, self.entries.len());
+                if self.on_heap {
+                    self.heap.push(k);
+                } else {
+                    self.work.push(k);
+                }
             }
         }
         self.entries.push(Entry {
@@ -1068,23 +1147,7 @@ impl Refiner<'_, '_> {
             if e.bounded && !members {
                 return Some((b, idx));
             }
-            let (mut bmg, mut imax) = (e.bmg, e.imax);
-            if !e.bounded {
-                bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
-                imax = bmg;
-                b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
-            }
-            // Still above the threshold: bound a small cluster member by member
-            // (`b` only fell, so `members` still answers all but the threshold).
-            if members && b > t {
-                bmg = self.member_bound(e.kind, e.light).min(bmg);
-                b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
-                self.entries[idx].summed = true;
-            }
-            let ent = &mut self.entries[idx];
-            ent.bmg = bmg;
-            ent.imax = imax;
-            ent.bounded = true;
+            b = self.bound_entry(idx, b, t, members);
             if b.is_nan() || b <= 0.0 {
                 continue;
             }
@@ -1094,6 +1157,110 @@ impl Refiner<'_, '_> {
                 _ => return Some((b, idx)),
             }
         }
+    }
+
+    /// Bound pair `idx` (taken off the heap or worklist under bound `b`,
+    /// not yet bounded or to be bounded member by member when `members`):
+    /// its own bound if it still had its parent's, then, still above `t`,
+    /// its member bound; returns its new bound.
+    #[inline(always)]
+    fn bound_entry(&mut self, idx: usize, mut b: f32, t: f32, members: bool) -> f32 {
+        let e = self.entries[idx];
+        let (mut bmg, mut imax) = (e.bmg, e.imax);
+        if !e.bounded {
+            bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
+            imax = bmg;
+            b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
+        }
+        // Still above the threshold: bound a small cluster member by member
+        // (`b` only fell, so `members` still answers all but the threshold).
+        if members && b > t {
+            bmg = self.member_bound(e.kind, e.light).min(bmg);
+            b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
+            self.entries[idx].summed = true;
+        }
+        let ent = &mut self.entries[idx];
+        ent.bmg = bmg;
+        ent.imax = imax;
+        ent.bounded = true;
+        b
+    }
+
+    /// Take the next pair to refine off the worklist ([`RefineOrder::Stack`],
+    /// [`RefineOrder::Fifo`]): its bound and index, or `None` when no pair
+    /// of the cut has a bound above `t`. A pair whose bound — its own, or
+    /// still its parent's, which bounds it too — is at most `t` is set
+    /// aside unbounded; one above it is bounded (lazily pushed pairs, as
+    /// [`Refiner::take_bounded`] does) and set aside if its own bound is at
+    /// most `t`. When the worklist is empty the set-aside pairs whose bounds
+    /// are above the current `t` (the total, hence `t`, may have fallen
+    /// since) go back on it.
+    #[inline(always)]
+    fn take_listed(&mut self, t: f32) -> Option<(f32, usize)> {
+        loop {
+            let next = if self.lifo {
+                self.work.pop()
+            } else {
+                let k = self.work.get(self.head).copied();
+                self.head += k.is_some() as usize;
+                k
+            };
+            let Some(k) = next else {
+                if self.recheck(t) {
+                    continue;
+                }
+                return None;
+            };
+            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            if b <= t {
+                self.aside.push(k);
+                continue;
+            }
+            let e = self.entries[idx];
+            let members = !e.summed && self.members_apply(e.kind, e.light);
+            if e.bounded && !members {
+                return Some((b, idx));
+            }
+            let b = self.bound_entry(idx, b, t, members);
+            if b.is_nan() || b <= 0.0 {
+                continue;
+            }
+            if b <= t {
+                self.aside.push(key(b, idx));
+                continue;
+            }
+            return Some((b, idx));
+        }
+    }
+
+    /// The worklist is empty: move the set-aside pairs whose bounds are above
+    /// `t` back onto it (in the order they were set aside); false if none is.
+    #[cold]
+    fn recheck(&mut self, t: f32) -> bool {
+        self.work.clear();
+        self.head = 0;
+        let work = &mut *self.work;
+        self.aside.retain(|&k| {
+            let up = f32::from_bits((k >> 32) as u32) > t;
+            if up {
+                work.push(k);
+            }
+            !up
+        });
+        !self.work.is_empty()
+    }
+
+    /// Move a worklist refinement's pairs (to take and set aside) onto the
+    /// heap: from now on it refines largest bound first.
+    #[cold]
+    fn to_heap(&mut self) {
+        self.on_heap = true;
+        for &k in self.work[self.head..].iter().chain(self.aside.iter()) {
+            self.heap.push(k);
+        }
+        self.work.clear();
+        self.aside.clear();
+        self.head = 0;
     }
 
     /// True if light node `light` of `kind` is bounded member by member
@@ -1190,7 +1357,14 @@ impl Refiner<'_, '_> {
     /// often the next one refined or bounded) while this step's rays are traced.
     #[inline(always)]
     fn prefetch_top(&self) {
-        if let Some(&k) = self.heap.peek() {
+        let next = if self.on_heap {
+            self.heap.peek()
+        } else if self.lifo {
+            self.work.last()
+        } else {
+            self.work.get(self.head)
+        };
+        if let Some(&k) = next {
             let e = &self.entries[k as u32 as usize];
             let n = self.ctx.node(e.kind, e.light);
             prefetch(n);
@@ -1479,10 +1653,15 @@ pub(crate) mod tests {
     /// (gather point, light) members; with binary and with wide steps.
     #[test]
     fn every_pair_bound_covers_its_members() {
-        for wide in [false, true] {
-            pair_bounds_cover_members(wide, false);
+        for order in ORDERS {
+            for wide in [false, true] {
+                pair_bounds_cover_members(wide, false, order);
+            }
         }
     }
+
+    /// The refinement orders.
+    const ORDERS: [RefineOrder; 3] = [RefineOrder::Heap, RefineOrder::Stack, RefineOrder::Fifo];
 
     /// The same with every cluster of the trees bounded member by member
     /// where it can be ([`CutContext::bound_members_from`]): those bounds,
@@ -1490,17 +1669,19 @@ pub(crate) mod tests {
     /// pairs' members too, and they shrink the cuts.
     #[test]
     fn member_bounds_cover_their_members() {
-        let (plain, _) = pair_bounds_cover_members(true, false);
-        let (members, summed) = pair_bounds_cover_members(true, true);
-        assert!(summed > 1000, "{summed} pairs bounded member by member");
-        assert!(
-            members < plain,
-            "cuts of {members} pairs with member bounds, {plain} without"
-        );
+        for order in ORDERS {
+            let (plain, _) = pair_bounds_cover_members(true, false, order);
+            let (members, summed) = pair_bounds_cover_members(true, true, order);
+            assert!(summed > 1000, "{order:?}: {summed} pairs bounded member by member");
+            assert!(
+                members < plain,
+                "{order:?}: cuts of {members} pairs with member bounds, {plain} without"
+            );
+        }
     }
 
     /// Returns the cuts' total size and how many pairs were bounded member by member.
-    fn pair_bounds_cover_members(wide: bool, by_member: bool) -> (u64, u64) {
+    fn pair_bounds_cover_members(wide: bool, by_member: bool, order: RefineOrder) -> (u64, u64) {
         let f = fixture();
         let mut ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
         if by_member {
@@ -1519,6 +1700,7 @@ pub(crate) mod tests {
             max_cut: 300,
             wide,
             members: by_member,
+            order,
         };
         let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
         let (mut lazy, mut own, mut lights) = (0, 0, Vec::new());
@@ -1559,16 +1741,27 @@ pub(crate) mod tests {
                 }
             }
         }
-        assert!(own > 1000 && lazy > 1000, "wide {wide}: own {own}, lazy {lazy}");
+        assert!(
+            own > 1000 && lazy > 1000,
+            "{order:?} wide {wide}: own {own}, lazy {lazy}"
+        );
         (total, summed)
     }
 
     /// A finished cut, binary or wide, covers every (gather point, light)
     /// pair exactly once, holds at most `max_cut` pairs, and its radiance is
     /// the sum of its pairs' estimates; lightcuts (one gather point) and MDLC
-    /// (8), with ε small enough that many cuts reach the cap.
+    /// (8), with ε small enough that many cuts reach the cap; a cut below
+    /// the cap leaves no pair whose bound is above `ε ×` its total. With
+    /// every refinement order.
     #[test]
     fn cuts_partition_the_pairs_within_the_cap() {
+        for order in ORDERS {
+            cuts_partition_with(order);
+        }
+    }
+
+    fn cuts_partition_with(order: RefineOrder) {
         let f = fixture();
         let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
         let n_lights: usize = LightKind::ALL.iter().map(|&k| f.lights.of(k).len()).sum();
@@ -1595,6 +1788,7 @@ pub(crate) mod tests {
                 max_cut: 200,
                 wide,
                 members: false,
+                order,
             };
             for y in 0..12 {
                 for x in 0..12 {
@@ -1607,6 +1801,18 @@ pub(crate) mod tests {
                     }
                     assert!(res.cut_size <= params.max_cut, "cut {}", res.cut_size);
                     capped += (res.cut_size + 3 > params.max_cut) as u32;
+                    if res.cut_size < params.max_cut {
+                        // Stopped by the threshold: every pair is within it.
+                        let t = params.error * luminance(res.radiance);
+                        for e in scratch.entries.iter().filter(|e| !e.refined) {
+                            let scale = ctx.node(e.kind, e.light).intensity * gt.nodes[e.gather as usize].strength;
+                            let b = luminance(e.bmg * scale.abs());
+                            assert!(
+                                b <= t * (1.0 + 1e-5) + 1e-12,
+                                "{order:?} pixel ({x}, {y}): a pair of bound {b} above the threshold {t}"
+                            );
+                        }
+                    }
                     // Covered count per (gather point, light of a kind).
                     let mut cover = vec![0u32; gt.points.len() * n_lights];
                     let offset = |k: LightKind| {
@@ -1644,6 +1850,6 @@ pub(crate) mod tests {
                 }
             }
         }
-        assert!(capped > 20, "{capped} cuts at the cap");
+        assert!(capped > 20, "{order:?}: {capped} cuts at the cap");
     }
 }
