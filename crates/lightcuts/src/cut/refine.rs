@@ -103,7 +103,6 @@ fn yes() -> bool {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum RefineOrder {
     /// The pair of largest bound first, off a 4-ary max-heap ([`MaxHeap`]).
-    #[default]
     Heap,
     /// A threshold worklist (no ordering), last in first out: a pair taken
     /// off it whose bound is above the current threshold is refined, one at
@@ -116,6 +115,16 @@ pub enum RefineOrder {
     Stack,
     /// [`RefineOrder::Stack`], first in first out.
     Fifo,
+    /// A bucket queue in place of the heap: pairs kept in buckets of bounds
+    /// within a factor of two (by the bound's float exponent), the next pair
+    /// taken off the highest bucket that is not empty (last in first out
+    /// within it), found from a bit mask of the buckets in use; the largest
+    /// bound first to within a factor of two, each step O(1). A pair of a
+    /// bucket that straddles the threshold and whose bound is at or below
+    /// it is set aside, and the set-aside pairs are checked again against
+    /// the current threshold once every bucket left lies below it. The default.
+    #[default]
+    Buckets,
 }
 
 /// A worklist refinement ([`RefineOrder::Stack`], [`RefineOrder::Fifo`])
@@ -133,6 +142,7 @@ fn refine_override() -> Option<(RefineOrder, f32)> {
             "heap" => RefineOrder::Heap,
             "stack" => RefineOrder::Stack,
             "fifo" => RefineOrder::Fifo,
+            "buckets" => RefineOrder::Buckets,
             _ => return None,
         };
         Some((order, f.parse().unwrap_or(WORKLIST_HEAP_FROM)))
@@ -737,6 +747,94 @@ impl MaxHeap {
     }
 }
 
+/// A bucket queue of keys ([`key`], [`RefineOrder::Buckets`]): one bucket
+/// per float exponent of the bound (bounds within a factor of two), a bit
+/// per bucket that holds keys.
+struct Buckets {
+    /// Per key pushed: the key and the slot of the next key of its bucket
+    /// ([`NO_SLOT`]: none), each bucket a list from its last key pushed.
+    slots: Vec<(u64, u32)>,
+    /// Per bucket, its last key's slot (while its bit is set).
+    head: [u32; 256],
+    /// A bit per bucket that holds keys.
+    bits: [u64; 4],
+    /// The highest bucket that holds keys ([`NO_SLOT`]: none).
+    top: u32,
+}
+
+/// No slot or bucket ([`Buckets`]).
+const NO_SLOT: u32 = u32::MAX;
+
+impl Default for Buckets {
+    fn default() -> Self {
+        Buckets {
+            slots: Vec::new(),
+            head: [NO_SLOT; 256],
+            bits: [0; 4],
+            top: NO_SLOT,
+        }
+    }
+}
+
+impl Buckets {
+    /// The bucket of a key: its bound's biased exponent (bounds are positive).
+    #[inline(always)]
+    fn of(k: u64) -> usize {
+        ((k >> 55) & 0xff) as usize
+    }
+    /// The smallest bound above every bound of bucket `j` (infinite for the last two).
+    #[inline(always)]
+    fn upper(j: usize) -> f32 {
+        if j >= 254 {
+            f32::INFINITY
+        } else {
+            f32::from_bits(((j as u32) + 1) << 23)
+        }
+    }
+    #[inline]
+    fn clear(&mut self) {
+        self.slots.clear();
+        self.bits = [0; 4];
+        self.top = NO_SLOT;
+    }
+    #[inline(always)]
+    fn push(&mut self, k: u64) {
+        let j = Self::of(k);
+        let (w, bit) = (j / 64, 1u64 << (j % 64));
+        let next = if self.bits[w] & bit != 0 { self.head[j] } else { NO_SLOT };
+        self.head[j] = self.slots.len() as u32;
+        self.slots.push((k, next));
+        self.bits[w] |= bit;
+        if self.top == NO_SLOT || j as u32 > self.top {
+            self.top = j as u32;
+        }
+    }
+    /// The highest bucket that holds keys.
+    #[inline(always)]
+    fn top(&self) -> Option<usize> {
+        (self.top != NO_SLOT).then_some(self.top as usize)
+    }
+    /// The key taken next from the highest bucket.
+    #[inline(always)]
+    fn peek(&self) -> Option<&u64> {
+        self.top().map(|j| &self.slots[self.head[j] as usize].0)
+    }
+    /// Take the last key of bucket `j` (the highest, [`Buckets::top`]).
+    #[inline(always)]
+    fn pop(&mut self, j: usize) -> u64 {
+        let (k, next) = self.slots[self.head[j] as usize];
+        if next != NO_SLOT {
+            self.head[j] = next;
+        } else {
+            self.bits[j / 64] &= !(1 << (j % 64));
+            self.top = (0..=j / 64).rev().find(|&w| self.bits[w] != 0).map_or(NO_SLOT, |w| {
+                (w * 64 + 63 - self.bits[w].leading_zeros() as usize) as u32
+            });
+        }
+        k
+    }
+}
+
 /// Stratified uniform numbers for the gather draws of one cut (a
 /// golden-ratio sequence from a random start; see the module doc).
 #[derive(Clone, Copy, Debug)]
@@ -792,6 +890,8 @@ pub struct CutScratch {
     work: Vec<u64>,
     /// Its pairs set aside, their bounds at most the threshold when they were.
     aside: Vec<u64>,
+    /// A bucket-queue refinement's pairs ([`RefineOrder::Buckets`]).
+    buckets: Buckets,
     /// Per kind, the member lights' `|I_l| ⊙ bound(G₀, l)` against the
     /// gather root, once the current refinement needed them.
     members: [MemberValues; 3],
@@ -887,6 +987,7 @@ fn refine_impl(
         heap,
         work,
         aside,
+        buckets,
         members,
         generation,
     } = scratch;
@@ -894,6 +995,7 @@ fn refine_impl(
     heap.clear();
     work.clear();
     aside.clear();
+    buckets.clear();
     let mut r = Refiner {
         ctx,
         gt,
@@ -901,9 +1003,11 @@ fn refine_impl(
         heap,
         work,
         aside,
+        buckets,
         head: 0,
         on_heap: params.order == RefineOrder::Heap,
         lifo: params.order == RefineOrder::Stack,
+        bucketed: params.order == RefineOrder::Buckets,
         members,
         generation: *generation,
         res,
@@ -951,13 +1055,23 @@ fn refine_impl(
 
     // A worklist refinement goes on from the heap once its cut is this large.
     let heap_from = refine_override().map_or(WORKLIST_HEAP_FROM, |o| o.1);
-    let heap_at = (params.max_cut as f32 * heap_from).min(u32::MAX as f32) as u32;
+    let heap_at = if r.bucketed {
+        u32::MAX
+    } else {
+        (params.max_cut as f32 * heap_from).min(u32::MAX as f32) as u32
+    };
     loop {
         let t = params.error * luminance(r.res.radiance);
         if !r.on_heap && r.live >= heap_at {
             r.to_heap();
         }
-        let taken = if r.on_heap { r.take_bounded(t) } else { r.take_listed(t) };
+        let taken = if r.on_heap {
+            r.take_bounded(t)
+        } else if r.bucketed {
+            r.take_bucketed(t)
+        } else {
+            r.take_listed(t)
+        };
         let Some((b, idx)) = taken else {
             break;
         };
@@ -992,6 +1106,9 @@ struct Refiner<'r, 'a> {
     on_heap: bool,
     /// The worklist is last in first out.
     lifo: bool,
+    buckets: &'r mut Buckets,
+    /// New pairs go into the buckets ([`RefineOrder::Buckets`]).
+    bucketed: bool,
     members: &'r mut [MemberValues; 3],
     generation: u64,
     res: CutResult,
@@ -1112,6 +1229,8 @@ impl Refiner<'_, '_> {
                 let k = key(b, self.entries.len());
                 if self.on_heap {
                     self.heap.push(k);
+                } else if self.bucketed {
+                    self.buckets.push(k);
                 } else {
                     self.work.push(k);
                 }
@@ -1231,6 +1350,67 @@ impl Refiner<'_, '_> {
             }
             return Some((b, idx));
         }
+    }
+
+    /// Take the next pair to refine off the buckets ([`RefineOrder::Buckets`]):
+    /// its bound and index, or `None` when no pair of the cut has a bound
+    /// above `t`. Lazily pushed pairs are bounded as [`Refiner::take_bounded`]
+    /// does, and go back into their (lower) bucket if a higher one holds pairs.
+    #[inline(always)]
+    fn take_bucketed(&mut self, t: f32) -> Option<(f32, usize)> {
+        loop {
+            // Every pair left in the buckets is below the top one's upper edge.
+            let top = match self.buckets.top() {
+                Some(j) if Buckets::upper(j) > t => j,
+                _ => {
+                    if self.recheck_into_buckets(t) {
+                        continue;
+                    }
+                    return None;
+                }
+            };
+            let k = self.buckets.pop(top);
+            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            if b <= t {
+                self.aside.push(k);
+                continue;
+            }
+            let e = self.entries[idx];
+            let members = !e.summed && self.members_apply(e.kind, e.light);
+            if e.bounded && !members {
+                return Some((b, idx));
+            }
+            let b = self.bound_entry(idx, b, t, members);
+            if b.is_nan() || b <= 0.0 {
+                continue;
+            }
+            let k = key(b, idx);
+            if b <= t {
+                self.aside.push(k);
+                continue;
+            }
+            match self.buckets.top() {
+                Some(j) if j > Buckets::of(k) => self.buckets.push(k),
+                _ => return Some((b, idx)),
+            }
+        }
+    }
+
+    /// Every bucket left lies below `t`: move the set-aside pairs whose
+    /// bounds are above it back into the buckets; false if none is.
+    #[cold]
+    fn recheck_into_buckets(&mut self, t: f32) -> bool {
+        let buckets = &mut *self.buckets;
+        let mut moved = false;
+        self.aside.retain(|&k| {
+            let up = f32::from_bits((k >> 32) as u32) > t;
+            if up {
+                buckets.push(k);
+                moved = true;
+            }
+            !up
+        });
+        moved
     }
 
     /// The worklist is empty: move the set-aside pairs whose bounds are above
@@ -1359,6 +1539,8 @@ impl Refiner<'_, '_> {
     fn prefetch_top(&self) {
         let next = if self.on_heap {
             self.heap.peek()
+        } else if self.bucketed {
+            self.buckets.peek()
         } else if self.lifo {
             self.work.last()
         } else {
@@ -1557,6 +1739,88 @@ pub(crate) mod tests {
         }
     }
 
+    /// Measurement (ignored; run with `--ignored --nocapture`): the pixels
+    /// of a scene (`LC_TIME_SCENE`, a scene file, else the built-in box) at
+    /// `LC_TIME_SIZE` (`WxH`, default 512x512), every `LC_TIME_STEP`-th
+    /// pixel of every `LC_TIME_STEP`-th row (default 2), `LC_TIME_SPP`
+    /// gather points (default 8), each pixel's cut refined once by every
+    /// order of `LC_TIME_ORDERS` (default all) on one thread, the orders
+    /// rotated from pixel to pixel; prints each order's refinement time
+    /// (against the first's), mean cut and shadow rays.
+    #[test]
+    #[ignore]
+    fn time_refine_orders() {
+        let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        let scene = match var("LC_TIME_SCENE") {
+            Some(p) => crate::scene::load::load(std::path::Path::new(&p)).unwrap(),
+            None => cornell_box(),
+        };
+        let accel = Accel::build(&scene).unwrap();
+        let lights = LightSet::generate(&scene, &accel, &LightParams::default()).unwrap();
+        let trees = LightTrees::build(&lights, &TreeParams::default());
+        let ctx = CutContext::new(&accel, &lights, &trees);
+        let (w, h) = var("LC_TIME_SIZE")
+            .and_then(|s| s.split_once('x').map(|(a, b)| (a.parse().unwrap(), b.parse().unwrap())))
+            .unwrap_or((512u32, 512u32));
+        let step: u32 = var("LC_TIME_STEP").map_or(2, |s| s.parse().unwrap());
+        let spp = var("LC_TIME_SPP").map_or(8, |s| s.parse().unwrap());
+        let orders: Vec<RefineOrder> = var("LC_TIME_ORDERS").map_or(ORDERS.to_vec(), |s| {
+            s.split(',')
+                .map(|o| match o {
+                    "heap" => RefineOrder::Heap,
+                    "stack" => RefineOrder::Stack,
+                    "fifo" => RefineOrder::Fifo,
+                    "buckets" => RefineOrder::Buckets,
+                    _ => panic!("order {o}"),
+                })
+                .collect()
+        });
+        let sampling = PixelSampling {
+            width: w,
+            height: h,
+            spp,
+            seed: 1,
+            specular_depth: 8,
+            glossy_follow: GLOSSY_FOLLOW_EXPONENT,
+        };
+        let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
+        let n = orders.len();
+        let (mut time, mut cut, mut rays, mut capped) = (vec![0f64; n], vec![0u64; n], vec![0u64; n], vec![0u64; n]);
+        let mut pixels = 0u64;
+        for y in (0..h).step_by(step as usize) {
+            for x in (0..w).step_by(step as usize) {
+                points_for_pixel(&scene, &accel, (x, y), &sampling, &mut points);
+                gt.build(&points);
+                for j in 0..n {
+                    let o = (j + pixels as usize) % n;
+                    let params = CutParams {
+                        order: orders[o],
+                        ..CutParams::default()
+                    };
+                    let mut rng = Rng::new(1, 0, (y * w + x) as u64);
+                    let t0 = std::time::Instant::now();
+                    let r = refine(&ctx, &gt, &params, &mut scratch, &mut rng);
+                    time[o] += t0.elapsed().as_secs_f64();
+                    cut[o] += r.cut_size as u64;
+                    rays[o] += r.shadow_rays as u64;
+                    capped[o] += (r.cut_size >= params.max_cut) as u64;
+                }
+                pixels += 1;
+            }
+        }
+        for o in 0..n {
+            println!(
+                "{:?}: refine {:.3} s (first/this {:.4}), mean cut {:.2}, capped {}, shadow rays {}",
+                orders[o],
+                time[o],
+                time[0] / time[o],
+                cut[o] as f64 / pixels as f64,
+                capped[o],
+                rays[o]
+            );
+        }
+    }
+
     #[test]
     fn golden_sequence_matches_fract() {
         let mut rng = Rng::new(3, 0, 0);
@@ -1661,7 +1925,12 @@ pub(crate) mod tests {
     }
 
     /// The refinement orders.
-    const ORDERS: [RefineOrder; 3] = [RefineOrder::Heap, RefineOrder::Stack, RefineOrder::Fifo];
+    const ORDERS: [RefineOrder; 4] = [
+        RefineOrder::Heap,
+        RefineOrder::Stack,
+        RefineOrder::Fifo,
+        RefineOrder::Buckets,
+    ];
 
     /// The same with every cluster of the trees bounded member by member
     /// where it can be ([`CutContext::bound_members_from`]): those bounds,
