@@ -84,14 +84,20 @@ const PINNED: &[(&str, &str)] = &[
     // changes, then the dynamic trees on top) changed pmdlc-filled and
     // pmdlc-kd; before (2204a9f): pmdlc-filled 20eb888c83a8b5fc, pmdlc-kd
     // bf3853fdc6e73669.
+    // The bucket queue in place of the heap (`RefineOrder::Buckets`: the
+    // largest bound first to within a factor of two) changed every case but
+    // brute force; before (81c926c): lightcuts 959329d38e25a90a, mdlc
+    // 886eb647aba99e84, hybrid-4x3 99f0f34ad1fc3cde, hybrid-4x3-incoherent-region
+    // 9eb16c837b424371, hybrid-adaptive 27539ce67237df38, pmdlc-empty
+    // 1f3c0c0901f8a2fb, pmdlc-filled ada8eb76671a4797, pmdlc-kd 25a8f0c16d6832cf.
     ("brute", "38fb6e83b3c75f76"),
-    ("lightcuts", "959329d38e25a90a"),
-    ("mdlc", "886eb647aba99e84"),
-    ("hybrid-4x3", "99f0f34ad1fc3cde"),
-    ("hybrid-4x3-incoherent-region", "9eb16c837b424371"),
-    ("hybrid-adaptive", "27539ce67237df38"),
-    ("pmdlc-empty", "1f3c0c0901f8a2fb"),
-    ("pmdlc-filled", "ada8eb76671a4797"),
+    ("lightcuts", "b360e63b09bc50e1"),
+    ("mdlc", "3dd45f40b83b8579"),
+    ("hybrid-4x3", "42acec996d1bd954"),
+    ("hybrid-4x3-incoherent-region", "1d87665ccb784db4"),
+    ("hybrid-adaptive", "1d1bedf296223be9"),
+    ("pmdlc-empty", "99d7da68c36d1853"),
+    ("pmdlc-filled", "9b25e5b930b7ecbc"),
     // The kd edit of "white", static and socket content alike (since socket
     // content's materials take edits; before, only the static white took it).
     // At 0d32ca6
@@ -100,7 +106,7 @@ const PINNED: &[(&str, &str)] = &[
     // bounds (issue 10: a pair keeps the smaller of its own and its parent's
     // bound, both true bounds) changed those four; the session refactor and
     // every other case kept 0d32ca6's bits.
-    ("pmdlc-kd", "25a8f0c16d6832cf"),
+    ("pmdlc-kd", "52b80977626e9425"),
 ];
 
 /// FNV-1a, 64 bits, over the image's pixel bits, the cut sizes and the ray
@@ -345,12 +351,15 @@ const PINNED_UNCOMPENSATED: &[(&str, &str)] = &[
     // Before the exact small-pair bounds went (d8f2a61): lightcuts c1624f34184b52cc, mdlc
     // 23f45d71850556a9, hybrid-4x3 ea4ba28d0999a482, hybrid-4x3-incoherent-region ca60a8e7c8090f99,
     // hybrid-adaptive a1a8dd34da51ab8c.
+    // The bucket queue (`RefineOrder::Buckets`) changed the five; before (81c926c):
+    // lightcuts 0dc376175211e4fc, mdlc 4e703db7976e961c, hybrid-4x3 8e80950331edb99a,
+    // hybrid-4x3-incoherent-region b544a210238714a7, hybrid-adaptive f2bcdedc06555a62.
     ("brute", "46b56266dee5051c"),
-    ("lightcuts", "0dc376175211e4fc"),
-    ("mdlc", "4e703db7976e961c"),
-    ("hybrid-4x3", "8e80950331edb99a"),
-    ("hybrid-4x3-incoherent-region", "b544a210238714a7"),
-    ("hybrid-adaptive", "f2bcdedc06555a62"),
+    ("lightcuts", "7ee640d5f583f469"),
+    ("mdlc", "7fd3a4a96023154b"),
+    ("hybrid-4x3", "0a172fd2e3bba100"),
+    ("hybrid-4x3-incoherent-region", "250fa283ef320a3a"),
+    ("hybrid-adaptive", "bbe9d7086883e395"),
 ];
 
 #[test]

@@ -7,4 +7,4 @@ pub mod microfacet_bound;
 pub mod refine;
 pub mod wide_bound;
 
-pub use refine::{CutParams, CutResult};
+pub use refine::{CutParams, CutResult, RefineOrder};

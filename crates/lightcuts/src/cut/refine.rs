@@ -1,10 +1,17 @@
 //! Cut refinement (algorithms.md §3–4). A cut is a set of (gather node, light
 //! node) pairs covering every (gather point, light) pair exactly once; it
 //! starts from (gather root, each light tree's root). Repeatedly the pair of
-//! largest error bound is taken off a max-heap and one of its nodes is
+//! largest error bound (to within a factor of two: a bucket queue by the
+//! bound's float exponent, [`RefineOrder::Buckets`]; exactly, off a
+//! max-heap, with [`RefineOrder::Heap`]) is taken and one of its nodes is
 //! replaced by its two children — the gather node when it is the larger box
 //! (and not a leaf), else the light node — until every bound is at most
 //! `ε ×` the current total estimate or the cut holds `max_cut` pairs.
+//! (The bucket queue: Cornell box MDLC 512² refinement 1.01× the heap's,
+//! the Country Kitchen's 1.025×, cuts 0.1% larger; the threshold worklists
+//! [`RefineOrder::Fifo`] and [`RefineOrder::Stack`], unordered, refine more
+//! pairs — 2.5% and 9.5% on the Cornell box — as the total has not settled
+//! when they refine; docs/performance-history.md, twelfth pass.)
 //!
 //! A pair's estimate is `S_G · I_L ⊙ (M·G·V)(g_rep, l_rep)`; one child keeps
 //! its parent's representatives, so a refinement step costs one new shadow
@@ -50,6 +57,7 @@
 //! |---|---|---|
 //! | `error` | relative threshold ε (Weber's law) | 0.02 |
 //! | `max_cut` | largest cut, in pairs | 1000 |
+//! | `order` | how the next pair is picked ([`RefineOrder`]) | `Buckets` |
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
@@ -131,24 +139,6 @@ pub enum RefineOrder {
 /// moves onto the heap once its cut holds this fraction of `max_cut` pairs.
 pub const WORKLIST_HEAP_FROM: f32 = 0.5;
 
-/// Measurement hook (temporary): `LIGHTCUTS_REFINE=heap|stack|fifo[:FRACTION]`
-/// overrides the default order and the fallback fraction.
-fn refine_override() -> Option<(RefineOrder, f32)> {
-    static O: std::sync::OnceLock<Option<(RefineOrder, f32)>> = std::sync::OnceLock::new();
-    *O.get_or_init(|| {
-        let v = std::env::var("LIGHTCUTS_REFINE").ok()?;
-        let (o, f) = v.split_once(':').unwrap_or((&v, ""));
-        let order = match o {
-            "heap" => RefineOrder::Heap,
-            "stack" => RefineOrder::Stack,
-            "fifo" => RefineOrder::Fifo,
-            "buckets" => RefineOrder::Buckets,
-            _ => return None,
-        };
-        Some((order, f.parse().unwrap_or(WORKLIST_HEAP_FROM)))
-    })
-}
-
 impl Default for CutParams {
     fn default() -> Self {
         CutParams {
@@ -156,7 +146,7 @@ impl Default for CutParams {
             max_cut: 1000,
             wide: true,
             members: false,
-            order: refine_override().map_or(RefineOrder::default(), |o| o.0),
+            order: RefineOrder::default(),
         }
     }
 }
@@ -1054,16 +1044,15 @@ fn refine_impl(
     }
 
     // A worklist refinement goes on from the heap once its cut is this large.
-    let heap_from = refine_override().map_or(WORKLIST_HEAP_FROM, |o| o.1);
     let heap_at = if r.bucketed {
         u32::MAX
     } else {
-        (params.max_cut as f32 * heap_from).min(u32::MAX as f32) as u32
+        (params.max_cut as f32 * WORKLIST_HEAP_FROM).min(u32::MAX as f32) as u32
     };
     loop {
         let t = params.error * luminance(r.res.radiance);
         if !r.on_heap && r.live >= heap_at {
-            r.to_heap();
+            r.onto_heap();
         }
         let taken = if r.on_heap {
             r.take_bounded(t)
@@ -1433,7 +1422,7 @@ impl Refiner<'_, '_> {
     /// Move a worklist refinement's pairs (to take and set aside) onto the
     /// heap: from now on it refines largest bound first.
     #[cold]
-    fn to_heap(&mut self) {
+    fn onto_heap(&mut self) {
         self.on_heap = true;
         for &k in self.work[self.head..].iter().chain(self.aside.iter()) {
             self.heap.push(k);
