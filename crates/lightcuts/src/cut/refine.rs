@@ -7,8 +7,8 @@
 //! replaced by its two children — the gather node when it is the larger box
 //! (and not a leaf), else the light node — until every bound is at most
 //! `ε ×` the current total estimate or the cut holds `max_cut` pairs.
-//! (The bucket queue: Cornell box MDLC 512² refinement 1.01× the heap's,
-//! the Country Kitchen's 1.025×, cuts 0.1% larger; the threshold worklists
+//! (The bucket queue: Cornell box MDLC 512² refinement 1.00–1.01× the
+//! heap's, the Country Kitchen's 1.026×, cuts 0.1% larger; the threshold worklists
 //! [`RefineOrder::Fifo`] and [`RefineOrder::Stack`], unordered, refine more
 //! pairs — 2.5% and 9.5% on the Cornell box — as the total has not settled
 //! when they refine; docs/performance-history.md, twelfth pass.)
@@ -110,7 +110,7 @@ fn yes() -> bool {
 /// `ε × total` of the final total (or the cut reached `max_cut`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum RefineOrder {
-    /// The pair of largest bound first, off a 4-ary max-heap ([`MaxHeap`]).
+    /// The pair of largest bound first, off a 4-ary max-heap (`MaxHeap`).
     Heap,
     /// A threshold worklist (no ordering), last in first out: a pair taken
     /// off it whose bound is above the current threshold is refined, one at
