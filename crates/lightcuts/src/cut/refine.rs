@@ -1,10 +1,17 @@
 //! Cut refinement (algorithms.md §3–4). A cut is a set of (gather node, light
 //! node) pairs covering every (gather point, light) pair exactly once; it
 //! starts from (gather root, each light tree's root). Repeatedly the pair of
-//! largest error bound is taken off a max-heap and one of its nodes is
+//! largest error bound (to within a factor of two: a bucket queue by the
+//! bound's float exponent, [`RefineOrder::Buckets`]; exactly, off a
+//! max-heap, with [`RefineOrder::Heap`]) is taken and one of its nodes is
 //! replaced by its two children — the gather node when it is the larger box
 //! (and not a leaf), else the light node — until every bound is at most
 //! `ε ×` the current total estimate or the cut holds `max_cut` pairs.
+//! (The bucket queue: Cornell box MDLC 512² refinement 1.00–1.01× the
+//! heap's, the Country Kitchen's 1.026×, cuts 0.1% larger; the threshold worklists
+//! [`RefineOrder::Fifo`] and [`RefineOrder::Stack`], unordered, refine more
+//! pairs — 2.5% and 9.5% on the Cornell box — as the total has not settled
+//! when they refine; docs/performance-history.md, twelfth pass.)
 //!
 //! A pair's estimate is `S_G · I_L ⊙ (M·G·V)(g_rep, l_rep)`; one child keeps
 //! its parent's representatives, so a refinement step costs one new shadow
@@ -50,6 +57,7 @@
 //! |---|---|---|
 //! | `error` | relative threshold ε (Weber's law) | 0.02 |
 //! | `max_cut` | largest cut, in pairs | 1000 |
+//! | `order` | how the next pair is picked ([`RefineOrder`]) | `Buckets` |
 
 use super::bound::bound_pair;
 use super::bound::CosFrame;
@@ -88,11 +96,48 @@ pub struct CutParams {
     /// do while the context names no such nodes).
     #[serde(default)]
     pub members: bool,
+    /// How the loop picks the next pair to refine ([`RefineOrder`]).
+    #[serde(default)]
+    pub order: RefineOrder,
 }
 
 fn yes() -> bool {
     true
 }
+
+/// How a refinement picks the pairs it refines. Every order stops at the
+/// same criterion: no pair of the cut has a bound above the threshold
+/// `ε × total` of the final total (or the cut reached `max_cut`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RefineOrder {
+    /// The pair of largest bound first, off a 4-ary max-heap (`MaxHeap`).
+    Heap,
+    /// A threshold worklist (no ordering), last in first out: a pair taken
+    /// off it whose bound is above the current threshold is refined, one at
+    /// or below it is set aside; when the worklist is empty the set-aside
+    /// pairs are checked again against the threshold of the current total
+    /// and those above it go back. A cut that reaches
+    /// [`WORKLIST_HEAP_FROM`] `× max_cut` pairs moves its pairs onto the heap
+    /// and goes on largest bound first (so a capped cut refines its largest
+    /// bounds last, as with the heap).
+    Stack,
+    /// [`RefineOrder::Stack`], first in first out.
+    Fifo,
+    /// A bucket queue in place of the heap: pairs kept in buckets of bounds
+    /// within a factor of two (by the bound's float exponent), the next pair
+    /// taken off the highest bucket that is not empty (last in first out
+    /// within it), found from a bit mask of the buckets in use; the largest
+    /// bound first to within a factor of two, each step O(1). A pair of a
+    /// bucket that straddles the threshold and whose bound is at or below
+    /// it is set aside, and the set-aside pairs are checked again against
+    /// the current threshold once every bucket left lies below it. The default.
+    #[default]
+    Buckets,
+}
+
+/// A worklist refinement ([`RefineOrder::Stack`], [`RefineOrder::Fifo`])
+/// moves onto the heap once its cut holds this fraction of `max_cut` pairs.
+pub const WORKLIST_HEAP_FROM: f32 = 0.5;
 
 impl Default for CutParams {
     fn default() -> Self {
@@ -101,6 +146,7 @@ impl Default for CutParams {
             max_cut: 1000,
             wide: true,
             members: false,
+            order: RefineOrder::default(),
         }
     }
 }
@@ -691,6 +737,94 @@ impl MaxHeap {
     }
 }
 
+/// A bucket queue of keys ([`key`], [`RefineOrder::Buckets`]): one bucket
+/// per float exponent of the bound (bounds within a factor of two), a bit
+/// per bucket that holds keys.
+struct Buckets {
+    /// Per key pushed: the key and the slot of the next key of its bucket
+    /// ([`NO_SLOT`]: none), each bucket a list from its last key pushed.
+    slots: Vec<(u64, u32)>,
+    /// Per bucket, its last key's slot (while its bit is set).
+    head: [u32; 256],
+    /// A bit per bucket that holds keys.
+    bits: [u64; 4],
+    /// The highest bucket that holds keys ([`NO_SLOT`]: none).
+    top: u32,
+}
+
+/// No slot or bucket ([`Buckets`]).
+const NO_SLOT: u32 = u32::MAX;
+
+impl Default for Buckets {
+    fn default() -> Self {
+        Buckets {
+            slots: Vec::new(),
+            head: [NO_SLOT; 256],
+            bits: [0; 4],
+            top: NO_SLOT,
+        }
+    }
+}
+
+impl Buckets {
+    /// The bucket of a key: its bound's biased exponent (bounds are positive).
+    #[inline(always)]
+    fn of(k: u64) -> usize {
+        ((k >> 55) & 0xff) as usize
+    }
+    /// The smallest bound above every bound of bucket `j` (infinite for the last two).
+    #[inline(always)]
+    fn upper(j: usize) -> f32 {
+        if j >= 254 {
+            f32::INFINITY
+        } else {
+            f32::from_bits(((j as u32) + 1) << 23)
+        }
+    }
+    #[inline]
+    fn clear(&mut self) {
+        self.slots.clear();
+        self.bits = [0; 4];
+        self.top = NO_SLOT;
+    }
+    #[inline(always)]
+    fn push(&mut self, k: u64) {
+        let j = Self::of(k);
+        let (w, bit) = (j / 64, 1u64 << (j % 64));
+        let next = if self.bits[w] & bit != 0 { self.head[j] } else { NO_SLOT };
+        self.head[j] = self.slots.len() as u32;
+        self.slots.push((k, next));
+        self.bits[w] |= bit;
+        if self.top == NO_SLOT || j as u32 > self.top {
+            self.top = j as u32;
+        }
+    }
+    /// The highest bucket that holds keys.
+    #[inline(always)]
+    fn top(&self) -> Option<usize> {
+        (self.top != NO_SLOT).then_some(self.top as usize)
+    }
+    /// The key taken next from the highest bucket.
+    #[inline(always)]
+    fn peek(&self) -> Option<&u64> {
+        self.top().map(|j| &self.slots[self.head[j] as usize].0)
+    }
+    /// Take the last key of bucket `j` (the highest, [`Buckets::top`]).
+    #[inline(always)]
+    fn pop(&mut self, j: usize) -> u64 {
+        let (k, next) = self.slots[self.head[j] as usize];
+        if next != NO_SLOT {
+            self.head[j] = next;
+        } else {
+            self.bits[j / 64] &= !(1 << (j % 64));
+            self.top = (0..=j / 64).rev().find(|&w| self.bits[w] != 0).map_or(NO_SLOT, |w| {
+                (w * 64 + 63 - self.bits[w].leading_zeros() as usize) as u32
+            });
+        }
+        k
+    }
+}
+
 /// Stratified uniform numbers for the gather draws of one cut (a
 /// golden-ratio sequence from a random start; see the module doc).
 #[derive(Clone, Copy, Debug)]
@@ -742,6 +876,12 @@ enum Start<'s> {
 pub struct CutScratch {
     entries: Vec<Entry>,
     heap: MaxHeap,
+    /// A worklist refinement's pairs to take ([`RefineOrder::Stack`]).
+    work: Vec<u64>,
+    /// Its pairs set aside, their bounds at most the threshold when they were.
+    aside: Vec<u64>,
+    /// A bucket-queue refinement's pairs ([`RefineOrder::Buckets`]).
+    buckets: Buckets,
     /// Per kind, the member lights' `|I_l| ⊙ bound(G₀, l)` against the
     /// gather root, once the current refinement needed them.
     members: [MemberValues; 3],
@@ -835,16 +975,29 @@ fn refine_impl(
     let CutScratch {
         entries,
         heap,
+        work,
+        aside,
+        buckets,
         members,
         generation,
     } = scratch;
     entries.clear();
     heap.clear();
+    work.clear();
+    aside.clear();
+    buckets.clear();
     let mut r = Refiner {
         ctx,
         gt,
         entries,
         heap,
+        work,
+        aside,
+        buckets,
+        head: 0,
+        on_heap: params.order == RefineOrder::Heap,
+        lifo: params.order == RefineOrder::Stack,
+        bucketed: params.order == RefineOrder::Buckets,
         members,
         generation: *generation,
         res,
@@ -890,9 +1043,25 @@ fn refine_impl(
         }
     }
 
+    // A worklist refinement goes on from the heap once its cut is this large.
+    let heap_at = if r.bucketed {
+        u32::MAX
+    } else {
+        (params.max_cut as f32 * WORKLIST_HEAP_FROM).min(u32::MAX as f32) as u32
+    };
     loop {
         let t = params.error * luminance(r.res.radiance);
-        let Some((b, idx)) = r.take_bounded(t) else {
+        if !r.on_heap && r.live >= heap_at {
+            r.onto_heap();
+        }
+        let taken = if r.on_heap {
+            r.take_bounded(t)
+        } else if r.bucketed {
+            r.take_bucketed(t)
+        } else {
+            r.take_listed(t)
+        };
+        let Some((b, idx)) = taken else {
             break;
         };
         if b <= t || r.live >= params.max_cut {
@@ -918,6 +1087,17 @@ struct Refiner<'r, 'a> {
     gt: &'r GatherTree,
     entries: &'r mut Vec<Entry>,
     heap: &'r mut MaxHeap,
+    work: &'r mut Vec<u64>,
+    aside: &'r mut Vec<u64>,
+    /// The next pair of a first-in-first-out worklist (`work[head]`).
+    head: usize,
+    /// New pairs go on the heap (else on the worklist).
+    on_heap: bool,
+    /// The worklist is last in first out.
+    lifo: bool,
+    buckets: &'r mut Buckets,
+    /// New pairs go into the buckets ([`RefineOrder::Buckets`]).
+    bucketed: bool,
     members: &'r mut [MemberValues; 3],
     generation: u64,
     res: CutResult,
@@ -1035,7 +1215,14 @@ impl Refiner<'_, '_> {
         if !exact {
             let b = luminance(bmg * scale.abs());
             if b > 0.0 {
-                self.heap.push(key(b, self.entries.len()));
+                let k = key(b, self.entries.len());
+                if self.on_heap {
+                    self.heap.push(k);
+                } else if self.bucketed {
+                    self.buckets.push(k);
+                } else {
+                    self.work.push(k);
+                }
             }
         }
         self.entries.push(Entry {
@@ -1068,23 +1255,7 @@ impl Refiner<'_, '_> {
             if e.bounded && !members {
                 return Some((b, idx));
             }
-            let (mut bmg, mut imax) = (e.bmg, e.imax);
-            if !e.bounded {
-                bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
-                imax = bmg;
-                b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
-            }
-            // Still above the threshold: bound a small cluster member by member
-            // (`b` only fell, so `members` still answers all but the threshold).
-            if members && b > t {
-                bmg = self.member_bound(e.kind, e.light).min(bmg);
-                b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
-                self.entries[idx].summed = true;
-            }
-            let ent = &mut self.entries[idx];
-            ent.bmg = bmg;
-            ent.imax = imax;
-            ent.bounded = true;
+            b = self.bound_entry(idx, b, t, members);
             if b.is_nan() || b <= 0.0 {
                 continue;
             }
@@ -1094,6 +1265,171 @@ impl Refiner<'_, '_> {
                 _ => return Some((b, idx)),
             }
         }
+    }
+
+    /// Bound pair `idx` (taken off the heap or worklist under bound `b`,
+    /// not yet bounded or to be bounded member by member when `members`):
+    /// its own bound if it still had its parent's, then, still above `t`,
+    /// its member bound; returns its new bound.
+    #[inline(always)]
+    fn bound_entry(&mut self, idx: usize, mut b: f32, t: f32, members: bool) -> f32 {
+        let e = self.entries[idx];
+        let (mut bmg, mut imax) = (e.bmg, e.imax);
+        if !e.bounded {
+            bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
+            imax = bmg;
+            b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
+        }
+        // Still above the threshold: bound a small cluster member by member
+        // (`b` only fell, so `members` still answers all but the threshold).
+        if members && b > t {
+            bmg = self.member_bound(e.kind, e.light).min(bmg);
+            b = luminance(bmg * self.scale(e.kind, e.light, e.gather).abs());
+            self.entries[idx].summed = true;
+        }
+        let ent = &mut self.entries[idx];
+        ent.bmg = bmg;
+        ent.imax = imax;
+        ent.bounded = true;
+        b
+    }
+
+    /// Take the next pair to refine off the worklist ([`RefineOrder::Stack`],
+    /// [`RefineOrder::Fifo`]): its bound and index, or `None` when no pair
+    /// of the cut has a bound above `t`. A pair whose bound — its own, or
+    /// still its parent's, which bounds it too — is at most `t` is set
+    /// aside unbounded; one above it is bounded (lazily pushed pairs, as
+    /// [`Refiner::take_bounded`] does) and set aside if its own bound is at
+    /// most `t`. When the worklist is empty the set-aside pairs whose bounds
+    /// are above the current `t` (the total, hence `t`, may have fallen
+    /// since) go back on it.
+    #[inline(always)]
+    fn take_listed(&mut self, t: f32) -> Option<(f32, usize)> {
+        loop {
+            let next = if self.lifo {
+                self.work.pop()
+            } else {
+                let k = self.work.get(self.head).copied();
+                self.head += k.is_some() as usize;
+                k
+            };
+            let Some(k) = next else {
+                if self.recheck(t) {
+                    continue;
+                }
+                return None;
+            };
+            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            if b <= t {
+                self.aside.push(k);
+                continue;
+            }
+            let e = self.entries[idx];
+            let members = !e.summed && self.members_apply(e.kind, e.light);
+            if e.bounded && !members {
+                return Some((b, idx));
+            }
+            let b = self.bound_entry(idx, b, t, members);
+            if b.is_nan() || b <= 0.0 {
+                continue;
+            }
+            if b <= t {
+                self.aside.push(key(b, idx));
+                continue;
+            }
+            return Some((b, idx));
+        }
+    }
+
+    /// Take the next pair to refine off the buckets ([`RefineOrder::Buckets`]):
+    /// its bound and index, or `None` when no pair of the cut has a bound
+    /// above `t`. Lazily pushed pairs are bounded as [`Refiner::take_bounded`]
+    /// does, and go back into their (lower) bucket if a higher one holds pairs.
+    #[inline(always)]
+    fn take_bucketed(&mut self, t: f32) -> Option<(f32, usize)> {
+        loop {
+            // Every pair left in the buckets is below the top one's upper edge.
+            let top = match self.buckets.top() {
+                Some(j) if Buckets::upper(j) > t => j,
+                _ => {
+                    if self.recheck_into_buckets(t) {
+                        continue;
+                    }
+                    return None;
+                }
+            };
+            let k = self.buckets.pop(top);
+            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
+            if b <= t {
+                self.aside.push(k);
+                continue;
+            }
+            let e = self.entries[idx];
+            let members = !e.summed && self.members_apply(e.kind, e.light);
+            if e.bounded && !members {
+                return Some((b, idx));
+            }
+            let b = self.bound_entry(idx, b, t, members);
+            if b.is_nan() || b <= 0.0 {
+                continue;
+            }
+            let k = key(b, idx);
+            if b <= t {
+                self.aside.push(k);
+                continue;
+            }
+            match self.buckets.top() {
+                Some(j) if j > Buckets::of(k) => self.buckets.push(k),
+                _ => return Some((b, idx)),
+            }
+        }
+    }
+
+    /// Every bucket left lies below `t`: move the set-aside pairs whose
+    /// bounds are above it back into the buckets; false if none is.
+    #[cold]
+    fn recheck_into_buckets(&mut self, t: f32) -> bool {
+        let buckets = &mut *self.buckets;
+        let mut moved = false;
+        self.aside.retain(|&k| {
+            let up = f32::from_bits((k >> 32) as u32) > t;
+            if up {
+                buckets.push(k);
+                moved = true;
+            }
+            !up
+        });
+        moved
+    }
+
+    /// The worklist is empty: move the set-aside pairs whose bounds are above
+    /// `t` back onto it (in the order they were set aside); false if none is.
+    #[cold]
+    fn recheck(&mut self, t: f32) -> bool {
+        self.work.clear();
+        self.head = 0;
+        let work = &mut *self.work;
+        self.aside.retain(|&k| {
+            let up = f32::from_bits((k >> 32) as u32) > t;
+            if up {
+                work.push(k);
+            }
+            !up
+        });
+        !self.work.is_empty()
+    }
+
+    /// Move a worklist refinement's pairs (to take and set aside) onto the
+    /// heap: from now on it refines largest bound first.
+    #[cold]
+    fn onto_heap(&mut self) {
+        self.on_heap = true;
+        for &k in self.work[self.head..].iter().chain(self.aside.iter()) {
+            self.heap.push(k);
+        }
+        self.work.clear();
+        self.aside.clear();
+        self.head = 0;
     }
 
     /// True if light node `light` of `kind` is bounded member by member
@@ -1190,7 +1526,16 @@ impl Refiner<'_, '_> {
     /// often the next one refined or bounded) while this step's rays are traced.
     #[inline(always)]
     fn prefetch_top(&self) {
-        if let Some(&k) = self.heap.peek() {
+        let next = if self.on_heap {
+            self.heap.peek()
+        } else if self.bucketed {
+            self.buckets.peek()
+        } else if self.lifo {
+            self.work.last()
+        } else {
+            self.work.get(self.head)
+        };
+        if let Some(&k) = next {
             let e = &self.entries[k as u32 as usize];
             let n = self.ctx.node(e.kind, e.light);
             prefetch(n);
@@ -1383,6 +1728,88 @@ pub(crate) mod tests {
         }
     }
 
+    /// Measurement (ignored; run with `--ignored --nocapture`): the pixels
+    /// of a scene (`LC_TIME_SCENE`, a scene file, else the built-in box) at
+    /// `LC_TIME_SIZE` (`WxH`, default 512x512), every `LC_TIME_STEP`-th
+    /// pixel of every `LC_TIME_STEP`-th row (default 2), `LC_TIME_SPP`
+    /// gather points (default 8), each pixel's cut refined once by every
+    /// order of `LC_TIME_ORDERS` (default all) on one thread, the orders
+    /// rotated from pixel to pixel; prints each order's refinement time
+    /// (against the first's), mean cut and shadow rays.
+    #[test]
+    #[ignore]
+    fn time_refine_orders() {
+        let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        let scene = match var("LC_TIME_SCENE") {
+            Some(p) => crate::scene::load::load(std::path::Path::new(&p)).unwrap(),
+            None => cornell_box(),
+        };
+        let accel = Accel::build(&scene).unwrap();
+        let lights = LightSet::generate(&scene, &accel, &LightParams::default()).unwrap();
+        let trees = LightTrees::build(&lights, &TreeParams::default());
+        let ctx = CutContext::new(&accel, &lights, &trees);
+        let (w, h) = var("LC_TIME_SIZE")
+            .and_then(|s| s.split_once('x').map(|(a, b)| (a.parse().unwrap(), b.parse().unwrap())))
+            .unwrap_or((512u32, 512u32));
+        let step: u32 = var("LC_TIME_STEP").map_or(2, |s| s.parse().unwrap());
+        let spp = var("LC_TIME_SPP").map_or(8, |s| s.parse().unwrap());
+        let orders: Vec<RefineOrder> = var("LC_TIME_ORDERS").map_or(ORDERS.to_vec(), |s| {
+            s.split(',')
+                .map(|o| match o {
+                    "heap" => RefineOrder::Heap,
+                    "stack" => RefineOrder::Stack,
+                    "fifo" => RefineOrder::Fifo,
+                    "buckets" => RefineOrder::Buckets,
+                    _ => panic!("order {o}"),
+                })
+                .collect()
+        });
+        let sampling = PixelSampling {
+            width: w,
+            height: h,
+            spp,
+            seed: 1,
+            specular_depth: 8,
+            glossy_follow: GLOSSY_FOLLOW_EXPONENT,
+        };
+        let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
+        let n = orders.len();
+        let (mut time, mut cut, mut rays, mut capped) = (vec![0f64; n], vec![0u64; n], vec![0u64; n], vec![0u64; n]);
+        let mut pixels = 0u64;
+        for y in (0..h).step_by(step as usize) {
+            for x in (0..w).step_by(step as usize) {
+                points_for_pixel(&scene, &accel, (x, y), &sampling, &mut points);
+                gt.build(&points);
+                for j in 0..n {
+                    let o = (j + pixels as usize) % n;
+                    let params = CutParams {
+                        order: orders[o],
+                        ..CutParams::default()
+                    };
+                    let mut rng = Rng::new(1, 0, (y * w + x) as u64);
+                    let t0 = std::time::Instant::now();
+                    let r = refine(&ctx, &gt, &params, &mut scratch, &mut rng);
+                    time[o] += t0.elapsed().as_secs_f64();
+                    cut[o] += r.cut_size as u64;
+                    rays[o] += r.shadow_rays as u64;
+                    capped[o] += (r.cut_size >= params.max_cut) as u64;
+                }
+                pixels += 1;
+            }
+        }
+        for o in 0..n {
+            println!(
+                "{:?}: refine {:.3} s (first/this {:.4}), mean cut {:.2}, capped {}, shadow rays {}",
+                orders[o],
+                time[o],
+                time[0] / time[o],
+                cut[o] as f64 / pixels as f64,
+                capped[o],
+                rays[o]
+            );
+        }
+    }
+
     #[test]
     fn golden_sequence_matches_fract() {
         let mut rng = Rng::new(3, 0, 0);
@@ -1479,10 +1906,20 @@ pub(crate) mod tests {
     /// (gather point, light) members; with binary and with wide steps.
     #[test]
     fn every_pair_bound_covers_its_members() {
-        for wide in [false, true] {
-            pair_bounds_cover_members(wide, false);
+        for order in ORDERS {
+            for wide in [false, true] {
+                pair_bounds_cover_members(wide, false, order);
+            }
         }
     }
+
+    /// The refinement orders.
+    const ORDERS: [RefineOrder; 4] = [
+        RefineOrder::Heap,
+        RefineOrder::Stack,
+        RefineOrder::Fifo,
+        RefineOrder::Buckets,
+    ];
 
     /// The same with every cluster of the trees bounded member by member
     /// where it can be ([`CutContext::bound_members_from`]): those bounds,
@@ -1490,17 +1927,19 @@ pub(crate) mod tests {
     /// pairs' members too, and they shrink the cuts.
     #[test]
     fn member_bounds_cover_their_members() {
-        let (plain, _) = pair_bounds_cover_members(true, false);
-        let (members, summed) = pair_bounds_cover_members(true, true);
-        assert!(summed > 1000, "{summed} pairs bounded member by member");
-        assert!(
-            members < plain,
-            "cuts of {members} pairs with member bounds, {plain} without"
-        );
+        for order in ORDERS {
+            let (plain, _) = pair_bounds_cover_members(true, false, order);
+            let (members, summed) = pair_bounds_cover_members(true, true, order);
+            assert!(summed > 1000, "{order:?}: {summed} pairs bounded member by member");
+            assert!(
+                members < plain,
+                "{order:?}: cuts of {members} pairs with member bounds, {plain} without"
+            );
+        }
     }
 
     /// Returns the cuts' total size and how many pairs were bounded member by member.
-    fn pair_bounds_cover_members(wide: bool, by_member: bool) -> (u64, u64) {
+    fn pair_bounds_cover_members(wide: bool, by_member: bool, order: RefineOrder) -> (u64, u64) {
         let f = fixture();
         let mut ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
         if by_member {
@@ -1519,6 +1958,7 @@ pub(crate) mod tests {
             max_cut: 300,
             wide,
             members: by_member,
+            order,
         };
         let (mut points, mut gt, mut scratch) = (Vec::new(), GatherTree::default(), CutScratch::default());
         let (mut lazy, mut own, mut lights) = (0, 0, Vec::new());
@@ -1559,16 +1999,27 @@ pub(crate) mod tests {
                 }
             }
         }
-        assert!(own > 1000 && lazy > 1000, "wide {wide}: own {own}, lazy {lazy}");
+        assert!(
+            own > 1000 && lazy > 1000,
+            "{order:?} wide {wide}: own {own}, lazy {lazy}"
+        );
         (total, summed)
     }
 
     /// A finished cut, binary or wide, covers every (gather point, light)
     /// pair exactly once, holds at most `max_cut` pairs, and its radiance is
     /// the sum of its pairs' estimates; lightcuts (one gather point) and MDLC
-    /// (8), with ε small enough that many cuts reach the cap.
+    /// (8), with ε small enough that many cuts reach the cap; a cut below
+    /// the cap leaves no pair whose bound is above `ε ×` its total. With
+    /// every refinement order.
     #[test]
     fn cuts_partition_the_pairs_within_the_cap() {
+        for order in ORDERS {
+            cuts_partition_with(order);
+        }
+    }
+
+    fn cuts_partition_with(order: RefineOrder) {
         let f = fixture();
         let ctx = CutContext::new(&f.accel, &f.lights, &f.trees);
         let n_lights: usize = LightKind::ALL.iter().map(|&k| f.lights.of(k).len()).sum();
@@ -1595,6 +2046,7 @@ pub(crate) mod tests {
                 max_cut: 200,
                 wide,
                 members: false,
+                order,
             };
             for y in 0..12 {
                 for x in 0..12 {
@@ -1607,6 +2059,18 @@ pub(crate) mod tests {
                     }
                     assert!(res.cut_size <= params.max_cut, "cut {}", res.cut_size);
                     capped += (res.cut_size + 3 > params.max_cut) as u32;
+                    if res.cut_size < params.max_cut {
+                        // Stopped by the threshold: every pair is within it.
+                        let t = params.error * luminance(res.radiance);
+                        for e in scratch.entries.iter().filter(|e| !e.refined) {
+                            let scale = ctx.node(e.kind, e.light).intensity * gt.nodes[e.gather as usize].strength;
+                            let b = luminance(e.bmg * scale.abs());
+                            assert!(
+                                b <= t * (1.0 + 1e-5) + 1e-12,
+                                "{order:?} pixel ({x}, {y}): a pair of bound {b} above the threshold {t}"
+                            );
+                        }
+                    }
                     // Covered count per (gather point, light of a kind).
                     let mut cover = vec![0u32; gt.points.len() * n_lights];
                     let offset = |k: LightKind| {
@@ -1644,6 +2108,6 @@ pub(crate) mod tests {
                 }
             }
         }
-        assert!(capped > 20, "{capped} cuts at the cap");
+        assert!(capped > 20, "{order:?}: {capped} cuts at the cap");
     }
 }
