@@ -8,10 +8,10 @@
 //! (and not a leaf), else the light node — until every bound is at most
 //! `ε ×` the current total estimate or the cut holds `max_cut` pairs.
 //! (The bucket queue: Cornell box MDLC 512² refinement 1.00–1.01× the
-//! heap's, the Country Kitchen's 1.026×, cuts 0.1% larger; the threshold worklists
-//! [`RefineOrder::Fifo`] and [`RefineOrder::Stack`], unordered, refine more
-//! pairs — 2.5% and 9.5% on the Cornell box — as the total has not settled
-//! when they refine; docs/performance-history.md, twelfth pass.)
+//! heap's, the Country Kitchen's 1.026×, cuts 0.1% larger; threshold
+//! worklists without order, first or last in first out, refined 2.5% and
+//! 9.5% more pairs on the Cornell box, as the total has not settled when
+//! they refine, and were dropped; docs/performance-history.md, twelfth pass.)
 //!
 //! A pair's estimate is `S_G · I_L ⊙ (M·G·V)(g_rep, l_rep)`; one child keeps
 //! its parent's representatives, so a refinement step costs one new shadow
@@ -112,17 +112,6 @@ fn yes() -> bool {
 pub enum RefineOrder {
     /// The pair of largest bound first, off a 4-ary max-heap (`MaxHeap`).
     Heap,
-    /// A threshold worklist (no ordering), last in first out: a pair taken
-    /// off it whose bound is above the current threshold is refined, one at
-    /// or below it is set aside; when the worklist is empty the set-aside
-    /// pairs are checked again against the threshold of the current total
-    /// and those above it go back. A cut that reaches
-    /// [`WORKLIST_HEAP_FROM`] `× max_cut` pairs moves its pairs onto the heap
-    /// and goes on largest bound first (so a capped cut refines its largest
-    /// bounds last, as with the heap).
-    Stack,
-    /// [`RefineOrder::Stack`], first in first out.
-    Fifo,
     /// A bucket queue in place of the heap: pairs kept in buckets of bounds
     /// within a factor of two (by the bound's float exponent), the next pair
     /// taken off the highest bucket that is not empty (last in first out
@@ -134,10 +123,6 @@ pub enum RefineOrder {
     #[default]
     Buckets,
 }
-
-/// A worklist refinement ([`RefineOrder::Stack`], [`RefineOrder::Fifo`])
-/// moves onto the heap once its cut holds this fraction of `max_cut` pairs.
-pub const WORKLIST_HEAP_FROM: f32 = 0.5;
 
 impl Default for CutParams {
     fn default() -> Self {
@@ -876,9 +861,8 @@ enum Start<'s> {
 pub struct CutScratch {
     entries: Vec<Entry>,
     heap: MaxHeap,
-    /// A worklist refinement's pairs to take ([`RefineOrder::Stack`]).
-    work: Vec<u64>,
-    /// Its pairs set aside, their bounds at most the threshold when they were.
+    /// A bucket-queue refinement's pairs set aside, their bounds at most the
+    /// threshold when they were.
     aside: Vec<u64>,
     /// A bucket-queue refinement's pairs ([`RefineOrder::Buckets`]).
     buckets: Buckets,
@@ -975,7 +959,6 @@ fn refine_impl(
     let CutScratch {
         entries,
         heap,
-        work,
         aside,
         buckets,
         members,
@@ -983,7 +966,6 @@ fn refine_impl(
     } = scratch;
     entries.clear();
     heap.clear();
-    work.clear();
     aside.clear();
     buckets.clear();
     let mut r = Refiner {
@@ -991,12 +973,8 @@ fn refine_impl(
         gt,
         entries,
         heap,
-        work,
         aside,
         buckets,
-        head: 0,
-        on_heap: params.order == RefineOrder::Heap,
-        lifo: params.order == RefineOrder::Stack,
         bucketed: params.order == RefineOrder::Buckets,
         members,
         generation: *generation,
@@ -1043,23 +1021,12 @@ fn refine_impl(
         }
     }
 
-    // A worklist refinement goes on from the heap once its cut is this large.
-    let heap_at = if r.bucketed {
-        u32::MAX
-    } else {
-        (params.max_cut as f32 * WORKLIST_HEAP_FROM).min(u32::MAX as f32) as u32
-    };
     loop {
         let t = params.error * luminance(r.res.radiance);
-        if !r.on_heap && r.live >= heap_at {
-            r.onto_heap();
-        }
-        let taken = if r.on_heap {
-            r.take_bounded(t)
-        } else if r.bucketed {
+        let taken = if r.bucketed {
             r.take_bucketed(t)
         } else {
-            r.take_listed(t)
+            r.take_bounded(t)
         };
         let Some((b, idx)) = taken else {
             break;
@@ -1087,16 +1054,10 @@ struct Refiner<'r, 'a> {
     gt: &'r GatherTree,
     entries: &'r mut Vec<Entry>,
     heap: &'r mut MaxHeap,
-    work: &'r mut Vec<u64>,
+    /// Pairs of a bucket-queue refinement set aside ([`Refiner::take_bucketed`]).
     aside: &'r mut Vec<u64>,
-    /// The next pair of a first-in-first-out worklist (`work[head]`).
-    head: usize,
-    /// New pairs go on the heap (else on the worklist).
-    on_heap: bool,
-    /// The worklist is last in first out.
-    lifo: bool,
     buckets: &'r mut Buckets,
-    /// New pairs go into the buckets ([`RefineOrder::Buckets`]).
+    /// New pairs go into the buckets ([`RefineOrder::Buckets`]), else on the heap.
     bucketed: bool,
     members: &'r mut [MemberValues; 3],
     generation: u64,
@@ -1216,12 +1177,10 @@ impl Refiner<'_, '_> {
             let b = luminance(bmg * scale.abs());
             if b > 0.0 {
                 let k = key(b, self.entries.len());
-                if self.on_heap {
-                    self.heap.push(k);
-                } else if self.bucketed {
+                if self.bucketed {
                     self.buckets.push(k);
                 } else {
-                    self.work.push(k);
+                    self.heap.push(k);
                 }
             }
         }
@@ -1267,7 +1226,7 @@ impl Refiner<'_, '_> {
         }
     }
 
-    /// Bound pair `idx` (taken off the heap or worklist under bound `b`,
+    /// Bound pair `idx` (taken off the heap or the buckets under bound `b`,
     /// not yet bounded or to be bounded member by member when `members`):
     /// its own bound if it still had its parent's, then, still above `t`,
     /// its member bound; returns its new bound.
@@ -1292,53 +1251,6 @@ impl Refiner<'_, '_> {
         ent.imax = imax;
         ent.bounded = true;
         b
-    }
-
-    /// Take the next pair to refine off the worklist ([`RefineOrder::Stack`],
-    /// [`RefineOrder::Fifo`]): its bound and index, or `None` when no pair
-    /// of the cut has a bound above `t`. A pair whose bound — its own, or
-    /// still its parent's, which bounds it too — is at most `t` is set
-    /// aside unbounded; one above it is bounded (lazily pushed pairs, as
-    /// [`Refiner::take_bounded`] does) and set aside if its own bound is at
-    /// most `t`. When the worklist is empty the set-aside pairs whose bounds
-    /// are above the current `t` (the total, hence `t`, may have fallen
-    /// since) go back on it.
-    #[inline(always)]
-    fn take_listed(&mut self, t: f32) -> Option<(f32, usize)> {
-        loop {
-            let next = if self.lifo {
-                self.work.pop()
-            } else {
-                let k = self.work.get(self.head).copied();
-                self.head += k.is_some() as usize;
-                k
-            };
-            let Some(k) = next else {
-                if self.recheck(t) {
-                    continue;
-                }
-                return None;
-            };
-            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
-            if b <= t {
-                self.aside.push(k);
-                continue;
-            }
-            let e = self.entries[idx];
-            let members = !e.summed && self.members_apply(e.kind, e.light);
-            if e.bounded && !members {
-                return Some((b, idx));
-            }
-            let b = self.bound_entry(idx, b, t, members);
-            if b.is_nan() || b <= 0.0 {
-                continue;
-            }
-            if b <= t {
-                self.aside.push(key(b, idx));
-                continue;
-            }
-            return Some((b, idx));
-        }
     }
 
     /// Take the next pair to refine off the buckets ([`RefineOrder::Buckets`]):
@@ -1400,36 +1312,6 @@ impl Refiner<'_, '_> {
             !up
         });
         moved
-    }
-
-    /// The worklist is empty: move the set-aside pairs whose bounds are above
-    /// `t` back onto it (in the order they were set aside); false if none is.
-    #[cold]
-    fn recheck(&mut self, t: f32) -> bool {
-        self.work.clear();
-        self.head = 0;
-        let work = &mut *self.work;
-        self.aside.retain(|&k| {
-            let up = f32::from_bits((k >> 32) as u32) > t;
-            if up {
-                work.push(k);
-            }
-            !up
-        });
-        !self.work.is_empty()
-    }
-
-    /// Move a worklist refinement's pairs (to take and set aside) onto the
-    /// heap: from now on it refines largest bound first.
-    #[cold]
-    fn onto_heap(&mut self) {
-        self.on_heap = true;
-        for &k in self.work[self.head..].iter().chain(self.aside.iter()) {
-            self.heap.push(k);
-        }
-        self.work.clear();
-        self.aside.clear();
-        self.head = 0;
     }
 
     /// True if light node `light` of `kind` is bounded member by member
@@ -1526,14 +1408,10 @@ impl Refiner<'_, '_> {
     /// often the next one refined or bounded) while this step's rays are traced.
     #[inline(always)]
     fn prefetch_top(&self) {
-        let next = if self.on_heap {
-            self.heap.peek()
-        } else if self.bucketed {
+        let next = if self.bucketed {
             self.buckets.peek()
-        } else if self.lifo {
-            self.work.last()
         } else {
-            self.work.get(self.head)
+            self.heap.peek()
         };
         if let Some(&k) = next {
             let e = &self.entries[k as u32 as usize];
@@ -1757,8 +1635,6 @@ pub(crate) mod tests {
             s.split(',')
                 .map(|o| match o {
                     "heap" => RefineOrder::Heap,
-                    "stack" => RefineOrder::Stack,
-                    "fifo" => RefineOrder::Fifo,
                     "buckets" => RefineOrder::Buckets,
                     _ => panic!("order {o}"),
                 })
@@ -1914,12 +1790,7 @@ pub(crate) mod tests {
     }
 
     /// The refinement orders.
-    const ORDERS: [RefineOrder; 4] = [
-        RefineOrder::Heap,
-        RefineOrder::Stack,
-        RefineOrder::Fifo,
-        RefineOrder::Buckets,
-    ];
+    const ORDERS: [RefineOrder; 2] = [RefineOrder::Heap, RefineOrder::Buckets];
 
     /// The same with every cluster of the trees bounded member by member
     /// where it can be ([`CutContext::bound_members_from`]): those bounds,
