@@ -468,7 +468,8 @@ fn a_socket_pixel_is_capped_only_where_a_part_of_its_cut_is() {
     let scene = filled(&base, VARIANTS[1].1);
     let accel = Accel::build(&scene).unwrap();
     let out = precomputed::render(&scene, &accel, &cache, &p, &|_, _, _| {}).unwrap();
-    let at_cap = out.output.cut_size.iter().filter(|&&c| c >= 300.0).count() as u64;
+    let cap = p.render.max_cut as f32;
+    let at_cap = out.output.cut_size.iter().filter(|&&c| c >= cap).count() as u64;
     let capped = out.output.stats.cut_capped;
     println!("{capped} capped pixels, {at_cap} with cuts of the cap or more");
     assert!(capped > 0 && capped < at_cap, "{capped} capped, {at_cap} at the cap");

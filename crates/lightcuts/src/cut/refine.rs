@@ -641,6 +641,24 @@ fn key(bound: f32, idx: usize) -> u64 {
     ((bound.to_bits() as u64) << 32) | idx as u64
 }
 
+/// A key's bound and entry index ([`key`]).
+#[inline(always)]
+fn unkey(k: u64) -> (f32, usize) {
+    (f32::from_bits((k >> 32) as u32), k as u32 as usize)
+}
+
+/// A pair taken off the heap or the buckets, once [`Refiner::settle`] has
+/// seen it.
+enum Taken {
+    /// Its bound was its own already: refine it (bound, entry index).
+    Ready(f32, usize),
+    /// Bounded now (its own bound, or its member bound): it may no longer be
+    /// the largest.
+    Bounded(f32, usize),
+    /// Bounded to nothing (zero or NaN): it leaves the queue.
+    Gone,
+}
+
 /// Ask the CPU to start loading `x` into the cache.
 #[inline(always)]
 fn prefetch<T>(x: &T) {
@@ -1208,16 +1226,11 @@ impl Refiner<'_, '_> {
     fn take_bounded(&mut self, t: f32) -> Option<(f32, usize)> {
         loop {
             let k = self.heap.pop()?;
-            let (mut b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
-            let e = self.entries[idx];
-            let members = !e.summed && b > t && self.members_apply(e.kind, e.light);
-            if e.bounded && !members {
-                return Some((b, idx));
-            }
-            b = self.bound_entry(idx, b, t, members);
-            if b.is_nan() || b <= 0.0 {
-                continue;
-            }
+            let (b, idx) = match self.settle(k, t) {
+                Taken::Ready(b, idx) => return Some((b, idx)),
+                Taken::Bounded(b, idx) => (b, idx),
+                Taken::Gone => continue,
+            };
             let k = key(b, idx);
             match self.heap.peek() {
                 Some(&top) if top > k => self.heap.push(k),
@@ -1226,13 +1239,18 @@ impl Refiner<'_, '_> {
         }
     }
 
-    /// Bound pair `idx` (taken off the heap or the buckets under bound `b`,
-    /// not yet bounded or to be bounded member by member when `members`):
-    /// its own bound if it still had its parent's, then, still above `t`,
-    /// its member bound; returns its new bound.
+    /// Pair `k` taken off the heap or the buckets: bounded lazily (its own
+    /// bound if it still had its parent's, then, still above `t`, its
+    /// member bound where [`Refiner::members_apply`]) unless its bound is
+    /// final already.
     #[inline(always)]
-    fn bound_entry(&mut self, idx: usize, mut b: f32, t: f32, members: bool) -> f32 {
+    fn settle(&mut self, k: u64, t: f32) -> Taken {
+        let (mut b, idx) = unkey(k);
         let e = self.entries[idx];
+        let members = !e.summed && b > t && self.members_apply(e.kind, e.light);
+        if e.bounded && !members {
+            return Taken::Ready(b, idx);
+        }
         let (mut bmg, mut imax) = (e.bmg, e.imax);
         if !e.bounded {
             bmg = self.own_bound(e.kind, e.light, e.gather).min(bmg);
@@ -1250,7 +1268,10 @@ impl Refiner<'_, '_> {
         ent.bmg = bmg;
         ent.imax = imax;
         ent.bounded = true;
-        b
+        if b.is_nan() || b <= 0.0 {
+            return Taken::Gone;
+        }
+        Taken::Bounded(b, idx)
     }
 
     /// Take the next pair to refine off the buckets ([`RefineOrder::Buckets`]):
@@ -1271,20 +1292,15 @@ impl Refiner<'_, '_> {
                 }
             };
             let k = self.buckets.pop(top);
-            let (b, idx) = (f32::from_bits((k >> 32) as u32), k as u32 as usize);
-            if b <= t {
+            if unkey(k).0 <= t {
                 self.aside.push(k);
                 continue;
             }
-            let e = self.entries[idx];
-            let members = !e.summed && self.members_apply(e.kind, e.light);
-            if e.bounded && !members {
-                return Some((b, idx));
-            }
-            let b = self.bound_entry(idx, b, t, members);
-            if b.is_nan() || b <= 0.0 {
-                continue;
-            }
+            let (b, idx) = match self.settle(k, t) {
+                Taken::Ready(b, idx) => return Some((b, idx)),
+                Taken::Bounded(b, idx) => (b, idx),
+                Taken::Gone => continue,
+            };
             let k = key(b, idx);
             if b <= t {
                 self.aside.push(k);
@@ -1304,7 +1320,7 @@ impl Refiner<'_, '_> {
         let buckets = &mut *self.buckets;
         let mut moved = false;
         self.aside.retain(|&k| {
-            let up = f32::from_bits((k >> 32) as u32) > t;
+            let up = unkey(k).0 > t;
             if up {
                 buckets.push(k);
                 moved = true;
@@ -1414,7 +1430,7 @@ impl Refiner<'_, '_> {
             self.heap.peek()
         };
         if let Some(&k) = next {
-            let e = &self.entries[k as u32 as usize];
+            let e = &self.entries[unkey(k).1];
             let n = self.ctx.node(e.kind, e.light);
             prefetch(n);
             prefetch(&n.bounds);

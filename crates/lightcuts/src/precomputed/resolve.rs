@@ -1305,10 +1305,6 @@ fn render_pixels(
                         }
                     };
                     let mut clock = Instant::now();
-                    // Whether a part of the pixel's cut reached the cap (a socket
-                    // pixel's two parts are capped each on its own: their sum
-                    // may pass the cap while neither does).
-                    let mut capped;
                     let res = match base {
                         Some(b) => {
                             // A socket pixel's dynamic lights lie on the content its
@@ -1317,16 +1313,9 @@ fn render_pixels(
                             // left 15% of a block face's light out on the Cornell
                             // box (`a_static_material_edit_is_reshaded_from_the_old_cache`).
                             let params = if socket_static.is_some() { &cut_params } else { &dyn_params };
-                            let mut res = refine_from(ctx, &s.tree, params, &mut s.cut, &mut rng, b, dyn_roots);
-                            capped = res.cut_size >= cut_params.max_cut;
+                            let res = refine_from(ctx, &s.tree, params, &mut s.cut, &mut rng, b, dyn_roots);
                             match socket_static {
-                                // A socket pixel's cut: the static and the dynamic pairs.
-                                Some(st) => {
-                                    c.t_socket += lap(&mut clock);
-                                    capped |= st.cut >= cut_params.max_cut;
-                                    res.cut_size += st.cut;
-                                    res.shadow_rays += st.rays;
-                                }
+                                Some(_) => c.t_socket += lap(&mut clock),
                                 None => c.t_dyn += lap(&mut clock),
                             }
                             res
@@ -1346,7 +1335,6 @@ fn render_pixels(
                                 }
                             };
                             c.t_socket += lap(&mut clock);
-                            capped = res.cut_size >= cut_params.max_cut;
                             res
                         }
                     };
@@ -1356,10 +1344,15 @@ fn render_pixels(
                         radiance,
                         unclamped: radiance,
                         compensated: Vec3::ZERO,
-                        cut: res.cut_size,
-                        rays: res.shadow_rays,
+                        // A socket pixel's cut: the static and the dynamic
+                        // pairs, each part capped on its own (their sum may
+                        // pass the cap while neither part reaches it).
+                        cut: res.cut_size + socket_static.map_or(0, |st| st.cut),
+                        rays: res.shadow_rays + socket_static.map_or(0, |st| st.rays),
                         gather,
-                        capped: capped as u32,
+                        capped: (res.cut_size >= cut_params.max_cut
+                            || socket_static.is_some_and(|st| st.cut >= cut_params.max_cut))
+                            as u32,
                     }));
                 }
             }
